@@ -1,0 +1,355 @@
+//! The standard convex QP every backend takes:
+//!
+//! ```text
+//! minimize   ½ zᵀ P z + qᵀ z + c
+//! subject to l ≤ A z ≤ u
+//! ```
+//!
+//! `P` (n×n) is stored as its upper triangle in CSC form, `A` (m×n) in CSC
+//! form; `l`, `u` may hold `-∞` / `+∞` for an unbounded side; `l_i = u_i` is an
+//! equality row. A [`Qp`] is validated when it is built, so a backend never
+//! sees a malformed one.
+
+use crate::csc::CscMatrix;
+use crate::error::QpError;
+
+/// A validated convex QP in the standard form.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Qp {
+    name: String,
+    p: CscMatrix,
+    q: Vec<f64>,
+    c: f64,
+    a: CscMatrix,
+    l: Vec<f64>,
+    u: Vec<f64>,
+}
+
+/// Residuals of a candidate primal–dual pair, in the infinity norm, computed
+/// by this crate (never taken from a solver's own report).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Residuals {
+    /// Largest violation of `l ≤ Az ≤ u`: `max_i max(l_i − (Az)_i, (Az)_i − u_i, 0)`.
+    pub primal: f64,
+    /// Stationarity `‖Pz + q + Aᵀy‖∞`, plus the size of any multiplier that
+    /// pushes against an infinite bound (`y_i > 0` with `u_i = ∞`, `y_i < 0` with `l_i = −∞`).
+    pub dual: f64,
+    /// Complementarity `max_i max(y_i⁺·|u_i − (Az)_i|, y_i⁻·|(Az)_i − l_i|)` over finite sides.
+    pub complementarity: f64,
+}
+
+impl Qp {
+    /// Builds and validates a QP.
+    ///
+    /// Checks: P square n×n and upper triangular, A m×n, q of length n, l and u
+    /// of length m, every value finite except the infinite sides of bounds
+    /// (`l_i = −∞` or `u_i = +∞`), and `l_i ≤ u_i`.
+    pub fn new(
+        p: CscMatrix,
+        q: Vec<f64>,
+        c: f64,
+        a: CscMatrix,
+        l: Vec<f64>,
+        u: Vec<f64>,
+    ) -> Result<Self, QpError> {
+        let qp = Self {
+            name: String::new(),
+            p,
+            q,
+            c,
+            a,
+            l,
+            u,
+        };
+        qp.validate()?;
+        Ok(qp)
+    }
+
+    /// Sets the name carried into solution documents.
+    pub fn with_name(mut self, name: impl Into<String>) -> Self {
+        self.name = name.into();
+        self
+    }
+
+    /// Re-checks every invariant (after in-place changes through the `*_mut` accessors).
+    pub fn validate(&self) -> Result<(), QpError> {
+        let n = self.q.len();
+        self.p.check("P")?;
+        self.a.check("A")?;
+        if self.p.nrows != n || self.p.ncols != n {
+            return Err(QpError::DimensionMismatch {
+                what: "P",
+                expected: format!("{n}×{n} (n = length of q)"),
+                got: format!("{}×{}", self.p.nrows, self.p.ncols),
+            });
+        }
+        if let Some((row, col, _)) = self.p.triplets().find(|&(i, j, _)| i > j) {
+            return Err(QpError::NotUpperTriangular { row, col });
+        }
+        if self.a.ncols != n {
+            return Err(QpError::DimensionMismatch {
+                what: "A",
+                expected: format!("{n} columns (n = length of q)"),
+                got: format!("{} columns", self.a.ncols),
+            });
+        }
+        let m = self.a.nrows;
+        for (what, v) in [("l", &self.l), ("u", &self.u)] {
+            if v.len() != m {
+                return Err(QpError::DimensionMismatch {
+                    what,
+                    expected: format!("length {m} (rows of A)"),
+                    got: format!("length {}", v.len()),
+                });
+            }
+        }
+        if let Some(index) = self.q.iter().position(|x| !x.is_finite()) {
+            return Err(QpError::NonFinite { what: "q", index });
+        }
+        if !self.c.is_finite() {
+            return Err(QpError::NonFinite { what: "c", index: 0 });
+        }
+        check_bounds(&self.l, &self.u)
+    }
+
+    /// Number of variables n.
+    pub fn n(&self) -> usize {
+        self.q.len()
+    }
+    /// Number of constraint rows m.
+    pub fn m(&self) -> usize {
+        self.l.len()
+    }
+    /// The problem's name ("" when none was given).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// Upper triangle of P.
+    pub fn p(&self) -> &CscMatrix {
+        &self.p
+    }
+    /// Linear term q.
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+    /// Constant term c.
+    pub fn c(&self) -> f64 {
+        self.c
+    }
+    /// Constraint matrix A.
+    pub fn a(&self) -> &CscMatrix {
+        &self.a
+    }
+    /// Lower bounds l (−∞ for none).
+    pub fn l(&self) -> &[f64] {
+        &self.l
+    }
+    /// Upper bounds u (+∞ for none).
+    pub fn u(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// Mutable q, for in-place per-step updates; keep it finite.
+    pub fn q_mut(&mut self) -> &mut [f64] {
+        &mut self.q
+    }
+    /// Mutable c.
+    pub fn c_mut(&mut self) -> &mut f64 {
+        &mut self.c
+    }
+    /// Mutable bounds `(l, u)`, for in-place per-step updates; keep `l ≤ u`.
+    pub fn bounds_mut(&mut self) -> (&mut [f64], &mut [f64]) {
+        (&mut self.l, &mut self.u)
+    }
+    /// Mutable values of P (pattern fixed).
+    pub fn p_values_mut(&mut self) -> &mut [f64] {
+        &mut self.p.nzval
+    }
+    /// Mutable values of A (pattern fixed).
+    pub fn a_values_mut(&mut self) -> &mut [f64] {
+        &mut self.a.nzval
+    }
+
+    /// Replaces q after checking its length and values.
+    pub fn set_q(&mut self, q: &[f64]) -> Result<(), QpError> {
+        check_len("q", q.len(), self.n())?;
+        if let Some(index) = q.iter().position(|x| !x.is_finite()) {
+            return Err(QpError::NonFinite { what: "q", index });
+        }
+        self.q.copy_from_slice(q);
+        Ok(())
+    }
+
+    /// Replaces the bounds after checking lengths, values and `l ≤ u`.
+    pub fn set_bounds(&mut self, l: &[f64], u: &[f64]) -> Result<(), QpError> {
+        check_len("l", l.len(), self.m())?;
+        check_len("u", u.len(), self.m())?;
+        check_bounds(l, u)?;
+        self.l.copy_from_slice(l);
+        self.u.copy_from_slice(u);
+        Ok(())
+    }
+
+    /// Replaces the stored values of P (same pattern as at construction).
+    pub fn set_p_values(&mut self, vals: &[f64]) -> Result<(), QpError> {
+        check_len("P values", vals.len(), self.p.nnz())?;
+        if let Some(index) = vals.iter().position(|x| !x.is_finite()) {
+            return Err(QpError::NonFinite { what: "P values", index });
+        }
+        self.p.nzval.copy_from_slice(vals);
+        Ok(())
+    }
+
+    /// Replaces the stored values of A (same pattern as at construction).
+    pub fn set_a_values(&mut self, vals: &[f64]) -> Result<(), QpError> {
+        check_len("A values", vals.len(), self.a.nnz())?;
+        if let Some(index) = vals.iter().position(|x| !x.is_finite()) {
+            return Err(QpError::NonFinite { what: "A values", index });
+        }
+        self.a.nzval.copy_from_slice(vals);
+        Ok(())
+    }
+
+    /// The objective ½zᵀPz + qᵀz + c (allocates a length-n buffer).
+    pub fn objective(&self, z: &[f64]) -> f64 {
+        let mut work = vec![0.0; self.n()];
+        self.objective_with(z, &mut work)
+    }
+
+    /// The objective, using `work` (length n) as scratch: allocation-free.
+    pub fn objective_with(&self, z: &[f64], work: &mut [f64]) -> f64 {
+        work.iter_mut().for_each(|w| *w = 0.0);
+        self.p.sym_upper_mul_add(z, work);
+        let mut f = self.c;
+        for i in 0..self.n() {
+            f += z[i] * (0.5 * work[i] + self.q[i]);
+        }
+        f
+    }
+
+    /// Residuals of `(z, y)` (allocates scratch).
+    pub fn residuals(&self, z: &[f64], y: &[f64]) -> Residuals {
+        let mut wn = vec![0.0; self.n()];
+        let mut wm = vec![0.0; self.m()];
+        self.residuals_with(z, y, &mut wn, &mut wm)
+    }
+
+    /// Residuals of `(z, y)` with caller scratch `work_n` (length n) and
+    /// `work_m` (length m): allocation-free, for the per-step path.
+    pub fn residuals_with(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        work_n: &mut [f64],
+        work_m: &mut [f64],
+    ) -> Residuals {
+        // Az
+        work_m.iter_mut().for_each(|w| *w = 0.0);
+        self.a.mul_add(z, work_m);
+        let mut primal: f64 = 0.0;
+        let mut dual: f64 = 0.0;
+        let mut comp: f64 = 0.0;
+        for i in 0..self.m() {
+            let az = work_m[i];
+            primal = primal.max(self.l[i] - az).max(az - self.u[i]);
+            let yi = y[i];
+            if yi > 0.0 {
+                if self.u[i].is_finite() {
+                    comp = comp.max(yi * (self.u[i] - az).abs());
+                } else {
+                    dual = dual.max(yi);
+                }
+            } else if yi < 0.0 {
+                if self.l[i].is_finite() {
+                    comp = comp.max(-yi * (az - self.l[i]).abs());
+                } else {
+                    dual = dual.max(-yi);
+                }
+            }
+        }
+        // Pz + q + Aᵀy
+        work_n.copy_from_slice(&self.q);
+        self.p.sym_upper_mul_add(z, work_n);
+        self.a.tr_mul_add(y, work_n);
+        for w in work_n.iter() {
+            dual = dual.max(w.abs());
+        }
+        Residuals {
+            primal: primal.max(0.0),
+            dual,
+            complementarity: comp,
+        }
+    }
+}
+
+fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), QpError> {
+    if got != expected {
+        return Err(QpError::DimensionMismatch {
+            what,
+            expected: format!("length {expected}"),
+            got: format!("length {got}"),
+        });
+    }
+    Ok(())
+}
+
+fn check_bounds(l: &[f64], u: &[f64]) -> Result<(), QpError> {
+    for (row, (&lo, &hi)) in l.iter().zip(u).enumerate() {
+        if lo.is_nan() || lo == f64::INFINITY {
+            return Err(QpError::NonFinite { what: "l", index: row });
+        }
+        if hi.is_nan() || hi == f64::NEG_INFINITY {
+            return Err(QpError::NonFinite { what: "u", index: row });
+        }
+        if lo > hi {
+            return Err(QpError::InvertedBounds {
+                row,
+                lower: lo,
+                upper: hi,
+            });
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The tiny QP of formats.md: optimum z = (0.3, 0.7), objective 1.88.
+    pub(crate) fn tiny() -> Qp {
+        let p = CscMatrix::from_triplets("P", 2, 2, &[0, 0, 1], &[0, 1, 1], &[4.0, 1.0, 2.0]).unwrap();
+        let a = CscMatrix::from_triplets("A", 3, 2, &[0, 0, 1, 2], &[0, 1, 0, 1], &[1.0; 4]).unwrap();
+        Qp::new(p, vec![1.0, 1.0], 0.0, a, vec![1.0, 0.0, 0.0], vec![1.0, 0.7, 0.7]).unwrap()
+    }
+
+    #[test]
+    fn objective_and_residuals_at_the_known_optimum() {
+        let qp = tiny();
+        let z = [0.3, 0.7];
+        assert!((qp.objective(&z) - 1.88).abs() < 1e-12);
+        // KKT: Pz + q = (4·0.3 + 0.7 + 1, 0.3 + 2·0.7 + 1) = (2.9, 2.7);
+        // y = (−2.9, 0, 0.2) gives Aᵀy = (−2.9, −2.7).
+        let r = qp.residuals(&z, &[-2.9, 0.0, 0.2]);
+        assert!(r.primal < 1e-15 && r.dual < 1e-12 && r.complementarity < 1e-12, "{r:?}");
+    }
+
+    #[test]
+    fn invalid_qps_are_rejected() {
+        let p = CscMatrix::from_triplets("P", 2, 2, &[1], &[0], &[1.0]).unwrap();
+        let a = CscMatrix::zeros(0, 2);
+        assert!(matches!(
+            Qp::new(p, vec![0.0; 2], 0.0, a.clone(), vec![], vec![]),
+            Err(QpError::NotUpperTriangular { row: 1, col: 0 })
+        ));
+        let p = CscMatrix::zeros(2, 2);
+        let a1 = CscMatrix::identity(2);
+        assert!(matches!(
+            Qp::new(p.clone(), vec![0.0; 2], 0.0, a1.clone(), vec![1.0, 0.0], vec![0.0, 0.0]),
+            Err(QpError::InvertedBounds { row: 0, .. })
+        ));
+        assert!(Qp::new(p.clone(), vec![f64::NAN, 0.0], 0.0, a.clone(), vec![], vec![]).is_err());
+        assert!(Qp::new(p.clone(), vec![0.0; 3], 0.0, a, vec![], vec![]).is_err());
+        assert!(Qp::new(p, vec![0.0; 2], 0.0, a1, vec![f64::INFINITY, 0.0], vec![f64::INFINITY, 0.0]).is_err());
+    }
+}
