@@ -1,6 +1,7 @@
 //! # mpc-qp
 //!
 //! Linear MPC problems and their QP formulations.
+pub mod dare;
 pub mod error;
 pub mod model;
 pub mod problem;

@@ -99,3 +99,143 @@ pub struct MpcProblem {
     /// Input references ū_0, ū_1, ... (last entry held); empty means zeros.
     pub u_reference: Vec<DVector<f64>>,
 }
+
+impl MpcProblem {
+    /// Number of states n.
+    pub fn n(&self) -> usize {
+        self.model.n()
+    }
+    /// Number of inputs m.
+    pub fn m(&self) -> usize {
+        self.model.m()
+    }
+    /// Number of outputs p (0 without C).
+    pub fn p(&self) -> usize {
+        self.model.p()
+    }
+    /// Length of a reference vector: n for state tracking, p for output tracking.
+    pub fn reference_len(&self) -> usize {
+        match self.track {
+            Tracking::State => self.n(),
+            Tracking::Output => self.p(),
+        }
+    }
+
+    /// r_k: entry k of the reference list, the last entry held past its end,
+    /// zeros when the list is empty.
+    pub fn reference_at(&self, k: usize) -> DVector<f64> {
+        held(&self.reference, k, self.reference_len())
+    }
+
+    /// ū_k: entry k of the input reference list, held like the reference.
+    pub fn u_reference_at(&self, k: usize) -> DVector<f64> {
+        held(&self.u_reference, k, self.m())
+    }
+
+    /// The state trajectory x_0..x_N produced by inputs u_0..u_{N−1} from x_0.
+    pub fn rollout(&self, u: &[DVector<f64>]) -> Vec<DVector<f64>> {
+        let mut x = Vec::with_capacity(u.len() + 1);
+        x.push(self.x0.clone());
+        for uk in u {
+            let next = &self.model.a * x.last().expect("x_0 is present") + &self.model.b * uk;
+            x.push(next);
+        }
+        x
+    }
+
+    /// y_k = C x_k + D u_k (k < N), or C x_N when `u` is `None`.
+    pub fn output(&self, x: &DVector<f64>, u: Option<&DVector<f64>>) -> DVector<f64> {
+        let c = self.model.c.as_ref().expect("output() needs C; validated problems with outputs have it");
+        let mut y = c * x;
+        if let (Some(d), Some(u)) = (self.model.d.as_ref(), u) {
+            y += d * u;
+        }
+        y
+    }
+
+    /// The steady state x̄ for an output reference r: the state part of the
+    /// minimum-norm least-squares solution (x̄, u_s) of
+    /// `(A − I) x̄ + B u_s = 0`, `C x̄ + D u_s = r`, singular values below
+    /// `max(n+m, n+p)·ε·σ_max` dropped (formats.md, output tracking with `"dare"`).
+    pub fn steady_state(&self, r: &DVector<f64>) -> DVector<f64> {
+        let (n, m, p) = (self.n(), self.m(), self.p());
+        let c = self.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
+        let d = self.model.d_or_zero();
+        let mut mat = DMatrix::zeros(n + p, n + m);
+        mat.view_mut((0, 0), (n, n))
+            .copy_from(&(&self.model.a - DMatrix::identity(n, n)));
+        mat.view_mut((0, n), (n, m)).copy_from(&self.model.b);
+        mat.view_mut((n, 0), (p, n)).copy_from(&c);
+        mat.view_mut((n, n), (p, m)).copy_from(&d);
+        let mut rhs = DVector::zeros(n + p);
+        rhs.rows_mut(n, p).copy_from(r);
+        let svd = mat.svd(true, true);
+        let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
+        let eps = (n + m).max(n + p) as f64 * f64::EPSILON * smax;
+        match svd.solve(&rhs, eps) {
+            Ok(sol) => sol.rows(0, n).into_owned(),
+            Err(_) => DVector::zeros(n),
+        }
+    }
+
+    /// The cost J of formats.md for inputs u_0..u_{N−1} (the states are
+    /// rolled out from x_0): stage terms, terminal term, soft-constraint
+    /// penalties with the optimal slack for each row
+    /// (`s = max(0, lo − v, v − hi)`), constants included, no factor ½.
+    pub fn cost(&self, u: &[DVector<f64>]) -> f64 {
+        let x = self.rollout(u);
+        let nh = u.len();
+        let mut j = 0.0;
+        let quad = |w: &DMatrix<f64>, e: &DVector<f64>| (e.transpose() * w * e)[(0, 0)];
+        for k in 0..nh {
+            let r = self.reference_at(k);
+            let e = match self.track {
+                Tracking::State => &x[k] - &r,
+                Tracking::Output => self.output(&x[k], Some(&u[k])) - &r,
+            };
+            j += quad(&self.q, &e);
+            let du = &u[k] - self.u_reference_at(k);
+            j += quad(&self.r, &du);
+        }
+        let r_n = self.reference_at(nh);
+        j += match &self.terminal {
+            Terminal::State { p } => quad(p, &(&x[nh] - &r_n)),
+            Terminal::Output { p } => quad(p, &(self.output(&x[nh], None) - &r_n)),
+            Terminal::OutputDare { p } => quad(p, &(&x[nh] - self.steady_state(&r_n))),
+        };
+        let c = &self.constraints;
+        let soft = |w: &SoftWeights, v: &DVector<f64>, lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>| {
+            let mut pen = 0.0;
+            for i in 0..v.len() {
+                let lo_i = lo.as_ref().map_or(f64::NEG_INFINITY, |b| b[i]);
+                let hi_i = hi.as_ref().map_or(f64::INFINITY, |b| b[i]);
+                if lo_i.is_finite() || hi_i.is_finite() {
+                    let s = (lo_i - v[i]).max(v[i] - hi_i).max(0.0);
+                    pen += w.l1 * s + w.l2 * s * s;
+                }
+            }
+            pen
+        };
+        for k in 1..=nh {
+            if let Some(w) = &c.soft_x {
+                j += soft(w, &x[k], &c.x_min, &c.x_max);
+            }
+            if let Some(w) = &c.soft_y {
+                let y = if k < nh {
+                    self.output(&x[k], Some(&u[k]))
+                } else {
+                    self.output(&x[k], None)
+                };
+                j += soft(w, &y, &c.y_min, &c.y_max);
+            }
+        }
+        j
+    }
+}
+
+fn held(list: &[DVector<f64>], k: usize, len: usize) -> DVector<f64> {
+    match list.len() {
+        0 => DVector::zeros(len),
+        l => list[k.min(l - 1)].clone(),
+    }
+}
