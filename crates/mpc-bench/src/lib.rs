@@ -1,1 +1,20 @@
-//! mpc-bench
+//! # mpc-bench
+//!
+//! The comparison harness and the `mpc-bench` command line:
+//!
+//! * `mpc-bench solve FILE` — solve one `mpc-problem/1` or `qp/1` document
+//!   with any backend and formulation, print the solution document;
+//! * `mpc-bench bench` — run the benchmark suites and write a report.
+//!
+//! Exit status: 0 when the command did its job (a solution document is
+//! written whatever its status), 2 for unreadable or invalid input and usage
+//! errors, with a one-line message on stderr.
+
+pub mod bench;
+pub mod error;
+pub mod mpc_solve;
+pub mod predict;
+pub mod solve;
+
+pub use error::BenchError;
+pub use solve::{solve_text, solve_value, SolveOptions};

@@ -250,7 +250,10 @@ impl QpSolutionDoc {
         y: &[f64],
         gap_bound: Option<Option<f64>>,
     ) -> Self {
-        let has = summary.status.has_solution();
+        // Budget-limited solves keep their best iterate (reported with its status).
+        let has = summary.status.has_solution()
+            || (matches!(summary.status, Status::MaxIterations | Status::TimeLimit)
+                && z.iter().all(|v| v.is_finite()));
         let finite = |x: f64| if x.is_finite() { Some(x) } else { None };
         Self {
             format: QP_SOLUTION_FORMAT,

@@ -1,0 +1,114 @@
+//! The MPC path of `solve`: formulate, solve, map back, write `mpc-solution/1`.
+
+use mpc_qp::{MpcFormulation, MpcProblem};
+use nalgebra::DVector;
+use qp_backends::{SolveSummary, SolverError, Status};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::error::BenchError;
+use crate::solve::{gap_bound_key, SolveOptions};
+
+/// The `format` string of an MPC solution document.
+pub const MPC_SOLUTION_FORMAT: &str = "mpc-solution/1";
+
+/// An `mpc-solution/1` document.
+#[derive(Debug, Clone, Serialize)]
+pub struct MpcSolutionDoc {
+    /// Always `"mpc-solution/1"`.
+    pub format: &'static str,
+    /// The problem's name.
+    pub problem: String,
+    /// The backend's name.
+    pub backend: String,
+    /// `sparse` or `condensed`.
+    pub formulation: mpc_qp::Formulation,
+    /// How the solve ended.
+    pub status: Status,
+    /// The cost J of formats.md at the returned inputs (states rolled out exactly).
+    pub cost: Option<f64>,
+    /// u_0..u_{N−1}.
+    pub u: Option<Vec<Vec<f64>>>,
+    /// x_0..x_N, rolled out from x_0 with the returned inputs.
+    pub x: Option<Vec<Vec<f64>>>,
+    /// Iterations of the backend.
+    pub iterations: usize,
+    /// Setup seconds (formulation excluded: the backend's setup).
+    pub setup_time_s: f64,
+    /// Solve seconds.
+    pub solve_time_s: f64,
+    /// Primal residual of the QP the backend solved (∞-norm).
+    pub primal_residual: Option<f64>,
+    /// Dual residual of the QP the backend solved (∞-norm).
+    pub dual_residual: Option<f64>,
+    /// The subgradient certificate on the QP's optimality gap (subgradient backends only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gap_bound: Option<Option<f64>>,
+}
+
+fn rows(v: &[DVector<f64>]) -> Vec<Vec<f64>> {
+    v.iter().map(|x| x.iter().copied().collect()).collect()
+}
+
+/// Solves an `mpc-problem/1` document.
+pub fn solve_mpc(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> {
+    let problem = MpcProblem::from_json(doc).map_err(|e| BenchError::Input(e.to_string()))?;
+    let out = solve_problem(&problem, opts)?;
+    serde_json::to_value(out).map_err(|e| BenchError::Input(e.to_string()))
+}
+
+/// Solves a validated problem and builds its solution document.
+pub fn solve_problem(problem: &MpcProblem, opts: &SolveOptions) -> Result<MpcSolutionDoc, BenchError> {
+    let formulated = mpc_qp::build(problem, opts.formulation)?;
+    let mut solver = opts
+        .backend
+        .setup(formulated.qp(), &opts.settings)
+        .map_err(BenchError::from_setup)?;
+    let summary = match solver.solve() {
+        Ok(s) => s,
+        Err(SolverError::Numerical(msg)) => {
+            eprintln!("warning: {}: numerical breakdown: {msg}", opts.backend);
+            SolveSummary {
+                status: Status::NumericalError,
+                objective: f64::NAN,
+                iterations: 0,
+                setup_time_s: 0.0,
+                solve_time_s: 0.0,
+                primal_residual: f64::NAN,
+                dual_residual: f64::NAN,
+                gap_bound: None,
+            }
+        }
+        Err(e) => return Err(BenchError::Solver(e)),
+    };
+    // A budget-limited solve still returns its best iterate (the subgradient
+    // methods run a fixed budget by design): report it, with its status.
+    let has = summary.status.has_solution()
+        || (matches!(summary.status, Status::MaxIterations | Status::TimeLimit)
+            && solver.solution().z.iter().all(|v| v.is_finite()));
+    let (cost, u, x) = if has {
+        let u = formulated.inputs(solver.solution().z)?;
+        let x = problem.rollout(&u);
+        let cost = problem.cost(&u);
+        (cost.is_finite().then_some(cost), Some(rows(&u)), Some(rows(&x)))
+    } else {
+        (None, None, None)
+    };
+    let finite = |v: f64| v.is_finite().then_some(v);
+    Ok(MpcSolutionDoc {
+        format: MPC_SOLUTION_FORMAT,
+        problem: problem.name.clone(),
+        backend: opts.backend.name().to_string(),
+        formulation: opts.formulation,
+        status: summary.status,
+        cost,
+        u,
+        x,
+        iterations: summary.iterations,
+        setup_time_s: summary.setup_time_s,
+        solve_time_s: summary.solve_time_s,
+        primal_residual: finite(summary.primal_residual),
+        dual_residual: finite(summary.dual_residual),
+        gap_bound: gap_bound_key(opts.backend, summary.gap_bound),
+    })
+}

@@ -1,0 +1,92 @@
+//! `mpc-bench solve`: one problem document in, one solution document out.
+//!
+//! The document's `format` key chooses the path: `qp/1` is handed to the
+//! backend as it is; `mpc-problem/1` is formulated (sparse or condensed),
+//! solved, and mapped back to trajectories and the cost J of formats.md.
+
+use qp_backends::io::{qp_from_json, QpSolutionDoc};
+use qp_backends::{Backend, CommonSettings, SolverError, Status};
+use serde_json::Value;
+
+use crate::error::BenchError;
+
+/// What `solve` takes from the command line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveOptions {
+    /// The backend.
+    pub backend: Backend,
+    /// The formulation (MPC problems only).
+    pub formulation: mpc_qp::Formulation,
+    /// The common settings (tolerance, iteration limit, ...).
+    pub settings: CommonSettings,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        Self {
+            backend: Backend::Clarabel,
+            formulation: mpc_qp::Formulation::Sparse,
+            settings: CommonSettings::default(),
+        }
+    }
+}
+
+/// Solves the problem in `text` (JSON) and returns the solution document.
+///
+/// Errors are for unreadable or invalid input and for a backend that cannot
+/// be set up; every solver outcome, infeasible included, is a document.
+pub fn solve_text(text: &str, opts: &SolveOptions) -> Result<Value, BenchError> {
+    let doc: Value = serde_json::from_str(text).map_err(|e| BenchError::Input(format!("not valid JSON: {e}")))?;
+    solve_value(&doc, opts)
+}
+
+/// Solves a parsed problem document.
+pub fn solve_value(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> {
+    let format = doc
+        .get("format")
+        .ok_or_else(|| BenchError::Input("format: missing required key".into()))?
+        .as_str()
+        .ok_or_else(|| BenchError::Input("format: expected a string".into()))?;
+    match format {
+        qp_backends::io::QP_FORMAT => solve_qp(doc, opts),
+        mpc_qp::parse::FORMAT => crate::mpc_solve::solve_mpc(doc, opts),
+        other => Err(BenchError::Input(format!(
+            "format: unknown format \"{other}\", expected \"qp/1\" or \"mpc-problem/1\""
+        ))),
+    }
+}
+
+fn solve_qp(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> {
+    let qp = qp_from_json(doc).map_err(|e| BenchError::Input(e.to_string()))?;
+    let mut solver = opts.backend.setup(&qp, &opts.settings).map_err(BenchError::from_setup)?;
+    let summary = match solver.solve() {
+        Ok(s) => s,
+        Err(SolverError::Numerical(msg)) => {
+            eprintln!("warning: {}: numerical breakdown: {msg}", opts.backend);
+            qp_backends::SolveSummary {
+                status: Status::NumericalError,
+                objective: f64::NAN,
+                iterations: 0,
+                setup_time_s: 0.0,
+                solve_time_s: 0.0,
+                primal_residual: f64::NAN,
+                dual_residual: f64::NAN,
+                gap_bound: None,
+            }
+        }
+        Err(e) => return Err(BenchError::Solver(e)),
+    };
+    let sol = solver.solution();
+    let gap = gap_bound_key(opts.backend, summary.gap_bound);
+    let out = QpSolutionDoc::new(&qp, opts.backend.name(), &summary, sol.z, sol.y, gap);
+    serde_json::to_value(out).map_err(|e| BenchError::Input(e.to_string()))
+}
+
+/// The `gap_bound` key: present (possibly `null`) for the subgradient
+/// backends, which certify their gap; absent for the others.
+pub fn gap_bound_key(backend: Backend, bound: Option<f64>) -> Option<Option<f64>> {
+    match backend {
+        Backend::Subgradient | Backend::SubgradientPd => Some(bound),
+        _ => None,
+    }
+}
