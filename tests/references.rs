@@ -35,12 +35,20 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1.0)
 }
 
-fn check(backend: Backend, formulation: Formulation, settings: CommonSettings) {
+/// Checks one backend on every sample: status, then cost within `cost_tol`
+/// relative and inputs within `u_tol`. A backend that does not certify
+/// infeasibility (`newton`) must still not claim a solution of an infeasible sample.
+fn check(backend: Backend, formulation: Formulation, settings: CommonSettings, cost_tol: f64, u_tol: f64) {
     for (name, doc, reference) in samples() {
         let opts = SolveOptions { backend, formulation, settings };
         let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
         let status = sol["status"].as_str().unwrap();
-        assert_eq!(status, reference["status"].as_str().unwrap(), "{name} ({formulation:?}): status");
+        let want_status = reference["status"].as_str().unwrap();
+        if want_status == "primal_infeasible" && backend == Backend::Newton {
+            assert!(!status.starts_with("solved"), "{name}: newton claims {status} on an infeasible problem");
+            continue;
+        }
+        assert_eq!(status, want_status, "{name} ({backend}, {formulation:?}): status");
         if status != "solved" {
             continue;
         }
@@ -48,13 +56,13 @@ fn check(backend: Backend, formulation: Formulation, settings: CommonSettings) {
         let key = if is_qp { "objective" } else { "cost" };
         let got = sol[key].as_f64().unwrap();
         let want = reference[key].as_f64().unwrap();
-        assert!(rel(got, want) <= 1e-6, "{name} ({formulation:?}): {key} {got} vs reference {want}");
+        assert!(rel(got, want) <= cost_tol, "{name} ({backend}, {formulation:?}): {key} {got} vs reference {want}");
         let (vkey, rkey) = if is_qp { ("z", "z") } else { ("u", "u") };
         let got_v: Vec<f64> = flatten(&sol[vkey]);
         let want_v: Vec<f64> = flatten(&reference[rkey]);
         assert_eq!(got_v.len(), want_v.len(), "{name}: length of {vkey}");
         let worst = got_v.iter().zip(&want_v).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        assert!(worst <= 1e-5, "{name} ({formulation:?}): {vkey} differs by {worst:.2e}");
+        assert!(worst <= u_tol, "{name} ({backend}, {formulation:?}): {vkey} differs by {worst:.2e}");
     }
 }
 
@@ -72,10 +80,87 @@ fn tight() -> CommonSettings {
 
 #[test]
 fn clarabel_sparse_meets_every_reference() {
-    check(Backend::Clarabel, Formulation::Sparse, tight());
+    check(Backend::Clarabel, Formulation::Sparse, tight(), 1e-6, 1e-5);
 }
 
 #[test]
 fn clarabel_condensed_meets_every_reference() {
-    check(Backend::Clarabel, Formulation::Condensed, tight());
+    check(Backend::Clarabel, Formulation::Condensed, tight(), 1e-6, 1e-5);
+}
+
+/// The improved Newton method (primal–dual interior point): 1e-6 relative on the cost.
+#[test]
+fn newton_pd_meets_every_reference() {
+    for f in Formulation::ALL {
+        check(Backend::NewtonPd, f, tight(), 1e-6, 1e-5);
+    }
+}
+
+/// The classical (barrier) Newton method: 1e-5 relative on the cost.
+#[test]
+fn newton_meets_every_reference() {
+    for f in Formulation::ALL {
+        check(Backend::Newton, f, tight(), 1e-5, 1e-4);
+    }
+}
+
+fn load(name: &str) -> (Value, Value) {
+    samples()
+        .into_iter()
+        .find(|(n, _, _)| n == name)
+        .map(|(_, d, r)| (d, r))
+        .unwrap_or_else(|| panic!("sample {name}"))
+}
+
+fn solve_cost(name: &str, backend: Backend, settings: CommonSettings) -> (Value, f64, f64) {
+    let (doc, reference) = load(name);
+    let opts = SolveOptions { backend, formulation: Formulation::Condensed, settings };
+    let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let cost = sol["cost"].as_f64().unwrap_or_else(|| panic!("{name}: no cost in {sol}"));
+    let want = reference["cost"].as_f64().unwrap();
+    (sol, cost, want)
+}
+
+/// The smooth case: the condensed aircraft problem has input bounds only, a
+/// box, so `subgradient` runs the accelerated projected gradient and reaches
+/// the reference to 1e-8 in a few hundred iterations.
+#[test]
+fn subgradient_smooth_condensed_reaches_the_reference() {
+    let settings = CommonSettings { tol: 1e-10, ..CommonSettings::default() };
+    for backend in [Backend::Subgradient, Backend::SubgradientPd] {
+        let (sol, cost, want) = solve_cost("aircraft_ts005_input_bounds", backend, settings);
+        assert!(rel(cost, want) <= 1e-8, "{backend}: cost {cost} vs {want}");
+        let it = sol["iterations"].as_u64().unwrap();
+        assert!(it <= 500, "{backend}: {it} iterations");
+        assert!(sol["gap_bound"].as_f64().is_some(), "a box gives a certificate");
+    }
+}
+
+/// The nonsmooth case (rate and state bounds through exact penalties), with
+/// the default budget, condensed formulation: within 1e-3 relative of the
+/// reference, and nearly feasible. Named exception: `subgradient-pd` on
+/// `formats_example` (rate bounds active over five steps) ends at a slightly
+/// infeasible best iterate 1.6e-3 below the optimum with the default budget;
+/// it reaches 1.4e-6 at 50 000 iterations.
+#[test]
+fn subgradient_nonsmooth_condensed_within_1e_3() {
+    let cases = [
+        ("formats_example", Backend::Subgradient),
+        ("oscillating_masses_N15", Backend::Subgradient),
+        ("oscillating_masses_N15", Backend::SubgradientPd),
+        ("soft_double_integrator", Backend::Subgradient),
+        ("soft_double_integrator", Backend::SubgradientPd),
+        ("uav_state_tracking", Backend::Subgradient),
+        ("uav_state_tracking", Backend::SubgradientPd),
+    ];
+    for (name, backend) in cases {
+        let (sol, cost, want) = solve_cost(name, backend, CommonSettings::default());
+        assert!(rel(cost, want) <= 1e-3, "{name} ({backend}): cost {cost} vs {want}");
+        let viol = sol["primal_residual"].as_f64().unwrap();
+        // The exact penalty leaves small violations at a budget-limited
+        // best iterate (largest seen: 7e-3 on the soft double integrator).
+        assert!(viol <= 1e-2, "{name} ({backend}): violation {viol}");
+    }
+    let (_, cost, want) = solve_cost("formats_example", Backend::SubgradientPd, CommonSettings::default());
+    assert!(rel(cost, want) > 1e-3, "the named exception now passes: move it to the list above");
 }

@@ -1,5 +1,17 @@
-//! `mpc-bench bench`: every built backend on the built-in samples, with the
-//! optimality gap against each sample's trusted reference.
+//! `mpc-bench bench` and `mpc-bench regress`: the command-line side of the
+//! comparison harness ([`crate::harness`]).
+//!
+//! `bench` with no arguments runs the quick cross-section (suites `paper`,
+//! `classic`, `random` with n ∈ {4, 8}, `samples`, `scaling` with
+//! N ∈ {10, 20, 40, 80}; every built backend, both formulations, cold and
+//! warm) in about a minute and writes `bench-report/` (`report.md`,
+//! `results.csv`, `results.json`, the SVG plots). `--full` adds sizes
+//! {16, 32, 64}, N = 160, the data sets when `--data` is given, and a 10 s
+//! time limit per solve.
+//!
+//! `regress --baseline FILE` re-runs a baseline written by
+//! `bench --save-baseline FILE` and exits 1 when a status or a gap got
+//! worse (rules in [`crate::harness::regress`]), 0 otherwise.
 //!
 //! Times are medians of repeated solves on a shared machine: compare ratios
 //! measured in one run, not absolute figures across runs.
@@ -7,148 +19,243 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use qp_backends::{Backend, CommonSettings};
-use serde::Serialize;
-use serde_json::Value;
+use mpc_qp::Formulation;
+use qp_backends::Backend;
 
 use crate::error::BenchError;
-use crate::solve::{solve_value, SolveOptions};
+use crate::harness::regress::{self, Baseline, Tolerances};
+use crate::harness::report::{self, Machine, RunInfo, Versions};
+use crate::harness::run::{self, RunConfig};
+use crate::harness::suites::{BuiltinSuite, SuiteSpec};
+use crate::harness::plots;
 
-/// The built-in samples: each problem with its reference, embedded in the binary.
-pub const SAMPLES: &[(&str, &str, &str)] = &[
-    ("aircraft_ts005_input_bounds", include_str!("../data/samples/aircraft_ts005_input_bounds.json"), include_str!("../data/samples/aircraft_ts005_input_bounds.ref.json")),
-    ("formats_example", include_str!("../data/samples/formats_example.json"), include_str!("../data/samples/formats_example.ref.json")),
-    ("infeasible_double_integrator", include_str!("../data/samples/infeasible_double_integrator.json"), include_str!("../data/samples/infeasible_double_integrator.ref.json")),
-    ("oscillating_masses_N15", include_str!("../data/samples/oscillating_masses_N15.json"), include_str!("../data/samples/oscillating_masses_N15.ref.json")),
-    ("qp_small_mixed_n8", include_str!("../data/samples/qp_small_mixed_n8.json"), include_str!("../data/samples/qp_small_mixed_n8.ref.json")),
-    ("qp_tiny", include_str!("../data/samples/qp_tiny.json"), include_str!("../data/samples/qp_tiny.ref.json")),
-    ("soft_double_integrator", include_str!("../data/samples/soft_double_integrator.json"), include_str!("../data/samples/soft_double_integrator.ref.json")),
-    ("uav_state_tracking", include_str!("../data/samples/uav_state_tracking.json"), include_str!("../data/samples/uav_state_tracking.ref.json")),
-];
+pub use crate::harness::suites::SAMPLES;
 
 /// Arguments of `mpc-bench bench`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct BenchArgs {
-    /// Output folder for report.md and results.json.
+    /// A suite: paper, classic, random, samples, scaling, maros-meszaros,
+    /// qp-mpc, or a folder of mpc-problem/1 and qp/1 files (repeatable;
+    /// default: paper, classic, random, samples, scaling).
+    #[arg(long = "suite", value_name = "NAME|PATH")]
+    pub suites: Vec<String>,
+    /// The quick cross-section (the default).
+    #[arg(long, conflicts_with = "full")]
+    pub quick: bool,
+    /// Everything: more sizes and horizons, the data sets when --data is given.
+    #[arg(long)]
+    pub full: bool,
+    /// State dimensions of the random suite (default 4,8; full 4,8,16,32,64).
+    #[arg(long, value_delimiter = ',')]
+    pub sizes: Option<Vec<usize>>,
+    /// Horizons of the scaling suite (default 10,20,40,80; full adds 160).
+    #[arg(long, value_delimiter = ',')]
+    pub horizons: Option<Vec<usize>>,
+    /// The folder holding qp/ and qp-mpc/ (suites maros-meszaros, qp-mpc).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// A backend to run (repeatable; default: every built one).
+    #[arg(long = "backend", value_enum)]
+    pub backends: Vec<Backend>,
+    /// A formulation of the MPC problems (repeatable; default both).
+    #[arg(long = "formulation", value_enum)]
+    pub formulations: Vec<Formulation>,
+    /// Output folder for report.md, results.csv, results.json and the plots.
     #[arg(long, default_value = "bench-report")]
     pub out: PathBuf,
-    /// Repeats per measurement (the median is reported).
+    /// Repeats per measurement (at most; the median is reported).
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
+    /// Time limit per solve in seconds (default: none; 10 with --full).
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Skip the warm-start cases.
+    #[arg(long)]
+    pub no_warm: bool,
+    /// Seed of the random suite.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write a baseline of the statuses and gaps here (for `regress`).
+    #[arg(long)]
+    pub save_baseline: Option<PathBuf>,
+    /// Do not draw the SVG plots.
+    #[arg(long)]
+    pub no_plots: bool,
 }
 
-/// One measurement.
-#[derive(Debug, Clone, Serialize)]
-pub struct Row {
-    /// Problem name.
-    pub problem: String,
-    /// Backend name.
-    pub backend: String,
-    /// Formulation (`-` for a QP file).
-    pub formulation: String,
-    /// Status of the last repeat.
-    pub status: String,
-    /// Reference status.
-    pub ref_status: String,
-    /// Cost (MPC) or objective (QP).
-    pub value: Option<f64>,
-    /// |value − reference| / max(1, |reference|).
-    pub gap: Option<f64>,
-    /// Iterations.
-    pub iterations: usize,
-    /// Median solve seconds.
-    pub solve_time_s: f64,
+/// Arguments of `mpc-bench regress`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RegressArgs {
+    /// The baseline written by `bench --save-baseline`.
+    #[arg(long)]
+    pub baseline: PathBuf,
+    /// Compare only these suites of the baseline (repeatable).
+    #[arg(long = "suite", value_name = "NAME|PATH")]
+    pub suites: Vec<String>,
+    /// The folder holding qp/ and qp-mpc/, when the baseline has those suites.
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// A gap regresses past this factor × the baseline gap ...
+    #[arg(long, default_value_t = 10.0)]
+    pub gap_factor: f64,
+    /// ... and past this absolute floor.
+    #[arg(long, default_value_t = 1e-9)]
+    pub gap_abs: f64,
+    /// Also fail when a median solve time exceeds this factor × the baseline's.
+    #[arg(long)]
+    pub time_factor: Option<f64>,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    if v.is_empty() {
-        f64::NAN
+/// The run configuration of `bench` arguments.
+pub fn config(args: &BenchArgs) -> Result<RunConfig, BenchError> {
+    let suites: Vec<SuiteSpec> = if args.suites.is_empty() {
+        let mut s: Vec<SuiteSpec> = BuiltinSuite::DEFAULT.into_iter().map(SuiteSpec::Builtin).collect();
+        if args.full && args.data.is_some() {
+            s.push(SuiteSpec::Builtin(BuiltinSuite::MarosMeszaros));
+            s.push(SuiteSpec::Builtin(BuiltinSuite::QpMpc));
+        }
+        s
     } else {
-        v[v.len() / 2]
+        args.suites.iter().map(|s| SuiteSpec::parse(s)).collect()
+    };
+    let mut c = RunConfig::quick(suites);
+    c.suite_options.full = args.full;
+    c.suite_options.data = args.data.clone();
+    c.suite_options.seed = args.seed;
+    if args.full {
+        c.suite_options.sizes = vec![4, 8, 16, 32, 64];
+        c.suite_options.horizons = vec![10, 20, 40, 80, 160];
+        c.time_limit = Some(10.0);
     }
-}
-
-/// Runs the samples and writes the report.
-pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
-    let mut rows = Vec::new();
-    for &(name, text, ref_text) in SAMPLES {
-        let doc: Value = serde_json::from_str(text).map_err(|e| BenchError::Input(format!("{name}: {e}")))?;
-        let reference: Value = serde_json::from_str(ref_text).map_err(|e| BenchError::Input(format!("{name}: {e}")))?;
-        let is_qp = doc["format"] == "qp/1";
-        let ref_value = reference
-            .get(if is_qp { "objective" } else { "cost" })
-            .and_then(Value::as_f64);
-        let ref_status = reference["status"].as_str().unwrap_or("?").to_string();
-        let forms: &[mpc_qp::Formulation] = if is_qp {
-            &[mpc_qp::Formulation::Sparse]
-        } else {
-            &[mpc_qp::Formulation::Sparse, mpc_qp::Formulation::Condensed]
-        };
-        for backend in Backend::built() {
-            for &formulation in forms {
-                let opts = SolveOptions {
-                    backend,
-                    formulation,
-                    settings: CommonSettings::default(),
-                };
-                let mut times = Vec::new();
-                let mut last = Value::Null;
-                for _ in 0..args.repeats.max(1) {
-                    last = solve_value(&doc, &opts)?;
-                    times.push(last["solve_time_s"].as_f64().unwrap_or(f64::NAN));
-                }
-                let value = last.get(if is_qp { "objective" } else { "cost" }).and_then(Value::as_f64);
-                let gap = match (value, ref_value) {
-                    (Some(v), Some(r)) => Some((v - r).abs() / r.abs().max(1.0)),
-                    _ => None,
-                };
-                rows.push(Row {
-                    problem: name.to_string(),
-                    backend: backend.name().to_string(),
-                    formulation: if is_qp { "-".into() } else { format!("{formulation:?}").to_lowercase() },
-                    status: last["status"].as_str().unwrap_or("?").to_string(),
-                    ref_status: ref_status.clone(),
-                    value,
-                    gap,
-                    iterations: last["iterations"].as_u64().unwrap_or(0) as usize,
-                    solve_time_s: median(times),
-                });
+    if let Some(s) = &args.sizes {
+        c.suite_options.sizes = s.clone();
+    }
+    if let Some(h) = &args.horizons {
+        if h.contains(&0) {
+            return Err(BenchError::Input("--horizons: every horizon must be at least 1".into()));
+        }
+        c.suite_options.horizons = h.clone();
+    }
+    if args.time_limit.is_some() {
+        c.time_limit = args.time_limit;
+    }
+    if !args.backends.is_empty() {
+        for b in &args.backends {
+            if !b.is_built() {
+                return Err(BenchError::Input(format!(
+                    "--backend {b}: not built into this binary (built: {})",
+                    Backend::built().iter().map(|b| b.name()).collect::<Vec<_>>().join(", ")
+                )));
             }
         }
+        c.backends = args.backends.clone();
+        c.backends.sort();
+        c.backends.dedup();
     }
+    if !args.formulations.is_empty() {
+        c.formulations = args.formulations.clone();
+        c.formulations.sort();
+        c.formulations.dedup();
+    }
+    c.repeats = args.repeats;
+    c.warm = !args.no_warm;
+    Ok(c)
+}
+
+/// Runs `bench`: the suites, the report, the plots, the baseline.
+pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
+    let mut config = config(args)?;
+    config.progress = true;
+    let results = run::run(&config)?;
+    let machine = Machine::detect();
+    let versions = Versions::detect();
+    let info = RunInfo {
+        mode: if args.full { "full".into() } else { "quick".into() },
+        repeats: config.repeats,
+        time_limit_s: config.time_limit,
+    };
     std::fs::create_dir_all(&args.out).map_err(|source| BenchError::Io {
         path: args.out.display().to_string(),
         source,
     })?;
-    let mut md = String::from("# mpc-bench report\n\nTimes are medians of repeated solves on a shared machine.\n\n");
-    md.push_str("| problem | backend | formulation | status | reference | gap | iterations | solve time (s) |\n");
-    md.push_str("| --- | --- | --- | --- | --- | ---: | ---: | ---: |\n");
-    for r in &rows {
-        md.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {:.3e} |\n",
-            r.problem,
-            r.backend,
-            r.formulation,
-            r.status,
-            r.ref_status,
-            r.gap.map_or("-".into(), |g| format!("{g:.1e}")),
-            r.iterations,
-            r.solve_time_s
-        ));
-    }
-    let write = |file: &str, text: String| {
-        let path = args.out.join(file);
-        std::fs::write(&path, text).map_err(|source| BenchError::Io {
-            path: path.display().to_string(),
-            source,
-        })
+    let md = report::markdown(&results, &info, &machine, &versions);
+    report::write(&args.out, "report.md", &md)?;
+    report::write(&args.out, "results.csv", &report::csv(&results, &machine, &versions))?;
+    let json = report::json(&results, &info, &machine, &versions);
+    let text = serde_json::to_string_pretty(&json).map_err(|e| BenchError::Input(e.to_string()))?;
+    report::write(&args.out, "results.json", &text)?;
+    let plots = if args.no_plots {
+        Vec::new()
+    } else {
+        plots::write_all(&results, &args.out)?
     };
-    write("report.md", md.clone())?;
-    write(
-        "results.json",
-        serde_json::to_string_pretty(&rows).map_err(|e| BenchError::Input(e.to_string()))?,
-    )?;
-    print!("{md}");
+    if let Some(path) = &args.save_baseline {
+        Baseline::from_results(&config, &results).write(path)?;
+    }
+    println!(
+        "mpc-bench: {} measurements in {:.1} s on {} ({} cores)\n",
+        results.measurements.len(),
+        results.wall_time_s,
+        machine.cpu,
+        machine.cores
+    );
+    print!("{}", report::summary_table(&report::summarize(&results)));
+    println!(
+        "\nwrote {}/report.md, results.csv, results.json{}",
+        args.out.display(),
+        plots.iter().map(|p| format!(", {p}")).collect::<String>()
+    );
+    if let Some(path) = &args.save_baseline {
+        println!("wrote the baseline {}", path.display());
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `regress`: exit 1 when anything regressed, each regression printed with its case.
+pub fn run_regress(args: &RegressArgs) -> Result<ExitCode, BenchError> {
+    for (what, v) in [("--gap-factor", args.gap_factor), ("--gap-abs", args.gap_abs)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(BenchError::Input(format!("{what}: must be a nonnegative number, got {v}")));
+        }
+    }
+    if let Some(f) = args.time_factor {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(BenchError::Input(format!("--time-factor: must be positive, got {f}")));
+        }
+    }
+    let baseline = Baseline::read(&args.baseline)?;
+    let suites: Vec<SuiteSpec> = args.suites.iter().map(|s| SuiteSpec::parse(s)).collect();
+    let tol = Tolerances {
+        gap_factor: args.gap_factor,
+        gap_abs: args.gap_abs,
+        time_factor: args.time_factor,
+    };
+    let (results, rep) = regress::regress(
+        &baseline,
+        (!suites.is_empty()).then_some(suites.as_slice()),
+        args.data.clone(),
+        &tol,
+        true,
+    )?;
+    for r in &rep.regressions {
+        println!("{r}");
+    }
+    for s in &rep.skipped {
+        println!("skipped {s}");
+    }
+    for n in &rep.new_cases {
+        println!("new case (not in the baseline) {n}");
+    }
+    println!(
+        "regress: {} cases checked against {} in {:.1} s, {} regression(s)",
+        rep.checked,
+        args.baseline.display(),
+        results.wall_time_s,
+        rep.regressions.len()
+    );
+    Ok(if rep.regressions.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

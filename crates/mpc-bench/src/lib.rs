@@ -14,7 +14,10 @@ pub mod bench;
 pub mod error;
 pub mod mpc_solve;
 pub mod predict;
+pub mod scenario;
+pub mod simulate;
 pub mod solve;
+pub mod stability;
 
 pub use error::BenchError;
 pub use solve::{solve_text, solve_value, SolveOptions};

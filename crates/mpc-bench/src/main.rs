@@ -42,6 +42,14 @@ enum Command {
     },
     /// Run the benchmark suites and write a report.
     Bench(mpc_bench::bench::BenchArgs),
+    /// Fit the data-driven predictor (§6.1) to simulated data of a problem's model and validate it.
+    Predict(mpc_bench::predict::PredictArgs),
+    /// Stability analysis (§4) of a problem's model: DARE, LQR gain, Lyapunov, LMI.
+    Stability(mpc_bench::stability::StabilityArgs),
+    /// Closed-loop simulation of the receding-horizon controller on a problem file.
+    Simulate(mpc_bench::simulate::SimulateArgs),
+    /// The paper's §6 scenarios (uav-tracking, aircraft) with every built backend.
+    Scenario(mpc_bench::scenario::ScenarioArgs),
 }
 
 fn read(path: &PathBuf) -> Result<String, BenchError> {
@@ -106,6 +114,15 @@ fn run(cli: Cli) -> Result<ExitCode, BenchError> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => mpc_bench::bench::run(&args),
+        Command::Simulate(args) => mpc_bench::simulate::run(&args),
+        Command::Scenario(args) => mpc_bench::scenario::run(&args),
+        Command::Predict(args) => mpc_bench::predict::run_predict(&args).map(|_| ExitCode::SUCCESS),
+        Command::Stability(args) => {
+            let doc = mpc_bench::stability::run(&args)?;
+            let pretty = serde_json::to_string_pretty(&doc).map_err(|e| BenchError::Input(e.to_string()))?;
+            write_out(args.output.as_ref(), &pretty)?;
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -122,3 +122,29 @@ fn osqp_without_the_feature_says_how_to_enable_it() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--features osqp"), "{}", stderr(&o));
 }
+
+#[test]
+fn stability_prints_the_report() {
+    let o = run(&["stability", sample("uav_state_tracking.json").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["format"], "mpc-stability/1");
+    assert_eq!(doc["stable"], true);
+    let rho = doc["spectral_radius"].as_f64().unwrap();
+    assert!(rho > 0.0 && rho < 1.0, "{rho}");
+    assert_eq!(doc["dare_P"].as_array().unwrap().len(), 3);
+    assert_eq!(doc["lqr_gain"].as_array().unwrap().len(), 1);
+    assert!(doc["lyapunov_min_eigenvalue"].as_f64().unwrap() > 0.0);
+    assert!(doc["lmi_max_eigenvalue"].as_f64().unwrap() <= 0.0);
+    assert!(doc["mpc_gain_matches_lqr"].as_f64().is_some());
+    // A destabilizing user gain: the loop is unstable and the Lyapunov certificate fails.
+    let gain = tmp_file("gain", r#"{"gain": [[100, 0, 0]]}"#);
+    let o = run(&["stability", sample("uav_state_tracking.json").to_str().unwrap(), "--gain", gain.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["stable"], false);
+    let bad = tmp_file("gain_bad", r#"[[1, 2]]"#);
+    let o = run(&["stability", sample("uav_state_tracking.json").to_str().unwrap(), "--gain", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "a 1×2 gain for n = 3 is an error");
+    assert!(stderr(&o).contains("gain"), "{}", stderr(&o));
+}

@@ -48,7 +48,7 @@ impl CommonSettings {
             });
         }
         if let Some(t) = self.time_limit {
-            if !(t > 0.0) || t.is_nan() {
+            if t.is_nan() || t <= 0.0 {
                 return Err(SolverError::InvalidSettings {
                     what: "time_limit",
                     reason: format!("must be positive seconds, got {t}"),

@@ -308,7 +308,8 @@ impl QpSolver for ClarabelBackend {
                         && u[i].is_finite() == (self.up_row[i] != NONE)
                 }
             };
-            if !same && !(l[i] > u[i]) {
+            // Inverted bounds are left for `set_bounds` to report.
+            if !same && l[i] <= u[i] {
                 return Err(SolverError::Unsupported {
                     backend: "clarabel",
                     operation: "an update that changes which bounds are finite or which rows are equalities",

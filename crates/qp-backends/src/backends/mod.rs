@@ -6,14 +6,18 @@ use crate::qp::Qp;
 use crate::settings::CommonSettings;
 
 pub mod clarabel;
+pub mod newton;
+#[cfg(feature = "osqp")]
+pub mod osqp;
+pub mod subgradient;
 
 /// Whether a backend's implementation exists in this build.
 pub(crate) fn is_implemented(backend: Backend) -> bool {
     match backend {
         Backend::Clarabel => true,
         Backend::Osqp => cfg!(feature = "osqp"),
-        Backend::Subgradient | Backend::SubgradientPd => false,
-        Backend::Newton | Backend::NewtonPd => false,
+        Backend::Subgradient | Backend::SubgradientPd => true,
+        Backend::Newton | Backend::NewtonPd => true,
     }
 }
 
@@ -31,13 +35,46 @@ pub(crate) fn setup(
                 ..Default::default()
             },
         )?)),
+        #[cfg(feature = "osqp")]
+        Backend::Osqp => Ok(Box::new(osqp::OsqpBackend::setup(
+            qp,
+            osqp::OsqpSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
+        #[cfg(not(feature = "osqp"))]
         Backend::Osqp => Err(SolverError::NotBuilt {
             backend: "osqp",
             hint: "build with `--features osqp` (needs a CMake binary on PATH)",
         }),
-        other => Err(SolverError::NotBuilt {
-            backend: other.name(),
-            hint: "this backend is not implemented in this version",
-        }),
+        Backend::Newton => Ok(Box::new(newton::NewtonBackend::setup(
+            qp,
+            newton::NewtonSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
+        Backend::NewtonPd => Ok(Box::new(newton::NewtonPdBackend::setup(
+            qp,
+            newton::NewtonPdSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
+        Backend::Subgradient => Ok(Box::new(subgradient::SubgradientBackend::setup(
+            qp,
+            subgradient::SubgradientSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
+        Backend::SubgradientPd => Ok(Box::new(subgradient::SubgradientPdBackend::setup(
+            qp,
+            subgradient::SubgradientSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
     }
 }

@@ -1,0 +1,215 @@
+//! The numbers the harness reports, as pure functions tested against hand
+//! computations: order statistics of repeated timings, the optimality gap,
+//! the shifted geometric mean, the growth exponent of time against the
+//! horizon, and the Dolan–Moré performance profile.
+
+use serde::Serialize;
+
+/// The shift of [`shifted_geometric_mean`] used in the report, in seconds
+/// (10 ms, the shift qpbenchmark applies to runtimes).
+pub const TIME_SHIFT_S: f64 = 0.01;
+
+/// Relative optimality gap accepted as a success (see [`success`]).
+pub const SUCCESS_GAP: f64 = 1e-3;
+
+/// Constraint violation accepted as a success for a budget-limited outcome
+/// (see [`success`]).
+pub const SUCCESS_VIOLATION: f64 = 1e-6;
+
+/// Median, extremes and (with at least 20 samples) the 95th percentile of
+/// repeated timings, in seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TimeStats {
+    /// The median (mean of the two middle samples for an even count).
+    pub median: f64,
+    /// The smallest sample.
+    pub min: f64,
+    /// The largest sample.
+    pub max: f64,
+    /// The 95th percentile (nearest rank), `None` below 20 samples.
+    pub p95: Option<f64>,
+    /// Number of samples.
+    pub samples: usize,
+}
+
+impl TimeStats {
+    /// Statistics of `samples`; `None` when there are none or one is not finite.
+    pub fn of(samples: &[f64]) -> Option<TimeStats> {
+        if samples.is_empty() || samples.iter().any(|t| !t.is_finite()) {
+            return None;
+        }
+        let mut v = samples.to_vec();
+        v.sort_by(f64::total_cmp);
+        let k = v.len();
+        let median = if k % 2 == 1 {
+            v[k / 2]
+        } else {
+            0.5 * (v[k / 2 - 1] + v[k / 2])
+        };
+        let p95 = (k >= 20).then(|| {
+            // Nearest rank: the smallest sample with at least 95 % at or below it.
+            let rank = ((0.95 * k as f64).ceil() as usize).clamp(1, k);
+            v[rank - 1]
+        });
+        Some(TimeStats {
+            median,
+            min: v[0],
+            max: v[k - 1],
+            p95,
+            samples: k,
+        })
+    }
+}
+
+/// The optimality gap of `value` against `reference`:
+/// |value − reference| / max(1, |reference|) (relative for large values,
+/// absolute below 1); `None` when either is missing or not finite.
+pub fn gap(value: Option<f64>, reference: Option<f64>) -> Option<f64> {
+    match (value, reference) {
+        (Some(v), Some(r)) if v.is_finite() && r.is_finite() => Some((v - r).abs() / r.abs().max(1.0)),
+        _ => None,
+    }
+}
+
+/// The success rule of the summary.
+///
+/// * When the reference is infeasible (`reference_has_solution == false`),
+///   success is reporting the same status (`same_status`).
+/// * `solved` / `solved_inaccurate`: success when the gap, if a reference
+///   value exists, is at most [`SUCCESS_GAP`].
+/// * `max_iterations` / `time_limit` (the fixed-budget subgradient methods
+///   end there by design): success when the returned iterate has a gap of at
+///   most [`SUCCESS_GAP`] **and** a constraint violation of at most
+///   [`SUCCESS_VIOLATION`].
+/// * Anything else fails.
+pub fn success(
+    status: qp_backends::Status,
+    same_status: bool,
+    reference_has_solution: bool,
+    gap: Option<f64>,
+    violation: Option<f64>,
+) -> bool {
+    use qp_backends::Status::*;
+    if !reference_has_solution {
+        return same_status;
+    }
+    let gap_ok = gap.is_none_or(|g| g <= SUCCESS_GAP);
+    match status {
+        Solved | SolvedInaccurate => gap_ok,
+        MaxIterations | TimeLimit => {
+            gap.is_some_and(|g| g <= SUCCESS_GAP) && violation.is_some_and(|v| v <= SUCCESS_VIOLATION)
+        }
+        PrimalInfeasible | DualInfeasible | NumericalError => false,
+    }
+}
+
+/// The shifted geometric mean exp(mean(ln(tᵢ + s))) − s of positive values
+/// (Mittelmann's and qpbenchmark's summary of runtimes); `None` for an
+/// empty list, a non-finite or negative value, or a non-positive shift.
+pub fn shifted_geometric_mean(values: &[f64], shift: f64) -> Option<f64> {
+    if values.is_empty() || !(shift > 0.0) || values.iter().any(|v| !v.is_finite() || *v < 0.0) {
+        return None;
+    }
+    let mean_log = values.iter().map(|v| (v + shift).ln()).sum::<f64>() / values.len() as f64;
+    Some(mean_log.exp() - shift)
+}
+
+/// A power law t ≈ c·N^p fitted by least squares on (ln N, ln t).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PowerFit {
+    /// The exponent p (slope on the log–log scale).
+    pub exponent: f64,
+    /// The factor c.
+    pub factor: f64,
+    /// Coefficient of determination of the log–log fit (1 for points on a line).
+    pub r_squared: f64,
+    /// Number of points.
+    pub points: usize,
+}
+
+/// Fits t ≈ c·N^p to the points (N, t) by least squares on ln t against
+/// ln N; `None` with fewer than two points, a non-positive or non-finite
+/// coordinate, or all N equal.
+pub fn fit_power_law(points: &[(f64, f64)]) -> Option<PowerFit> {
+    if points.len() < 2 || points.iter().any(|&(x, y)| !(x > 0.0 && y > 0.0 && x.is_finite() && y.is_finite())) {
+        return None;
+    }
+    let k = points.len() as f64;
+    let lx: Vec<f64> = points.iter().map(|p| p.0.ln()).collect();
+    let ly: Vec<f64> = points.iter().map(|p| p.1.ln()).collect();
+    let mx = lx.iter().sum::<f64>() / k;
+    let my = ly.iter().sum::<f64>() / k;
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let syy: f64 = ly.iter().map(|y| (y - my) * (y - my)).sum();
+    let slope = sxy / sxx;
+    let intercept = my - slope * mx;
+    let r_squared = if syy > 0.0 { (sxy * sxy) / (sxx * syy) } else { 1.0 };
+    Some(PowerFit {
+        exponent: slope,
+        factor: intercept.exp(),
+        r_squared,
+        points: points.len(),
+    })
+}
+
+/// Performance ratios r_{p,s} = t_{p,s} / min_s t_{p,s} of a table of times
+/// (`times[p][s]`, instance p, solver s; `None` for a failure, whose ratio
+/// is +∞, as is every ratio of an instance no solver solved).
+pub fn performance_ratios(times: &[Vec<Option<f64>>]) -> Vec<Vec<f64>> {
+    times
+        .iter()
+        .map(|row| {
+            let best = row
+                .iter()
+                .flatten()
+                .copied()
+                .filter(|t| t.is_finite() && *t >= 0.0)
+                .fold(f64::INFINITY, f64::min);
+            row.iter()
+                .map(|t| match t {
+                    Some(t) if t.is_finite() && best.is_finite() => {
+                        if best > 0.0 {
+                            t / best
+                        } else if *t == 0.0 {
+                            1.0
+                        } else {
+                            f64::INFINITY
+                        }
+                    }
+                    _ => f64::INFINITY,
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The Dolan–Moré performance profile: for each solver s and each τ in
+/// `taus`, the fraction of instances with r_{p,s} ≤ τ (`profile[s][j]` at
+/// `taus[j]`). Every instance counts in the denominator, solved by someone
+/// or not. `solvers` is the number of columns of `times`.
+pub fn performance_profile(times: &[Vec<Option<f64>>], solvers: usize, taus: &[f64]) -> Vec<Vec<f64>> {
+    let ratios = performance_ratios(times);
+    let np = ratios.len().max(1) as f64;
+    (0..solvers)
+        .map(|s| {
+            taus.iter()
+                .map(|&tau| ratios.iter().filter(|row| row.get(s).is_some_and(|r| *r <= tau)).count() as f64 / np)
+                .collect()
+        })
+        .collect()
+}
+
+/// The largest finite performance ratio (1 when there is none): where a
+/// profile stops changing.
+pub fn max_finite_ratio(times: &[Vec<Option<f64>>]) -> f64 {
+    performance_ratios(times)
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|r| r.is_finite())
+        .fold(1.0, f64::max)
+}

@@ -1,0 +1,662 @@
+//! Running the cases: every (problem, backend, formulation, cold/warm) of
+//! the selected suites, measured by the harness itself.
+//!
+//! * **Cold**: `repeats` times, a fresh backend setup (timed) then a solve
+//!   (timed); the statistics are over the repeats, the solution is the
+//!   last one's (every backend is deterministic given its settings).
+//!   Repeats stop early once a case has spent [`RunConfig::case_budget_s`]
+//!   in solves (at least one solve is always made).
+//! * **Warm** (MPC problems, backends whose capabilities include
+//!   `warm_start`): x₀ is perturbed by δᵢ = 0.01·(|x₀ᵢ| + 0.1)·(−1)ⁱ, the
+//!   QP updated in place (q, l, u pushed to the backend set up by the cold
+//!   case), and the solve warm-started from the cold solution (z, y), the
+//!   same start before each repeat.
+//! * **Value**: the MPC cost J of formats.md, `problem.cost(u)` with u read
+//!   from the returned z (states rolled out exactly), or the QP objective
+//!   ½zᵀPz + qᵀz + c. A budget-limited solve (`max_iterations`,
+//!   `time_limit`) is evaluated at its returned iterate when that is finite.
+//! * **Residuals**: recomputed from the returned (z, y) on the QP
+//!   ([`qp_backends::Qp::residuals`]); **violation**: for MPC the largest
+//!   violation of the problem's hard bounds (input, rate, state, output) by
+//!   u and its rolled-out states, for a QP the primal residual.
+//! * **Reference**: the problem's own (`.ref.json`, manifest) for cold
+//!   solves, else (and always for the perturbed warm problem) a Clarabel
+//!   solve at tolerance 1e-10 of the sparse formulation, labeled
+//!   `clarabel-1e-10`.
+
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mpc_qp::{Formulation, MpcFormulation, MpcProblem, MpcQp};
+use nalgebra::DVector;
+use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, Status};
+use serde::Serialize;
+
+use super::metrics::{self, TimeStats};
+use super::suites::{self, BenchProblem, ProblemData, RefSource, Reference, SuiteOptions, SuiteSpec};
+use crate::error::BenchError;
+
+/// Tolerance of the reference solves.
+pub const REFERENCE_TOL: f64 = 1e-10;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// The suites.
+    pub suites: Vec<SuiteSpec>,
+    /// Sizes, horizons, data folder, quick or full.
+    pub suite_options: SuiteOptions,
+    /// The backends (default: every built one).
+    pub backends: Vec<Backend>,
+    /// The formulations of MPC problems.
+    pub formulations: Vec<Formulation>,
+    /// Repeats per measurement (at most).
+    pub repeats: usize,
+    /// Solve seconds after which a case stops repeating.
+    pub case_budget_s: f64,
+    /// Per-solve time limit (`None`: none; cases run with one are left out of baselines).
+    pub time_limit: Option<f64>,
+    /// Run the warm-start cases.
+    pub warm: bool,
+    /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
+    pub progress: bool,
+}
+
+impl RunConfig {
+    /// The default quick run over `suites`: every built backend, both formulations, 5 repeats.
+    pub fn quick(suites: Vec<SuiteSpec>) -> Self {
+        Self {
+            suites,
+            suite_options: SuiteOptions {
+                sizes: vec![4, 8],
+                horizons: vec![10, 20, 40, 80],
+                data: None,
+                full: false,
+                seed: 1,
+            },
+            backends: Backend::built(),
+            formulations: Formulation::ALL.to_vec(),
+            repeats: 5,
+            case_budget_s: 0.3,
+            time_limit: None,
+            warm: true,
+            progress: false,
+        }
+    }
+}
+
+/// One measurement: one (problem, backend, formulation, cold/warm).
+#[derive(Debug, Clone, Serialize)]
+pub struct Measurement {
+    /// `suite/problem/backend/formulation/cold|warm`.
+    pub key: String,
+    /// Suite name.
+    pub suite: String,
+    /// Problem name.
+    pub problem: String,
+    /// Backend name.
+    pub backend: Backend,
+    /// `sparse`, `condensed`, or `qp` for a QP file.
+    pub formulation: String,
+    /// Warm-started re-solve after a perturbation of x₀.
+    pub warm: bool,
+    /// QP variables.
+    pub n_variables: usize,
+    /// QP constraint rows.
+    pub n_constraints: usize,
+    /// Horizon (MPC problems).
+    pub horizon: Option<usize>,
+    /// The family of the scaling suite.
+    pub family: Option<String>,
+    /// Status of the (last) solve.
+    pub status: Status,
+    /// Cost J (MPC) or objective (QP) at the returned point.
+    pub value: Option<f64>,
+    /// Reference status.
+    pub ref_status: Option<Status>,
+    /// Reference value.
+    pub ref_value: Option<f64>,
+    /// Where the reference comes from.
+    pub ref_source: &'static str,
+    /// |value − ref| / max(1, |ref|).
+    pub gap: Option<f64>,
+    /// The backend's own certificate on the gap, when it gives one.
+    pub gap_bound: Option<f64>,
+    /// Our primal residual ‖violation of l ≤ Az ≤ u‖∞.
+    pub primal_residual: Option<f64>,
+    /// Our dual residual ‖Pz + q + Aᵀy‖∞ (plus sign violations).
+    pub dual_residual: Option<f64>,
+    /// Violation of the problem's hard constraints (see the module docs).
+    pub violation: Option<f64>,
+    /// Iterations of the (last) solve.
+    pub iterations: usize,
+    /// Setup seconds over the repeats (`None` for warm re-solves, which do no setup).
+    pub setup_time: Option<TimeStats>,
+    /// Solve seconds over the repeats.
+    pub solve_time: Option<TimeStats>,
+    /// Whether a per-solve time limit was set.
+    pub time_limited: bool,
+    /// The summary's success rule ([`metrics::success`]).
+    pub success: bool,
+    /// A setup or solve error, reported as `numerical_error`.
+    pub error: Option<String>,
+}
+
+/// Everything a run produced.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunResults {
+    /// The suites run, as written on the command line.
+    pub suites: Vec<String>,
+    /// The measurements, in run order.
+    pub measurements: Vec<Measurement>,
+    /// Wall-clock seconds of the run.
+    pub wall_time_s: f64,
+}
+
+fn numerical(summary_err: String) -> SolveSummary {
+    let _ = summary_err;
+    SolveSummary {
+        status: Status::NumericalError,
+        objective: f64::NAN,
+        iterations: 0,
+        setup_time_s: 0.0,
+        solve_time_s: 0.0,
+        primal_residual: f64::NAN,
+        dual_residual: f64::NAN,
+        gap_bound: None,
+    }
+}
+
+/// Whether the returned point is evaluated: a solution, or a finite
+/// iterate of a budget-limited solve.
+fn evaluable(status: Status, z: &[f64]) -> bool {
+    status.has_solution() || (matches!(status, Status::MaxIterations | Status::TimeLimit) && z.iter().all(|v| v.is_finite()))
+}
+
+/// Largest violation of the hard bounds of `pb` by inputs `u` and their rolled-out states.
+pub fn mpc_violation(pb: &MpcProblem, u: &[DVector<f64>]) -> f64 {
+    let x = pb.rollout(u);
+    let c = &pb.constraints;
+    let mut viol: f64 = 0.0;
+    let mut check = |v: &DVector<f64>, lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>| {
+        for i in 0..v.len() {
+            if let Some(lo) = lo {
+                viol = viol.max(lo[i] - v[i]);
+            }
+            if let Some(hi) = hi {
+                viol = viol.max(v[i] - hi[i]);
+            }
+        }
+    };
+    for (k, uk) in u.iter().enumerate() {
+        check(uk, &c.u_min, &c.u_max);
+        let prev = if k == 0 { pb.u_prev.clone() } else { u[k - 1].clone() };
+        check(&(uk - prev), &c.du_min, &c.du_max);
+    }
+    let nh = u.len();
+    for k in 1..=nh {
+        if c.soft_x.is_none() {
+            check(&x[k], &c.x_min, &c.x_max);
+        }
+        if c.soft_y.is_none() && (c.y_min.is_some() || c.y_max.is_some()) && pb.model.c.is_some() {
+            let y = if k < nh { pb.output(&x[k], Some(&u[k])) } else { pb.output(&x[k], None) };
+            check(&y, &c.y_min, &c.y_max);
+        }
+    }
+    viol.max(0.0)
+}
+
+/// The perturbed x₀ of the warm cases.
+pub fn perturbed_x0(x0: &DVector<f64>) -> DVector<f64> {
+    DVector::from_iterator(
+        x0.len(),
+        x0.iter().enumerate().map(|(i, v)| {
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            v + sign * 0.01 * (v.abs() + 0.1)
+        }),
+    )
+}
+
+/// A Clarabel solve at [`REFERENCE_TOL`] of a problem (MPC: the sparse formulation).
+pub fn clarabel_reference(data: &ProblemData) -> Reference {
+    let settings = CommonSettings {
+        tol: REFERENCE_TOL,
+        max_iter: Some(500),
+        ..CommonSettings::default()
+    };
+    let none = Reference {
+        status: Status::NumericalError,
+        value: None,
+        source: RefSource::None,
+    };
+    let (qp, formulated) = match data {
+        ProblemData::Qp(qp) => ((**qp).clone(), None),
+        ProblemData::Mpc(pb) => match MpcQp::build(pb, Formulation::Sparse) {
+            Ok(f) => (f.qp().clone(), Some(f)),
+            Err(_) => return none,
+        },
+    };
+    let Ok(mut solver) = Backend::Clarabel.setup(&qp, &settings) else {
+        return none;
+    };
+    let Ok(summary) = solver.solve() else {
+        return none;
+    };
+    let status = summary.status;
+    if matches!(status, Status::PrimalInfeasible | Status::DualInfeasible) {
+        return Reference {
+            status,
+            value: None,
+            source: RefSource::Clarabel,
+        };
+    }
+    if !status.has_solution() {
+        return Reference { status, ..none };
+    }
+    let z = solver.solution().z;
+    let value = match (data, formulated) {
+        (ProblemData::Mpc(pb), Some(f)) => f.inputs(z).ok().map(|u| pb.cost(&u)),
+        _ => Some(qp.objective(z)),
+    };
+    Reference {
+        status,
+        value: value.filter(|v| v.is_finite()),
+        source: RefSource::Clarabel,
+    }
+}
+
+/// What the harness holds for one problem during its cases.
+struct Prepared {
+    problem: BenchProblem,
+    cold_ref: Reference,
+    /// The perturbed problem and its reference (MPC only).
+    warm: Option<(MpcProblem, Reference)>,
+}
+
+fn prepare(problem: BenchProblem, warm: bool) -> Prepared {
+    let cold_ref = problem.reference.unwrap_or_else(|| clarabel_reference(&problem.data));
+    let warm = match (&problem.data, warm) {
+        (ProblemData::Mpc(pb), true) => {
+            let mut p2 = (**pb).clone();
+            p2.x0 = perturbed_x0(&pb.x0);
+            let r = clarabel_reference(&ProblemData::Mpc(Box::new(p2.clone())));
+            Some((p2, r))
+        }
+        _ => None,
+    };
+    Prepared { problem, cold_ref, warm }
+}
+
+/// Loads every suite of the configuration.
+pub fn load_problems(config: &RunConfig) -> Result<Vec<BenchProblem>, BenchError> {
+    let mut all = Vec::new();
+    for spec in &config.suites {
+        all.extend(suites::load(spec, &config.suite_options)?);
+    }
+    Ok(all)
+}
+
+/// Runs every case of the configuration.
+pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
+    let start = Instant::now();
+    if config.repeats == 0 {
+        return Err(BenchError::Input("--repeats: must be at least 1".into()));
+    }
+    let settings = CommonSettings {
+        time_limit: config.time_limit,
+        ..CommonSettings::default()
+    };
+    settings.validate().map_err(|e| BenchError::Input(e.to_string()))?;
+    let problems = load_problems(config)?;
+    let total: u64 = problems
+        .iter()
+        .map(|p| match p.data {
+            ProblemData::Mpc(_) => config.formulations.len() as u64,
+            ProblemData::Qp(_) => 1,
+        })
+        .sum::<u64>()
+        * config.backends.len() as u64;
+    let bar = if config.progress {
+        ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr())
+    } else {
+        ProgressBar::hidden()
+    };
+    if let Ok(style) = ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}") {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    let mut out = Vec::new();
+    for problem in problems {
+        let prepared = prepare(problem, config.warm);
+        let forms: Vec<Option<Formulation>> = match prepared.problem.data {
+            ProblemData::Mpc(_) => config.formulations.iter().copied().map(Some).collect(),
+            ProblemData::Qp(_) => vec![None],
+        };
+        for form in forms {
+            for &backend in &config.backends {
+                bar.set_message(format!(
+                    "{}/{}/{}/{}",
+                    prepared.problem.suite,
+                    prepared.problem.name,
+                    backend,
+                    form.map_or("qp", |f| f.name())
+                ));
+                run_case(config, &settings, &prepared, backend, form, &mut out);
+                bar.inc(1);
+            }
+        }
+    }
+    bar.finish_and_clear();
+    Ok(RunResults {
+        suites: config.suites.iter().map(SuiteSpec::arg).collect(),
+        measurements: out,
+        wall_time_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The outcome of the timed solves of one case.
+struct Solved {
+    summary: SolveSummary,
+    setup: Vec<f64>,
+    solve: Vec<f64>,
+    error: Option<String>,
+}
+
+fn cold_solves(
+    qp: &Qp,
+    backend: Backend,
+    settings: &CommonSettings,
+    repeats: usize,
+    budget: f64,
+) -> (Solved, Option<Box<dyn QpSolver>>) {
+    let mut setup = Vec::new();
+    let mut solve = Vec::new();
+    let mut last = None;
+    let mut summary = numerical(String::new());
+    let mut error = None;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        let s = backend.setup(qp, settings);
+        let ts = t.elapsed().as_secs_f64();
+        let mut solver = match s {
+            Ok(s) => s,
+            Err(e) => {
+                error = Some(format!("setup: {e}"));
+                last = None;
+                break;
+            }
+        };
+        setup.push(ts);
+        let t = Instant::now();
+        let r = solver.solve();
+        let tv = t.elapsed().as_secs_f64();
+        match r {
+            Ok(s) => {
+                summary = s;
+                solve.push(tv);
+                last = Some(solver);
+            }
+            Err(e) => {
+                error = Some(format!("solve: {e}"));
+                summary = numerical(e.to_string());
+                last = None;
+                break;
+            }
+        }
+        if solve.iter().sum::<f64>() > budget {
+            break;
+        }
+    }
+    (
+        Solved {
+            summary,
+            setup,
+            solve,
+            error,
+        },
+        last,
+    )
+}
+
+fn warm_solves(solver: &mut dyn QpSolver, z0: &[f64], y0: &[f64], repeats: usize, budget: f64) -> Solved {
+    let mut solve = Vec::new();
+    let mut summary = numerical(String::new());
+    let mut error = None;
+    for _ in 0..repeats {
+        if let Err(e) = solver.warm_start(z0, y0) {
+            error = Some(format!("warm_start: {e}"));
+            break;
+        }
+        let t = Instant::now();
+        let r = solver.solve();
+        let tv = t.elapsed().as_secs_f64();
+        match r {
+            Ok(s) => {
+                summary = s;
+                solve.push(tv);
+            }
+            Err(e) => {
+                error = Some(format!("solve: {e}"));
+                summary = numerical(e.to_string());
+                break;
+            }
+        }
+        if solve.iter().sum::<f64>() > budget {
+            break;
+        }
+    }
+    Solved {
+        summary,
+        setup: Vec::new(),
+        solve,
+        error,
+    }
+}
+
+/// Evaluates a solve into a measurement.
+#[allow(clippy::too_many_arguments)]
+fn measure(
+    prepared: &Prepared,
+    problem: Option<&MpcProblem>,
+    formulated: Option<&MpcQp>,
+    qp: &Qp,
+    backend: Backend,
+    form: Option<Formulation>,
+    warm: bool,
+    solved: &Solved,
+    zy: Option<(&[f64], &[f64])>,
+    reference: &Reference,
+    time_limited: bool,
+) -> Measurement {
+    let p = &prepared.problem;
+    let status = solved.summary.status;
+    let mut value = None;
+    let mut violation = None;
+    let mut primal = None;
+    let mut dual = None;
+    if let Some((z, y)) = zy {
+        if evaluable(status, z) {
+            let r = qp.residuals(z, y);
+            primal = r.primal.is_finite().then_some(r.primal);
+            dual = r.dual.is_finite().then_some(r.dual);
+            match (problem, formulated) {
+                (Some(pb), Some(f)) => {
+                    if let Ok(u) = f.inputs(z) {
+                        value = Some(pb.cost(&u)).filter(|v| v.is_finite());
+                        violation = Some(mpc_violation(pb, &u)).filter(|v| v.is_finite());
+                    }
+                }
+                _ => {
+                    value = Some(qp.objective(z)).filter(|v| v.is_finite());
+                    violation = primal;
+                }
+            }
+        }
+    }
+    let ref_has = reference.status.has_solution() || reference.source == RefSource::None;
+    let ref_value = if reference.status.has_solution() { reference.value } else { None };
+    let gap = metrics::gap(value, ref_value);
+    let success = metrics::success(status, status == reference.status, ref_has, gap, violation);
+    let form_name = form.map_or("qp", |f| f.name()).to_string();
+    let key = format!(
+        "{}/{}/{}/{}/{}",
+        p.suite,
+        p.name,
+        backend,
+        form_name,
+        if warm { "warm" } else { "cold" }
+    );
+    Measurement {
+        key,
+        suite: p.suite.clone(),
+        problem: p.name.clone(),
+        backend,
+        formulation: form_name,
+        warm,
+        n_variables: qp.n(),
+        n_constraints: qp.m(),
+        horizon: problem.map(|pb| pb.horizon),
+        family: p.scaling.as_ref().map(|s| s.0.clone()),
+        status,
+        value,
+        ref_status: (reference.source != RefSource::None).then_some(reference.status),
+        ref_value,
+        ref_source: reference.source.as_str(),
+        gap,
+        gap_bound: solved.summary.gap_bound,
+        primal_residual: primal,
+        dual_residual: dual,
+        violation,
+        iterations: solved.summary.iterations,
+        setup_time: TimeStats::of(&solved.setup),
+        solve_time: TimeStats::of(&solved.solve),
+        time_limited,
+        success,
+        error: solved.error.clone(),
+    }
+}
+
+fn run_case(
+    config: &RunConfig,
+    settings: &CommonSettings,
+    prepared: &Prepared,
+    backend: Backend,
+    form: Option<Formulation>,
+    out: &mut Vec<Measurement>,
+) {
+    let limited = config.time_limit.is_some();
+    match (&prepared.problem.data, form) {
+        (ProblemData::Qp(qp), _) => {
+            let (solved, solver) = cold_solves(qp, backend, settings, config.repeats, config.case_budget_s);
+            let zy = solver.as_ref().map(|s| {
+                let v = s.solution();
+                (v.z.to_vec(), v.y.to_vec())
+            });
+            out.push(measure(
+                prepared,
+                None,
+                None,
+                qp,
+                backend,
+                None,
+                false,
+                &solved,
+                zy.as_ref().map(|(z, y)| (z.as_slice(), y.as_slice())),
+                &prepared.cold_ref,
+                limited,
+            ));
+        }
+        (ProblemData::Mpc(pb), Some(f)) => {
+            let mut formulated = match MpcQp::build(pb, f) {
+                Ok(x) => x,
+                Err(e) => {
+                    let solved = Solved {
+                        summary: numerical(String::new()),
+                        setup: Vec::new(),
+                        solve: Vec::new(),
+                        error: Some(format!("formulation: {e}")),
+                    };
+                    let empty = Qp::new(
+                        qp_backends::CscMatrix::zeros(0, 0),
+                        vec![],
+                        0.0,
+                        qp_backends::CscMatrix::zeros(0, 0),
+                        vec![],
+                        vec![],
+                    );
+                    if let Ok(empty) = empty {
+                        out.push(measure(
+                            prepared,
+                            Some(pb),
+                            None,
+                            &empty,
+                            backend,
+                            Some(f),
+                            false,
+                            &solved,
+                            None,
+                            &prepared.cold_ref,
+                            limited,
+                        ));
+                    }
+                    return;
+                }
+            };
+            let (solved, solver) = cold_solves(formulated.qp(), backend, settings, config.repeats, config.case_budget_s);
+            let zy = solver.as_ref().map(|s| {
+                let v = s.solution();
+                (v.z.to_vec(), v.y.to_vec())
+            });
+            out.push(measure(
+                prepared,
+                Some(pb),
+                Some(&formulated),
+                formulated.qp(),
+                backend,
+                Some(f),
+                false,
+                &solved,
+                zy.as_ref().map(|(z, y)| (z.as_slice(), y.as_slice())),
+                &prepared.cold_ref,
+                limited,
+            ));
+            let (Some((pb2, warm_ref)), Some(mut solver), Some((z0, y0))) = (&prepared.warm, solver, zy) else {
+                return;
+            };
+            if !solver.capabilities().warm_start || !z0.iter().chain(&y0).all(|v| v.is_finite()) {
+                return;
+            }
+            let pushed = formulated
+                .update_x0(pb2.x0.as_slice())
+                .map_err(|e| e.to_string())
+                .and_then(|_| {
+                    let qp = formulated.qp();
+                    solver.update_q(qp.q()).map_err(|e| e.to_string())?;
+                    solver.update_bounds(qp.l(), qp.u()).map_err(|e| e.to_string())
+                });
+            let warm_solved = match pushed {
+                Ok(()) => warm_solves(solver.as_mut(), &z0, &y0, config.repeats, config.case_budget_s),
+                Err(e) => Solved {
+                    summary: numerical(String::new()),
+                    setup: Vec::new(),
+                    solve: Vec::new(),
+                    error: Some(format!("update: {e}")),
+                },
+            };
+            let v = solver.solution();
+            out.push(measure(
+                prepared,
+                Some(pb2),
+                Some(&formulated),
+                formulated.qp(),
+                backend,
+                Some(f),
+                true,
+                &warm_solved,
+                Some((v.z, v.y)),
+                warm_ref,
+                limited,
+            ));
+        }
+        (ProblemData::Mpc(_), None) => {}
+    }
+}

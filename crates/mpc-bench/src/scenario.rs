@@ -1,0 +1,421 @@
+//! `mpc-bench scenario`: the paper's §6 closed-loop comparisons, run with
+//! every backend that is built, written as a table and one overlay plot.
+//!
+//! # `uav-tracking` (§6.2)
+//! The quadrotor's 3-state model (continuous A, B of the paper, C =
+//! [3, −2, 1]), zero-order hold at Ts = 0.05 s, tracks with its output y a
+//! target whose position is
+//! p(t) = 0.2·t up to step 52 (t = 2.6 s), then accelerates at 2.5 m/s² up
+//! to 5 m/s (reached 1.92 s later) and keeps that speed. The controller
+//! does **not** know the future: at step k it sees the target's position
+//! p_k and its finite-difference velocity v_k = (p_k − p_{k−1})/Ts and
+//! predicts r_{k+j} = p_k + j·Ts·v_k (constant velocity) over its window, so
+//! the acceleration at step 52 is a surprise. Output tracking, Q = 10,
+//! R = 0.1, P = DARE, N = 20, |u| ≤ 2, |Δu| ≤ 0.25 per step; x₀ = 0,
+//! u_prev = 0; T = 150 steps (7.5 s). The tracking error is measured
+//! against the true p_k.
+//!
+//! # `aircraft` (§6.1)
+//! The 7-state, 2-input aircraft (A, B of
+//! `aircraft_ts005_input_bounds.json`, Ts = 0.05 s) with the paper's 4×7 C
+//! (57.2958 at (0,3), (1,2), (2,0), (3,2): rows 1 and 3 are equal, so C is
+//! rank deficient). A pitch-angle step: θ = x₂ (x₂' = x₃ + 0.0037x₄, x₃ the
+//! pitch rate) goes from 0 to 2° at step 10; the state reference is the
+//! consistent steady state for θ = 2° (the minimum-norm solution of
+//! (A − I)x̄ + B ū = 0, θ̄ = 2°; x₇, which integrates x₄, is free and
+//! comes out 0). State tracking, Q = diag(1, 200, 1, 1, 0, 0, 0.01),
+//! R = 0.01·I, P = DARE, N = 20, |u| ≤ 4, and the pitch rate bounded
+//! through both equal rows of C: |y₁| = |y₃| = |57.2958·x₃| ≤ 12 °/s
+//! (duplicate constraint rows, a degenerate case for interior-point
+//! methods). x₀ = 0; T = 120 steps (6 s).
+//!
+//! # The runs
+//! `newton`, `newton-pd`, `subgradient` and `subgradient-pd` at iteration
+//! budgets 10, 100 and 1000 per step, `clarabel` and `osqp` (when built)
+//! at their defaults (tol 1e-8); the subgradient backends on the condensed
+//! formulation (its recommended one), the others on the sparse one. The
+//! failure policy is each backend's default
+//! ([`mpc_qp::ControllerOptions::for_backend`]): a subgradient iterate at
+//! the end of its budget is applied (clipped); an interior-point solve cut
+//! short falls back to the shifted previous plan. Backends not built are
+//! left out, so the table grows as they land.
+//!
+//! # Output (`--out DIR`, default `scenario-out/NAME`)
+//! `scenario.md` (the table), `scenario.json` (the same rows), and
+//! `outputs.svg` (every run's tracked signal and the reference).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use mpc_qp::{ControllerOptions, Formulation, Model, MpcProblem};
+use nalgebra::{DMatrix, DVector};
+use qp_backends::{Backend, CommonSettings};
+use serde::Serialize;
+use serde_json::json;
+
+use crate::error::BenchError;
+use crate::simulate::{create_dir, plot_tracking, simulate_with, write_file, Simulation, SimulationConfig};
+
+/// The scenarios of the paper's §6.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScenarioName {
+    /// §6.2: the quadrotor tracking a target that suddenly accelerates.
+    UavTracking,
+    /// §6.1: the 7-state aircraft, a pitch-angle step.
+    Aircraft,
+}
+
+impl ScenarioName {
+    /// The name on the command line (`uav-tracking`, `aircraft`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ScenarioName::UavTracking => "uav-tracking",
+            ScenarioName::Aircraft => "aircraft",
+        }
+    }
+}
+
+/// Arguments of `mpc-bench scenario`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ScenarioArgs {
+    /// Which scenario.
+    #[arg(value_enum)]
+    pub name: ScenarioName,
+    /// Output folder (default `scenario-out/NAME`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Number of closed-loop steps (default: the scenario's own).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Iteration budgets per step of the newton and subgradient backends.
+    #[arg(long, value_delimiter = ',', default_values_t = [10usize, 100, 1000])]
+    pub budgets: Vec<usize>,
+    /// Only these backends (default: every one that is built).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub backends: Vec<Backend>,
+}
+
+/// One run of a scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenarioRow {
+    /// Backend name.
+    pub backend: String,
+    /// Formulation name.
+    pub formulation: String,
+    /// Iteration budget per step (`None`: the backend's default).
+    pub budget: Option<usize>,
+    /// RMS tracking error (see [`crate::simulate`]).
+    pub tracking_rms: f64,
+    /// Largest violation of the hard bounds.
+    pub max_violation: f64,
+    /// Median seconds per controller step.
+    pub step_time_median_s: f64,
+    /// 95th-percentile seconds per step.
+    pub step_time_p95_s: f64,
+    /// Largest seconds per step.
+    pub step_time_max_s: f64,
+    /// Median iterations per step.
+    pub iterations_median: f64,
+    /// Steps per status.
+    pub statuses: std::collections::BTreeMap<String, usize>,
+    /// Steps per failure-policy outcome.
+    pub outcomes: std::collections::BTreeMap<String, usize>,
+}
+
+/// The scenario's results.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScenarioReport {
+    /// `mpc-scenario/1`.
+    pub format: &'static str,
+    /// The scenario's name.
+    pub scenario: String,
+    /// Steps T.
+    pub steps: usize,
+    /// One row per run.
+    pub rows: Vec<ScenarioRow>,
+}
+
+/// Sample time of the UAV scenario.
+pub const UAV_TS: f64 = 0.05;
+/// The step at which the UAV's target starts to accelerate.
+pub const UAV_ACCEL_STEP: usize = 52;
+
+/// The target's position at step k (see the module docs).
+pub fn uav_target(k: usize) -> f64 {
+    let (v0, v1, acc) = (0.2, 5.0, 2.5);
+    let t = k as f64 * UAV_TS;
+    let t_a = UAV_ACCEL_STEP as f64 * UAV_TS;
+    let t_b = t_a + (v1 - v0) / acc;
+    if t <= t_a {
+        v0 * t
+    } else if t <= t_b {
+        v0 * t + 0.5 * acc * (t - t_a).powi(2)
+    } else {
+        v0 * t_a + (v0 + v1) / 2.0 * (t_b - t_a) + v1 * (t - t_b)
+    }
+}
+
+/// The UAV tracking problem (see the module docs), with the true target
+/// positions p_0..p_{steps + N} as its reference list.
+pub fn uav_problem(steps: usize) -> Result<MpcProblem, BenchError> {
+    let horizon = 20;
+    let reference: Vec<_> = (0..=steps + horizon).map(|k| json!([uav_target(k)])).collect();
+    let doc = json!({
+        "format": "mpc-problem/1",
+        "name": "uav-tracking",
+        "model": {
+            "time": "continuous",
+            "sample_time": UAV_TS,
+            "A": [[-3.3978, 0.0227, 0.0972], [0, 0, 1], [-1.0041, 0, -2.2879]],
+            "B": [[0.7683], [0], [-5.9902]],
+            "C": [[3, -2, 1]]
+        },
+        "horizon": horizon,
+        "cost": { "track": "output", "Q": [[10]], "R": [[0.1]], "P": "dare" },
+        "constraints": { "u_min": [-2], "u_max": [2], "du_min": [-0.25], "du_max": [0.25] },
+        "x0": [0, 0, 0],
+        "u_prev": [0],
+        "reference": reference
+    });
+    MpcProblem::from_json(&doc).map_err(|e| BenchError::Input(format!("uav-tracking: {e}")))
+}
+
+/// The constant-velocity prediction of the target made at step k for step k + j.
+pub fn uav_prediction(k: usize, j: usize) -> f64 {
+    let p = uav_target(k);
+    let v = if k == 0 { 0.0 } else { (p - uav_target(k - 1)) / UAV_TS };
+    p + j as f64 * UAV_TS * v
+}
+
+/// The aircraft's pitch-angle step in degrees.
+pub const AIRCRAFT_PITCH_DEG: f64 = 2.0;
+/// The step at which the pitch reference steps.
+pub const AIRCRAFT_STEP_AT: usize = 10;
+
+/// The aircraft pitch-step problem (see the module docs).
+pub fn aircraft_problem() -> Result<MpcProblem, BenchError> {
+    let a = [
+        [-0.322, 0.064, 0.0364, -0.9917, 0.0003, 0.0008, 0.0],
+        [0.0, 0.0, 1.0, 0.0037, 0.0, 0.0, 0.0],
+        [-30.64, 0.0, -3.678, 0.0046, -0.7333, 0.1315, 0.0],
+        [8.5396, 0.0, -0.025, -0.476, -0.0319, -0.062, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -20.2, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, -20.2, 0.0],
+        [0.0, 0.0, 0.0, 57.29, 0.0, 0.0, 0.0],
+    ];
+    let mut b = [[0.0; 2]; 7];
+    b[4][0] = 20.2;
+    b[5][1] = 20.2;
+    let mut c = [[0.0; 7]; 4];
+    let deg = 57.2958;
+    c[0][3] = deg;
+    c[1][2] = deg;
+    c[2][0] = deg;
+    c[3][2] = deg;
+    // The consistent steady state for θ = x₂ = the pitch step.
+    let theta = AIRCRAFT_PITCH_DEG / deg;
+    let ad = Model::continuous_zoh(
+        DMatrix::from_fn(7, 7, |i, j| a[i][j]),
+        DMatrix::from_fn(7, 2, |i, j| b[i][j]),
+        Some(DMatrix::from_fn(1, 7, |_, j| if j == 1 { 1.0 } else { 0.0 })),
+        None,
+        0.05,
+    )
+    .map_err(|e| BenchError::Input(format!("aircraft: {e}")))?;
+    let probe = MpcProblem {
+        name: String::new(),
+        model: ad,
+        horizon: 1,
+        track: mpc_qp::Tracking::Output,
+        q: DMatrix::identity(1, 1),
+        r: DMatrix::identity(2, 2),
+        terminal: mpc_qp::Terminal::Output { p: DMatrix::identity(1, 1) },
+        constraints: Default::default(),
+        x0: DVector::zeros(7),
+        u_prev: DVector::zeros(2),
+        reference: vec![],
+        u_reference: vec![],
+    };
+    let xbar: Vec<f64> = probe.steady_state(&DVector::from_element(1, theta)).iter().copied().collect();
+    let reference: Vec<_> = (0..=AIRCRAFT_STEP_AT)
+        .map(|k| if k < AIRCRAFT_STEP_AT { json!(vec![0.0; 7]) } else { json!(xbar) })
+        .collect();
+    let q_rate = 12.0;
+    let doc = json!({
+        "format": "mpc-problem/1",
+        "name": "aircraft-pitch-step",
+        "model": { "time": "continuous", "sample_time": 0.05, "A": a, "B": b, "C": c },
+        "horizon": 20,
+        "cost": { "track": "state", "Q": {"diag": [1, 200, 1, 1, 0, 0, 0.01]}, "R": {"diag": [0.01, 0.01]}, "P": "dare" },
+        "constraints": {
+            "u_min": [-4, -4], "u_max": [4, 4],
+            "y_min": [null, -q_rate, null, -q_rate], "y_max": [null, q_rate, null, q_rate]
+        },
+        "x0": [0, 0, 0, 0, 0, 0, 0],
+        "reference": reference
+    });
+    MpcProblem::from_json(&doc).map_err(|e| BenchError::Input(format!("aircraft: {e}")))
+}
+
+/// The runs of a scenario: (backend, formulation, budget) for every built
+/// backend among `only` (all when empty).
+pub fn runs(budgets: &[usize], only: &[Backend]) -> Vec<(Backend, Formulation, Option<usize>)> {
+    let mut out = Vec::new();
+    let wanted = |b: Backend| b.is_built() && (only.is_empty() || only.contains(&b));
+    for backend in [Backend::Newton, Backend::NewtonPd, Backend::Subgradient, Backend::SubgradientPd] {
+        if !wanted(backend) {
+            continue;
+        }
+        let formulation = match backend {
+            Backend::Subgradient | Backend::SubgradientPd => Formulation::Condensed,
+            _ => Formulation::Sparse,
+        };
+        for &b in budgets {
+            out.push((backend, formulation, Some(b)));
+        }
+    }
+    for backend in [Backend::Clarabel, Backend::Osqp] {
+        if wanted(backend) {
+            out.push((backend, Formulation::Sparse, None));
+        }
+    }
+    out
+}
+
+fn row(sim: &Simulation, budget: Option<usize>) -> ScenarioRow {
+    let t = sim.time_stats();
+    ScenarioRow {
+        backend: sim.backend.name().to_string(),
+        formulation: sim.formulation.name().to_string(),
+        budget,
+        tracking_rms: sim.tracking_rms,
+        max_violation: sim.max_violation,
+        step_time_median_s: t.median,
+        step_time_p95_s: t.p95,
+        step_time_max_s: t.max,
+        iterations_median: sim.iteration_stats().median,
+        statuses: sim.status_counts(),
+        outcomes: sim.outcome_counts(),
+    }
+}
+
+/// Runs a scenario and returns its report and the simulations (labelled).
+pub fn run_scenario(
+    name: ScenarioName,
+    steps: Option<usize>,
+    budgets: &[usize],
+    only: &[Backend],
+) -> Result<(ScenarioReport, Vec<(String, Simulation)>), BenchError> {
+    let (problem, steps) = match name {
+        ScenarioName::UavTracking => {
+            let t = steps.unwrap_or(150);
+            (uav_problem(t)?, t)
+        }
+        ScenarioName::Aircraft => (aircraft_problem()?, steps.unwrap_or(120)),
+    };
+    let mut rows = Vec::new();
+    let mut sims = Vec::new();
+    for (backend, formulation, budget) in runs(budgets, only) {
+        let cfg = SimulationConfig {
+            backend,
+            formulation,
+            settings: CommonSettings {
+                max_iter: budget,
+                ..CommonSettings::default()
+            },
+            options: ControllerOptions::for_backend(backend),
+            steps,
+            plant: None,
+            disturbance: 0.0,
+            seed: 0,
+        };
+        let sim = match name {
+            ScenarioName::UavTracking => {
+                let mut window = |k: usize, j: usize, r: &mut [f64]| r[0] = uav_prediction(k, j);
+                simulate_with(&problem, &cfg, Some(&mut window))?
+            }
+            ScenarioName::Aircraft => simulate_with(&problem, &cfg, None)?,
+        };
+        rows.push(row(&sim, budget));
+        let label = match budget {
+            Some(b) => format!("{backend} ({b} it)"),
+            None => backend.name().to_string(),
+        };
+        sims.push((label, sim));
+    }
+    let report = ScenarioReport {
+        format: "mpc-scenario/1",
+        scenario: name.name().to_string(),
+        steps,
+        rows,
+    };
+    Ok((report, sims))
+}
+
+fn counts(map: &std::collections::BTreeMap<String, usize>) -> String {
+    map.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+}
+
+/// The Markdown table of a report.
+pub fn markdown(report: &ScenarioReport) -> String {
+    let mut s = format!(
+        "# Scenario `{}` ({} closed-loop steps)\n\n\
+         Generated by `mpc-bench scenario {}`. Tracking RMS = sqrt((1/T) Σ_{{k=1}}^{{T}} ‖e_k‖²); \
+         violation = largest violation of the hard u, Δu, x, y bounds; times are whole controller \
+         steps (update, warm start, solve) on the machine that ran it — compare ratios, not absolute figures.\n\n\
+         | backend | formulation | budget | tracking RMS | max violation | step median [µs] | step p95 [µs] | median it. | statuses | outcomes |\n\
+         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |\n",
+        report.scenario, report.steps, report.scenario
+    );
+    for r in &report.rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.4e} | {:.2e} | {:.1} | {:.1} | {} | {} | {} |\n",
+            r.backend,
+            r.formulation,
+            r.budget.map_or("default".to_string(), |b| b.to_string()),
+            r.tracking_rms,
+            r.max_violation,
+            r.step_time_median_s * 1e6,
+            r.step_time_p95_s * 1e6,
+            r.iterations_median,
+            counts(&r.statuses),
+            counts(&r.outcomes),
+        ));
+    }
+    s
+}
+
+/// Runs `mpc-bench scenario NAME` and writes its files.
+pub fn run(args: &ScenarioArgs) -> Result<ExitCode, BenchError> {
+    if args.budgets.contains(&0) {
+        return Err(BenchError::Input("--budgets: every budget must be at least 1".into()));
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("scenario-out").join(args.name.name()));
+    let (report, sims) = run_scenario(args.name, args.steps, &args.budgets, &args.backends)?;
+    write_report(&report, &sims, &out, args.name)?;
+    eprintln!("{}", markdown(&report));
+    eprintln!("wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes `scenario.md`, `scenario.json` and `outputs.svg` into `dir`.
+pub fn write_report(
+    report: &ScenarioReport,
+    sims: &[(String, Simulation)],
+    dir: &Path,
+    name: ScenarioName,
+) -> Result<(), BenchError> {
+    create_dir(dir)?;
+    write_file(&dir.join("scenario.md"), &markdown(report))?;
+    let json = serde_json::to_string_pretty(report).map_err(|e| BenchError::Input(e.to_string()))?;
+    write_file(&dir.join("scenario.json"), &format!("{json}\n"))?;
+    let runs: Vec<(String, &Simulation)> = sims.iter().map(|(l, s)| (l.clone(), s)).collect();
+    let (title, comps): (&str, Option<&[usize]>) = match name {
+        ScenarioName::UavTracking => ("uav-tracking: output y vs the target", None),
+        ScenarioName::Aircraft => ("aircraft: pitch angle x1 (rad) vs its reference", Some(&[1])),
+    };
+    plot_tracking(&runs, &dir.join("outputs.svg"), title, comps)
+}

@@ -1,0 +1,78 @@
+//! `mpc-bench stability FILE [--gain FILE]`: the §4 analysis of a problem's
+//! discretized model, as an `mpc-stability/1` document.
+//!
+//! The gain file holds the m×n matrix H of u = Hx as a row-major nested array,
+//! or an object with the key `gain` holding one.
+
+use std::path::PathBuf;
+
+use mpc_qp::MpcProblem;
+use nalgebra::DMatrix;
+use serde_json::Value;
+
+use crate::error::BenchError;
+
+/// Arguments of `mpc-bench stability`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StabilityArgs {
+    /// The `mpc-problem/1` file.
+    pub file: PathBuf,
+    /// A JSON file with a gain H (m×n, u = Hx) to analyze instead of the LQR gain.
+    #[arg(long)]
+    pub gain: Option<PathBuf>,
+    /// Write the document here instead of stdout.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+}
+
+fn read(path: &PathBuf) -> Result<String, BenchError> {
+    std::fs::read_to_string(path).map_err(|source| BenchError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Reads a gain matrix document (see the module docs).
+pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
+    let v: Value = serde_json::from_str(text).map_err(|e| BenchError::Input(format!("gain: not valid JSON: {e}")))?;
+    let m = match &v {
+        Value::Object(o) => o
+            .get("gain")
+            .ok_or_else(|| BenchError::Input("gain: missing key `gain` (an m×n row-major matrix)".into()))?,
+        other => other,
+    };
+    let rows = m
+        .as_array()
+        .ok_or_else(|| BenchError::Input("gain: expected an m×n row-major nested array".into()))?;
+    let ncols = rows.first().and_then(Value::as_array).map_or(0, Vec::len);
+    if rows.is_empty() || ncols == 0 {
+        return Err(BenchError::Input("gain: expected a nonempty m×n row-major nested array".into()));
+    }
+    let mut data = Vec::with_capacity(rows.len() * ncols);
+    for (i, row) in rows.iter().enumerate() {
+        let row = row
+            .as_array()
+            .filter(|r| r.len() == ncols)
+            .ok_or_else(|| BenchError::Input(format!("gain[{i}]: expected a row of {ncols} numbers")))?;
+        for (j, x) in row.iter().enumerate() {
+            let x = x
+                .as_f64()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| BenchError::Input(format!("gain[{i}][{j}]: expected a finite number")))?;
+            data.push(x);
+        }
+    }
+    Ok(DMatrix::from_row_slice(rows.len(), ncols, &data))
+}
+
+/// Runs the analysis and returns the `mpc-stability/1` document.
+pub fn run(args: &StabilityArgs) -> Result<Value, BenchError> {
+    let problem = MpcProblem::from_json_str(&read(&args.file)?).map_err(|e| BenchError::Input(e.to_string()))?;
+    let gain = match &args.gain {
+        Some(p) => Some(parse_gain(&read(p)?)?),
+        None => None,
+    };
+    let report = mpc_qp::stability::stability_report(&problem, gain.as_ref())
+        .map_err(|e| BenchError::Input(e.to_string()))?;
+    serde_json::to_value(&report).map_err(|e| BenchError::Input(e.to_string()))
+}

@@ -1,0 +1,691 @@
+//! The embeddable receding-horizon controller: one QP built once, updated in
+//! place and re-solved at every sample.
+//!
+//! ```text
+//! loop { x = measure(); u = controller.step(&x)?; apply(u) }
+//! ```
+//!
+//! # What a step does
+//! At sample k (the step counter, starting at 0), [`Controller::step`] with
+//! the measured state x:
+//!
+//! 1. checks x (length n, every entry finite; otherwise an `Err`, and
+//!    nothing changes);
+//! 2. updates the QP in place: x₀ = x, u_prev = the input applied at the
+//!    previous step (the problem's `u_prev` at k = 0), the reference window
+//!    r_k..r_{k+N} and the input-reference window ū_k..ū_{k+N−1} taken from
+//!    the problem's lists by **absolute time** (the last entry held, zeros
+//!    for an empty list) — unless a window was set by hand
+//!    ([`Controller::set_reference_window`], [`Controller::set_references_with`],
+//!    and the `u_` variants), which then stays until replaced or until
+//!    [`Controller::follow_reference_schedule`];
+//! 3. pushes q, l, u into the backend (`update_q`, `update_bounds`; P and A
+//!    never change);
+//! 4. warm-starts, when the backend takes a warm start
+//!    ([`qp_backends::Capabilities::warm_start`]) and a previous plan
+//!    exists, from the previous plan shifted one step
+//!    ([`MpcFormulation::shift`]) and its multipliers shifted likewise (each
+//!    block of constraint rows — dynamics, input and rate rows, state and
+//!    output rows, slack rows — moved one step earlier, the last repeated);
+//! 5. solves, and returns u_0 of the accepted plan (see below); the applied
+//!    input becomes u_prev of the next step and the counter advances.
+//!
+//! # Failure policy
+//! A solve is **accepted** when its status is `solved` or
+//! `solved_inaccurate`, or — with [`ControllerOptions::accept_budget_exhausted`]
+//! — `max_iterations` or `time_limit`, and in every case only when the
+//! returned z is entirely finite. The accepted z becomes the plan.
+//!
+//! Otherwise (infeasible, dual infeasible, numerical error, an exhausted
+//! budget not accepted, a non-finite z, or an `Err` from the backend, which
+//! is reported as `numerical_error` and kept in [`Controller::last_error`])
+//! the step **falls back**: the previous plan is shifted one step and its
+//! first input is used (after repeated failures the plan keeps shifting, its
+//! last input held); before any plan exists, the previous input u_prev is
+//! held.
+//!
+//! Whatever the outcome, the returned input is **clipped** to the input
+//! bounds and to u_prev + [du_min, du_max] (when the two boxes do not
+//! intersect — only possible when u_prev itself violates the input bounds —
+//! to the input bounds alone). It is therefore always finite and satisfies
+//! the hard input bounds; for an accepted exact solve the clip changes it by
+//! at most the solver's tolerance. [`StepReport`] says which case applied.
+//! Nothing panics, and a NaN state is an `Err`, not a panic.
+//!
+//! Subgradient backends run a fixed budget per sample by design (the
+//! paper's "online" method, §5) and return `max_iterations` with a usable
+//! best iterate: [`ControllerOptions::for_backend`] accepts an exhausted
+//! budget for `subgradient` and `subgradient-pd` and refuses it for the
+//! others (an interior-point iterate cut short is not a plan).
+//!
+//! # Allocation
+//! [`Controller::step`] and [`Controller::step_into`] allocate nothing on
+//! the normal path (every buffer is made by the constructor), given a
+//! backend whose updates and solve allocate nothing (the native backends);
+//! only a backend `Err` (stored for [`Controller::last_error`]) may allocate.
+
+use std::time::Instant;
+
+use nalgebra::DVector;
+use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, SolverError, Status};
+
+use crate::error::MpcError;
+use crate::formulation::{check_len, check_vec, shift_blocks, FamilyBounds, Formulation, MpcFormulation, MpcQp};
+use crate::problem::{MpcProblem, SoftWeights};
+
+/// How the controller treats a solve that ran out of its budget, and
+/// whether it warm-starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ControllerOptions {
+    /// Accept the returned iterate of a `max_iterations` or `time_limit`
+    /// solve as the plan (clipped to the input bounds like every input).
+    /// Meant for the subgradient backends, whose fixed per-sample budget is
+    /// the design; default `false`.
+    pub accept_budget_exhausted: bool,
+    /// Warm-start the backend from the shifted previous plan when it takes
+    /// a warm start; default `true`.
+    pub warm_start: bool,
+}
+
+impl Default for ControllerOptions {
+    fn default() -> Self {
+        Self {
+            accept_budget_exhausted: false,
+            warm_start: true,
+        }
+    }
+}
+
+impl ControllerOptions {
+    /// The default policy for a backend: an exhausted budget is accepted
+    /// for `subgradient` and `subgradient-pd` only; warm start on.
+    pub fn for_backend(backend: Backend) -> Self {
+        Self {
+            accept_budget_exhausted: matches!(backend, Backend::Subgradient | Backend::SubgradientPd),
+            warm_start: true,
+        }
+    }
+}
+
+/// Which case of the failure policy produced a step's input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StepOutcome {
+    /// The solve succeeded (`solved` or `solved_inaccurate`); u_0 of its plan.
+    Solved,
+    /// The budget ran out and the iterate was accepted
+    /// ([`ControllerOptions::accept_budget_exhausted`]); u_0 of that iterate.
+    BudgetAccepted,
+    /// The solve failed: the first input of the shifted previous plan (or
+    /// the held u_prev before any plan exists).
+    Fallback,
+}
+
+impl StepOutcome {
+    /// `solved`, `budget_accepted` or `fallback`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StepOutcome::Solved => "solved",
+            StepOutcome::BudgetAccepted => "budget_accepted",
+            StepOutcome::Fallback => "fallback",
+        }
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// The sample index k of this step (0 for the first).
+    pub k: usize,
+    /// The backend's status (`numerical_error` when the backend returned an `Err`).
+    pub status: Status,
+    /// Which case of the failure policy applied.
+    pub outcome: StepOutcome,
+    /// The backend's iteration count (0 after an `Err`).
+    pub iterations: usize,
+    /// The backend's solve seconds (0 after an `Err`).
+    pub solve_time_s: f64,
+    /// Wall-clock seconds of the whole step: QP update, warm start, solve, policy.
+    pub step_time_s: f64,
+    /// Whether clipping to the input and rate bounds changed the input by
+    /// more than 1e-9 in some entry.
+    pub clipped: bool,
+}
+
+/// The receding-horizon controller (see the [module docs](self) for the
+/// step, the failure policy and the allocation guarantee).
+pub struct Controller {
+    qp: MpcQp,
+    solver: Box<dyn QpSolver>,
+    options: ControllerOptions,
+    n: usize,
+    m: usize,
+    rl: usize,
+    horizon: usize,
+    reference: Vec<DVector<f64>>,
+    u_reference: Vec<DVector<f64>>,
+    manual_reference: bool,
+    manual_u_reference: bool,
+    u_lo: Vec<f64>,
+    u_hi: Vec<f64>,
+    du_lo: Vec<f64>,
+    du_hi: Vec<f64>,
+    u_prev_initial: Vec<f64>,
+    u_prev: Vec<f64>,
+    plan: Vec<f64>,
+    plan_y: Vec<f64>,
+    have_plan: bool,
+    z_ws: Vec<f64>,
+    y_ws: Vec<f64>,
+    y_blocks: Option<Vec<(usize, usize, usize)>>,
+    u_out: Vec<f64>,
+    k: usize,
+    last: Option<StepReport>,
+    last_summary: Option<SolveSummary>,
+    last_error: Option<SolverError>,
+}
+
+impl std::fmt::Debug for Controller {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Controller")
+            .field("backend", &self.solver.backend())
+            .field("formulation", &self.qp.formulation())
+            .field("options", &self.options)
+            .field("k", &self.k)
+            .field("u_prev", &self.u_prev)
+            .field("last", &self.last)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Controller {
+    /// Builds the QP of `problem` in `formulation` and sets `backend` up on
+    /// it with `settings`; the policy is [`ControllerOptions::for_backend`].
+    ///
+    /// Errors: the problem cannot be formulated, or the backend cannot be
+    /// set up (not built, invalid settings, ...).
+    pub fn new(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+    ) -> Result<Self, MpcError> {
+        Self::with_options(problem, formulation, backend, settings, ControllerOptions::for_backend(backend))
+    }
+
+    /// As [`Controller::new`] with an explicit policy.
+    pub fn with_options(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError> {
+        Self::with_solver(problem, formulation, |qp| backend.setup(qp, settings), options)
+    }
+
+    /// Builds the QP and hands it to `factory`, which sets up any
+    /// [`QpSolver`] on it (a backend with its own settings, a custom solver).
+    pub fn with_solver<F>(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        factory: F,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError>
+    where
+        F: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
+    {
+        let qp = MpcQp::build(problem, formulation)?;
+        let solver = factory(qp.qp())?;
+        let (nz, nc) = (qp.qp().n(), qp.qp().m());
+        if solver.qp().n() != nz || solver.qp().m() != nc {
+            return Err(MpcError::DimensionMismatch {
+                what: "solver QP (variables + constraints)",
+                expected: nz + nc,
+                got: solver.qp().n() + solver.qp().m(),
+            });
+        }
+        let (n, m, rl, horizon) = (problem.n(), problem.m(), problem.reference_len(), problem.horizon);
+        let c = &problem.constraints;
+        let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
+        let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
+        let y_blocks = multiplier_blocks(problem, formulation, nc);
+        let u_prev = problem.u_prev.as_slice().to_vec();
+        Ok(Self {
+            qp,
+            solver,
+            options,
+            n,
+            m,
+            rl,
+            horizon,
+            reference: problem.reference.clone(),
+            u_reference: problem.u_reference.clone(),
+            manual_reference: false,
+            manual_u_reference: false,
+            u_lo: ub.lo,
+            u_hi: ub.hi,
+            du_lo: dub.lo,
+            du_hi: dub.hi,
+            u_prev_initial: u_prev.clone(),
+            u_prev,
+            plan: vec![0.0; nz],
+            plan_y: vec![0.0; nc],
+            have_plan: false,
+            z_ws: vec![0.0; nz],
+            y_ws: vec![0.0; nc],
+            y_blocks,
+            u_out: vec![0.0; m],
+            k: 0,
+            last: None,
+            last_summary: None,
+            last_error: None,
+        })
+    }
+
+    /// One sample: update the QP with the measured state `x`, solve, and
+    /// return the input to apply (length m; see the module docs).
+    ///
+    /// Errors only for a bad `x` (wrong length, a non-finite entry), in
+    /// which case nothing changes; every solver outcome is an `Ok` input.
+    pub fn step(&mut self, x: &[f64]) -> Result<&[f64], MpcError> {
+        self.run_step(x)?;
+        Ok(&self.u_out)
+    }
+
+    /// As [`Controller::step`], writing the input into `out` (length m) and
+    /// returning the report of the step.
+    pub fn step_into(&mut self, x: &[f64], out: &mut [f64]) -> Result<StepReport, MpcError> {
+        check_len("out", out.len(), self.m)?;
+        let report = self.run_step(x)?;
+        out.copy_from_slice(&self.u_out);
+        Ok(report)
+    }
+
+    fn run_step(&mut self, x: &[f64]) -> Result<StepReport, MpcError> {
+        let start = Instant::now();
+        check_vec("x", x, self.n)?;
+        let k = self.k;
+        if !self.manual_reference {
+            let (list, rl) = (&self.reference, self.rl);
+            self.qp
+                .set_references_with(&mut |j, r| held_into(list, k + j, rl, r))?;
+        }
+        if !self.manual_u_reference {
+            let (list, m) = (&self.u_reference, self.m);
+            self.qp
+                .set_u_references_with(&mut |j, u| held_into(list, k + j, m, u))?;
+        }
+        self.qp.update_u_prev(&self.u_prev)?;
+        self.qp.update_x0(x)?;
+
+        let (status, iterations, solve_time_s, accepted) = match self.push_and_solve() {
+            Ok(summary) => {
+                self.last_summary = Some(summary);
+                let sol = self.solver.solution();
+                let finite = sol.z.len() == self.plan.len() && sol.z.iter().all(|v| v.is_finite());
+                let budget = matches!(summary.status, Status::MaxIterations | Status::TimeLimit);
+                let outcome = if !finite {
+                    None
+                } else if summary.status.has_solution() {
+                    Some(StepOutcome::Solved)
+                } else if budget && self.options.accept_budget_exhausted {
+                    Some(StepOutcome::BudgetAccepted)
+                } else {
+                    None
+                };
+                if outcome.is_some() {
+                    self.plan.copy_from_slice(sol.z);
+                    if sol.y.len() == self.plan_y.len() && sol.y.iter().all(|v| v.is_finite()) {
+                        self.plan_y.copy_from_slice(sol.y);
+                    } else {
+                        self.plan_y.fill(0.0);
+                    }
+                    self.have_plan = true;
+                }
+                (summary.status, summary.iterations, summary.solve_time_s, outcome)
+            }
+            Err(e) => {
+                self.last_summary = None;
+                self.last_error = Some(e);
+                (Status::NumericalError, 0, 0.0, None)
+            }
+        };
+        let outcome = match accepted {
+            Some(o) => o,
+            None => {
+                if self.have_plan {
+                    self.shift_plan()?;
+                    self.plan.copy_from_slice(&self.z_ws);
+                    self.plan_y.copy_from_slice(&self.y_ws);
+                }
+                StepOutcome::Fallback
+            }
+        };
+        if self.have_plan {
+            self.u_out.copy_from_slice(&self.plan[..self.m]);
+        } else {
+            self.u_out.copy_from_slice(&self.u_prev);
+        }
+        let clipped = self.clip_output();
+        self.u_prev.copy_from_slice(&self.u_out);
+        self.k += 1;
+        let report = StepReport {
+            k,
+            status,
+            outcome,
+            iterations,
+            solve_time_s,
+            step_time_s: start.elapsed().as_secs_f64(),
+            clipped,
+        };
+        self.last = Some(report);
+        Ok(report)
+    }
+
+    fn push_and_solve(&mut self) -> Result<SolveSummary, SolverError> {
+        let qp = self.qp.qp();
+        self.solver.update_q(qp.q())?;
+        self.solver.update_bounds(qp.l(), qp.u())?;
+        if self.options.warm_start && self.have_plan && self.solver.capabilities().warm_start {
+            if self.shift_plan().is_ok() {
+                // A refused warm start leaves the backend's own start: not a failure.
+                let _ = self.solver.warm_start(&self.z_ws, &self.y_ws);
+            }
+        }
+        self.solver.solve()
+    }
+
+    /// Shifted plan into `z_ws`, shifted multipliers into `y_ws`.
+    fn shift_plan(&mut self) -> Result<(), MpcError> {
+        self.qp.shift(&self.plan, &mut self.z_ws)?;
+        match &self.y_blocks {
+            Some(blocks) => shift_blocks(&self.plan_y, &mut self.y_ws, blocks)?,
+            None => self.y_ws.copy_from_slice(&self.plan_y),
+        }
+        Ok(())
+    }
+
+    fn clip_output(&mut self) -> bool {
+        let mut clipped = false;
+        for i in 0..self.m {
+            let lo_rate = self.u_prev[i] + self.du_lo[i];
+            let hi_rate = self.u_prev[i] + self.du_hi[i];
+            let mut lo = self.u_lo[i].max(lo_rate);
+            let mut hi = self.u_hi[i].min(hi_rate);
+            if !(lo <= hi) {
+                lo = self.u_lo[i];
+                hi = self.u_hi[i];
+            }
+            let v = self.u_out[i];
+            let c = if v < lo {
+                lo
+            } else if v > hi {
+                hi
+            } else {
+                v
+            };
+            // Finite in any case: v is finite, and a clamp to an infinite side never applies.
+            if (c - v).abs() > 1e-9 {
+                clipped = true;
+            }
+            self.u_out[i] = c;
+        }
+        clipped
+    }
+
+    /// Sets the reference window r_k..r_{k+N} of the coming steps by hand:
+    /// `window[j]` is r_{k+j} (length n for state tracking, p for output
+    /// tracking), the last entry held when fewer than N + 1 are given. The
+    /// window stays until replaced or until
+    /// [`Controller::follow_reference_schedule`].
+    pub fn set_reference_window(&mut self, window: &[DVector<f64>]) -> Result<(), MpcError> {
+        check_window("reference window", window, self.rl)?;
+        let rl = self.rl;
+        self.qp
+            .set_references_with(&mut |j, r| held_into(window, j, rl, r))?;
+        self.manual_reference = true;
+        Ok(())
+    }
+
+    /// Sets the reference window in place: `fill(j, r)` overwrites r_{k+j}
+    /// (j = 0..=N, holding the current value); allocation-free. The window
+    /// stays like [`Controller::set_reference_window`]'s.
+    pub fn set_references_with(&mut self, fill: &mut dyn FnMut(usize, &mut [f64])) -> Result<(), MpcError> {
+        self.qp.set_references_with(fill)?;
+        self.manual_reference = true;
+        Ok(())
+    }
+
+    /// Sets the input-reference window ū_k..ū_{k+N−1} by hand (length m
+    /// each, last entry held), like [`Controller::set_reference_window`].
+    pub fn set_u_reference_window(&mut self, window: &[DVector<f64>]) -> Result<(), MpcError> {
+        check_window("u_reference window", window, self.m)?;
+        let m = self.m;
+        self.qp
+            .set_u_references_with(&mut |j, u| held_into(window, j, m, u))?;
+        self.manual_u_reference = true;
+        Ok(())
+    }
+
+    /// Sets the input-reference window in place (j = 0..N−1), like
+    /// [`Controller::set_references_with`].
+    pub fn set_u_references_with(&mut self, fill: &mut dyn FnMut(usize, &mut [f64])) -> Result<(), MpcError> {
+        self.qp.set_u_references_with(fill)?;
+        self.manual_u_reference = true;
+        Ok(())
+    }
+
+    /// Replaces the reference list indexed by absolute time (entry k is
+    /// r_k, last entry held, empty for zeros) and follows it again.
+    pub fn set_reference_schedule(&mut self, reference: Vec<DVector<f64>>) -> Result<(), MpcError> {
+        if !reference.is_empty() {
+            check_window("reference", &reference, self.rl)?;
+        }
+        self.reference = reference;
+        self.manual_reference = false;
+        Ok(())
+    }
+
+    /// Replaces the input-reference list indexed by absolute time and follows it again.
+    pub fn set_u_reference_schedule(&mut self, u_reference: Vec<DVector<f64>>) -> Result<(), MpcError> {
+        if !u_reference.is_empty() {
+            check_window("u_reference", &u_reference, self.m)?;
+        }
+        self.u_reference = u_reference;
+        self.manual_u_reference = false;
+        Ok(())
+    }
+
+    /// Returns both windows to the schedules indexed by absolute time.
+    pub fn follow_reference_schedule(&mut self) {
+        self.manual_reference = false;
+        self.manual_u_reference = false;
+    }
+
+    /// Back to sample 0: the problem's u_prev, no plan, no last step; the
+    /// schedules and the hand-set windows are kept.
+    pub fn reset(&mut self) {
+        self.u_prev.copy_from_slice(&self.u_prev_initial);
+        self.have_plan = false;
+        self.plan.fill(0.0);
+        self.plan_y.fill(0.0);
+        self.k = 0;
+        self.last = None;
+        self.last_summary = None;
+        self.last_error = None;
+    }
+
+    /// Sets the input taken as applied at the previous sample (for the rate
+    /// bounds and the fallback before any plan exists).
+    pub fn set_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
+        check_vec("u_prev", u_prev, self.m)?;
+        self.u_prev.copy_from_slice(u_prev);
+        Ok(())
+    }
+
+    /// The number of steps taken (the sample index of the next step).
+    pub fn step_count(&self) -> usize {
+        self.k
+    }
+
+    /// The status of the last step's solve (`None` before the first step).
+    pub fn last_status(&self) -> Option<Status> {
+        self.last.map(|r| r.status)
+    }
+
+    /// The report of the last step.
+    pub fn last_report(&self) -> Option<&StepReport> {
+        self.last.as_ref()
+    }
+
+    /// The backend's summary of the last solve (iterations, times,
+    /// residuals); `None` before the first step or after a backend `Err`.
+    pub fn last_summary(&self) -> Option<&SolveSummary> {
+        self.last_summary.as_ref()
+    }
+
+    /// The error of the last step's backend call, when it returned one.
+    pub fn last_error(&self) -> Option<&SolverError> {
+        if matches!(self.last, Some(r) if r.status == Status::NumericalError) {
+            self.last_error.as_ref()
+        } else {
+            None
+        }
+    }
+
+    /// The input applied at the last step (the problem's `u_prev` before the first).
+    pub fn u_prev(&self) -> &[f64] {
+        &self.u_prev
+    }
+
+    /// The current plan u_0..u_{N−1} (flat, N·m entries, u_0 first), as
+    /// accepted or shifted by the last step; `None` before any plan exists.
+    /// u_0 is shown before clipping.
+    pub fn plan(&self) -> Option<&[f64]> {
+        self.have_plan.then(|| &self.plan[..self.horizon * self.m])
+    }
+
+    /// Input j (0..N−1) of the current plan.
+    pub fn plan_input(&self, j: usize) -> Option<&[f64]> {
+        if j >= self.horizon {
+            return None;
+        }
+        self.plan().map(|p| &p[j * self.m..(j + 1) * self.m])
+    }
+
+    /// The whole z of the current plan (inputs, then states for the sparse
+    /// formulation, then slacks).
+    pub fn plan_z(&self) -> Option<&[f64]> {
+        self.have_plan.then_some(&self.plan[..])
+    }
+
+    /// The formulated QP (with the parameters of the last step).
+    pub fn formulation(&self) -> &MpcQp {
+        &self.qp
+    }
+
+    /// The backend.
+    pub fn solver(&self) -> &dyn QpSolver {
+        self.solver.as_ref()
+    }
+
+    /// The failure policy in use.
+    pub fn options(&self) -> ControllerOptions {
+        self.options
+    }
+
+    /// Number of states n.
+    pub fn n_states(&self) -> usize {
+        self.n
+    }
+
+    /// Number of inputs m.
+    pub fn n_inputs(&self) -> usize {
+        self.m
+    }
+
+    /// Horizon N.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// Lower and upper input bounds as the clip uses them (±∞ where unbounded).
+    pub fn input_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.u_lo, &self.u_hi)
+    }
+
+    /// Lower and upper rate bounds (±∞ where unbounded).
+    pub fn rate_bounds(&self) -> (&[f64], &[f64]) {
+        (&self.du_lo, &self.du_hi)
+    }
+}
+
+/// Writes entry `k` of `list` (last held, zeros when empty) into `out`.
+fn held_into(list: &[DVector<f64>], k: usize, len: usize, out: &mut [f64]) {
+    match list.len() {
+        0 => out.fill(0.0),
+        l => {
+            let v = &list[k.min(l - 1)];
+            if v.len() == len && out.len() == len {
+                out.copy_from_slice(v.as_slice());
+            } else {
+                // Lengths are checked when the list is set; NaN makes the setter refuse.
+                out.fill(f64::NAN);
+            }
+        }
+    }
+}
+
+fn check_window(what: &'static str, window: &[DVector<f64>], len: usize) -> Result<(), MpcError> {
+    if window.is_empty() {
+        return Err(MpcError::DimensionMismatch {
+            what,
+            expected: 1,
+            got: 0,
+        });
+    }
+    for v in window {
+        check_vec(what, v.as_slice(), len)?;
+    }
+    Ok(())
+}
+
+/// The blocks `(offset, size, N)` of constraint rows that move together
+/// with the time step, in the row order of the builders (see
+/// [`crate::sparse`] and [`crate::condensed`]); `None` when they do not add
+/// up to the QP's row count (then the multipliers are reused unshifted).
+fn multiplier_blocks(pb: &MpcProblem, formulation: Formulation, rows: usize) -> Option<Vec<(usize, usize, usize)>> {
+    let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
+    let c = &pb.constraints;
+    let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
+    let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
+    let xb = FamilyBounds::new(&c.x_min, &c.x_max, n);
+    let yb = FamilyBounds::new(&c.y_min, &c.y_max, p);
+    let family_rows = |fb: &FamilyBounds, soft: &Option<SoftWeights>| -> usize {
+        if soft.is_some() {
+            fb.rows
+                .iter()
+                .map(|&i| usize::from(fb.lo[i].is_finite()) + usize::from(fb.hi[i].is_finite()))
+                .sum()
+        } else {
+            fb.rows.len()
+        }
+    };
+    let slacks = c.soft_x.map_or(0, |_| xb.rows.len()) + c.soft_y.map_or(0, |_| yb.rows.len());
+    let mut sizes = Vec::new();
+    if formulation == Formulation::Sparse {
+        sizes.push(n);
+    }
+    sizes.push(ub.rows.len() + dub.rows.len());
+    sizes.push(family_rows(&xb, &c.soft_x) + family_rows(&yb, &c.soft_y));
+    sizes.push(slacks);
+    let mut blocks = Vec::new();
+    let mut offset = 0;
+    for size in sizes {
+        if size > 0 {
+            blocks.push((offset, size, nh));
+        }
+        offset += size * nh;
+    }
+    (offset == rows).then_some(blocks)
+}

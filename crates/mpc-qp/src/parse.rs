@@ -1,0 +1,1183 @@
+//! Reading `mpc-problem/1` documents (formats.md §1) into a validated
+//! [`MpcProblem`], and [`MpcProblem::validate`] for problems built in code.
+//!
+//! Every error names the offending key as a dotted path (`model.B`,
+//! `constraints.u_min[1]`, `reference[3]`, `model.A[0][2]`) and, for a
+//! shape, the expected shape with its symbols (`"3×1 matrix (n×m)"`).
+//! Nothing panics on any input.
+//!
+//! # The rules, including those formats.md leaves open
+//!
+//! * **Keys.** Unknown *top-level* keys are accepted and ignored (the format
+//!   allows extra optional keys). Inside the known objects (`model`, `cost`,
+//!   `constraints`, `constraints.soft`, a soft family, a `{"diag": ...}`
+//!   matrix) an unknown key is an error naming it and listing the accepted
+//!   ones: a misspelt `constraints.umin` would otherwise silently drop a bound.
+//! * **`null`.** An optional key whose value is `null` counts as absent; a
+//!   required key whose value is `null` is missing. Inside a bound vector
+//!   `null` means unbounded; anywhere else (matrices, `x0`, references) it is
+//!   an error.
+//! * **Strings.** `format` is required and must be `"mpc-problem/1"`. An
+//!   unknown value of a known string key (`"model.time": "cont"`,
+//!   `"cost.track": "outputs"`, `"cost.P": "care"`) is an
+//!   [`MpcError::Invalid`] naming the key and listing the accepted values;
+//!   a non-string where a string is expected is an [`MpcError::Shape`].
+//!   `name` is optional (default `"unnamed"`) and must be a string.
+//! * **Numbers.** JSON integers and floats are both accepted everywhere. The
+//!   horizon is an integer ≥ 1, written as an integer or as an integral float
+//!   (`30.0`). A non-finite number cannot be written in JSON: `1e999` (out of
+//!   the range of f64), `NaN` or `Infinity` make the text invalid, and
+//!   [`MpcProblem::from_json_str`] names the key where the reader stopped
+//!   (`model.A[0][1]`). Every number is checked finite all the same.
+//! * **Matrices.** A row-major nested array (non-empty, every row of the same
+//!   non-zero length) or `{"diag": [...]}` (non-empty). No dimension may
+//!   exceed [`MAX_DIMENSION`].
+//! * **Model.** `model.time` is `"discrete"` (default) or `"continuous"`;
+//!   `model.sample_time` is required when continuous and, when given with a
+//!   discrete model, is checked (> 0) and recorded in
+//!   [`Model::sample_time`]. `model.D` needs `model.C`. `model.C` is required
+//!   for output tracking and for y bounds.
+//! * **Weights.** Q, R and P must be finite and symmetric within
+//!   [`SYMMETRY_REL_TOL`]·max|entry| (they are stored symmetrized, (W + Wᵀ)/2,
+//!   which leaves an exactly symmetric matrix unchanged). PSD (Q, P) means
+//!   λ_min ≥ −[`EIGEN_REL_TOL`]·max|λ|; positive definite (R) means
+//!   λ_min > [`EIGEN_REL_TOL`]·max|λ|, from a symmetric eigen-decomposition of
+//!   the matrix scaled to max|entry| = 1.
+//! * **`cost.P`.** A matrix of Q's size, `"dare"`, or absent (P = Q).
+//!   `"dare"` calls [`solve_dare`] with (A, B, Q, R) for state tracking
+//!   ([`Terminal::State`]) and with (A, B, CᵀQC, R + DᵀQD, S = CᵀQD) for
+//!   output tracking ([`Terminal::OutputDare`]); no stabilizing solution is
+//!   [`MpcError::NoStabilizingSolution`] with key `cost.P`.
+//! * **Bounds.** A lower bound above its upper bound is an error naming the
+//!   lower entry (`constraints.u_min[0]`). Equal bounds are allowed.
+//! * **Soft constraints.** `constraints.soft` accepts the families `x` and
+//!   `y`; each takes `l1` and/or `l2` (finite, ≥ 0). Omitting both, or
+//!   giving both as 0, is an error (the bounds would be void); so is a family
+//!   whose bounds have no finite entry.
+//! * **Lists.** `reference` is a (possibly empty) list of vectors of length n
+//!   (state tracking) or p (output tracking); `u_reference` a list of
+//!   length-m vectors; `u_prev` defaults to zeros.
+//!
+//! ```
+//! use mpc_qp::{MpcProblem, Terminal};
+//! let p = MpcProblem::from_json_str(r#"{
+//!     "format": "mpc-problem/1",
+//!     "model": { "A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]] },
+//!     "horizon": 10,
+//!     "cost": { "Q": {"diag": [1, 1]}, "R": [[0.1]] },
+//!     "x0": [1, 0]
+//! }"#)?;
+//! assert_eq!((p.n(), p.m(), p.horizon), (2, 1, 10));
+//! assert!(matches!(p.terminal, Terminal::State { .. }));
+//! let err = MpcProblem::from_json_str(r#"{"format": "mpc-problem/1", "model": {"A": [[1]], "B": [[1], [2]]}}"#)
+//!     .unwrap_err();
+//! assert_eq!(err.to_string(), "model.B: expected 1×m matrix (n×m), got 2×1 matrix");
+//! # Ok::<(), mpc_qp::MpcError>(())
+//! ```
+
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use serde_json::{Map, Value};
+
+use crate::dare::{solve_dare, DareError};
+use crate::error::MpcError;
+pub use crate::model::MAX_DIMENSION;
+use crate::model::{check_finite, shape, Model};
+use crate::problem::{Constraints, MpcProblem, SoftWeights, Terminal, Tracking};
+
+/// The `format` string this reader accepts.
+pub const FORMAT: &str = "mpc-problem/1";
+
+/// Relative tolerance of the symmetry test of Q, R and P:
+/// |W_ij − W_ji| ≤ `SYMMETRY_REL_TOL`·max|W|.
+pub const SYMMETRY_REL_TOL: f64 = 1e-12;
+
+/// Relative tolerance of the definiteness tests: PSD is
+/// λ_min ≥ −`EIGEN_REL_TOL`·max|λ|, positive definite is
+/// λ_min > `EIGEN_REL_TOL`·max|λ|.
+pub const EIGEN_REL_TOL: f64 = 1e-12;
+
+/// The key under which errors about the document as a whole are reported
+/// (not JSON, or not an object).
+pub const DOCUMENT_KEY: &str = "(document)";
+
+const TOP_KEYS_DOC: &str = "format, name, model, horizon, cost, constraints, x0, u_prev, \
+                            reference, u_reference";
+const MODEL_KEYS: &[&str] = &["time", "sample_time", "A", "B", "C", "D"];
+const COST_KEYS: &[&str] = &["track", "Q", "R", "P"];
+const CONSTRAINT_KEYS: &[&str] = &[
+    "u_min", "u_max", "du_min", "du_max", "x_min", "x_max", "y_min", "y_max", "soft",
+];
+const SOFT_KEYS: &[&str] = &["x", "y"];
+const SOFT_WEIGHT_KEYS: &[&str] = &["l1", "l2"];
+
+impl MpcProblem {
+    /// Parses an `mpc-problem/1` document (formats.md §1) and validates it.
+    ///
+    /// Text that is not JSON is an [`MpcError::Invalid`] whose key is the
+    /// dotted path of the value where the JSON reader stopped (`x0[1]` for
+    /// `"x0": [0, 1e999]`, a number out of the range of f64, or for `NaN`),
+    /// [`DOCUMENT_KEY`] when that is outside every value; everything else is
+    /// as [`MpcProblem::from_json`].
+    pub fn from_json_str(text: &str) -> Result<Self, MpcError> {
+        let value: Value = serde_json::from_str(text).map_err(|e| MpcError::Invalid {
+            key: json_path_at(text, e.line(), e.column()),
+            reason: format!("not a valid JSON document: {e}"),
+        })?;
+        Self::from_json(&value)
+    }
+
+    /// Builds a validated problem from a parsed `mpc-problem/1` document;
+    /// the rules are in the [module docs](crate::parse).
+    pub fn from_json(value: &Value) -> Result<Self, MpcError> {
+        let top = value.as_object().ok_or_else(|| MpcError::Shape {
+            key: DOCUMENT_KEY.into(),
+            expected: format!("a JSON object with the keys {TOP_KEYS_DOC}"),
+            got: describe(value),
+        })?;
+
+        let format = string(required(top, "", "format")?, "format")?;
+        if format != FORMAT {
+            return Err(MpcError::Invalid {
+                key: "format".into(),
+                reason: format!("unknown format {format:?}; this reader accepts {FORMAT:?}"),
+            });
+        }
+        let name = match optional(top, "name") {
+            Some(v) => string(v, "name")?.to_owned(),
+            None => "unnamed".to_owned(),
+        };
+
+        let model = parse_model(required(top, "", "model")?)?;
+        let (n, m, p) = (model.n(), model.m(), model.p());
+        let horizon = parse_horizon(required(top, "", "horizon")?)?;
+        let cost_v = required(top, "", "cost")?;
+        let cost = object(cost_v, "cost", COST_KEYS)?;
+
+        let track = match optional(cost, "track") {
+            None => Tracking::State,
+            Some(v) => match string(v, "cost.track")? {
+                "state" => Tracking::State,
+                "output" => Tracking::Output,
+                other => {
+                    return Err(unknown_value(
+                        "cost.track",
+                        other,
+                        "\"state\" (default), \"output\"",
+                    ))
+                }
+            },
+        };
+        let (q_dim, q_sym) = match track {
+            Tracking::State => (n, "n×n"),
+            Tracking::Output => {
+                model.c_or_err("cost.track = \"output\"")?;
+                (p, "p×p")
+            }
+        };
+        let q = sized(required(cost, "cost", "Q")?, "cost.Q", q_dim, q_dim, q_sym)?;
+        check_weight("cost.Q", &q, Definiteness::Semidefinite)?;
+        let q = symmetrized(&q);
+        let r = sized(required(cost, "cost", "R")?, "cost.R", m, m, "m×m")?;
+        check_weight("cost.R", &r, Definiteness::Definite)?;
+        let r = symmetrized(&r);
+
+        let terminal = match optional(cost, "P") {
+            None => match track {
+                Tracking::State => Terminal::State { p: q.clone() },
+                Tracking::Output => Terminal::Output { p: q.clone() },
+            },
+            Some(Value::String(s)) if s == "dare" => dare_terminal(&model, track, &q, &r)?,
+            Some(Value::String(s)) => {
+                return Err(unknown_value(
+                    "cost.P",
+                    s,
+                    &format!("a {q_dim}×{q_dim} matrix ({q_sym}) or \"dare\""),
+                ))
+            }
+            Some(v) => {
+                let pm = sized(v, "cost.P", q_dim, q_dim, q_sym)?;
+                check_weight("cost.P", &pm, Definiteness::Semidefinite)?;
+                let pm = symmetrized(&pm);
+                match track {
+                    Tracking::State => Terminal::State { p: pm },
+                    Tracking::Output => Terminal::Output { p: pm },
+                }
+            }
+        };
+
+        let constraints = match optional(top, "constraints") {
+            None => Constraints::default(),
+            Some(v) => parse_constraints(v, &model)?,
+        };
+
+        let x0 = vector(required(top, "", "x0")?, "x0", n, "n")?;
+        let u_prev = match optional(top, "u_prev") {
+            None => DVector::zeros(m),
+            Some(v) => vector(v, "u_prev", m, "m")?,
+        };
+        let (r_len, r_sym) = match track {
+            Tracking::State => (n, "n"),
+            Tracking::Output => (p, "p"),
+        };
+        let reference = match optional(top, "reference") {
+            None => Vec::new(),
+            Some(v) => vector_list(v, "reference", r_len, r_sym)?,
+        };
+        let u_reference = match optional(top, "u_reference") {
+            None => Vec::new(),
+            Some(v) => vector_list(v, "u_reference", m, "m")?,
+        };
+
+        let problem = MpcProblem {
+            name,
+            model,
+            horizon,
+            track,
+            q,
+            r,
+            terminal,
+            constraints,
+            x0,
+            u_prev,
+            reference,
+            u_reference,
+        };
+        problem.validate()?;
+        Ok(problem)
+    }
+
+    /// Checks every invariant a parsed problem has, for problems built in
+    /// code: the model ([`Model::validate`]), N ≥ 1, Q/R/P sizes (Q n×n or
+    /// p×p by tracking, R m×m, the terminal variant matching the tracking),
+    /// finite, symmetric, Q and P PSD and R positive definite (tolerances
+    /// [`SYMMETRY_REL_TOL`], [`EIGEN_REL_TOL`]), bound lengths, no NaN bound,
+    /// no lower bound of +∞ or upper bound of −∞, lower ≤ upper, C present
+    /// for output tracking and y bounds, soft weights finite, ≥ 0, not both
+    /// zero, on a family with a finite bound, and x0, u_prev and every
+    /// reference of the right length and finite. Errors use the keys of the
+    /// file format (`cost.P` for the terminal weight).
+    pub fn validate(&self) -> Result<(), MpcError> {
+        self.model.validate()?;
+        let (n, m, p) = (self.n(), self.m(), self.p());
+        if self.horizon == 0 {
+            return Err(MpcError::Invalid {
+                key: "horizon".into(),
+                reason: "expected an integer ≥ 1, got 0".into(),
+            });
+        }
+        let (q_dim, q_sym) = match self.track {
+            Tracking::State => (n, "n×n"),
+            Tracking::Output => {
+                self.model.c_or_err("cost.track = \"output\"")?;
+                (p, "p×p")
+            }
+        };
+        expect_dims(&self.q, "cost.Q", q_dim, q_dim, q_sym)?;
+        check_weight("cost.Q", &self.q, Definiteness::Semidefinite)?;
+        expect_dims(&self.r, "cost.R", m, m, "m×m")?;
+        check_weight("cost.R", &self.r, Definiteness::Definite)?;
+        let terminal = match (&self.terminal, self.track) {
+            (Terminal::State { p: pm }, Tracking::State) => Some((pm, n, "n×n")),
+            (Terminal::Output { p: pm }, Tracking::Output) => Some((pm, p, "p×p")),
+            (Terminal::OutputDare { p: pm }, Tracking::Output) => Some((pm, n, "n×n")),
+            _ => None,
+        };
+        let Some((pm, dim, sym)) = terminal else {
+            return Err(MpcError::Invalid {
+                key: "cost.P".into(),
+                reason: format!(
+                    "the terminal term {} does not belong to {:?} tracking \
+                     (State goes with state tracking, Output and OutputDare with output tracking)",
+                    terminal_name(&self.terminal),
+                    self.track
+                ),
+            });
+        };
+        expect_dims(pm, "cost.P", dim, dim, sym)?;
+        check_weight("cost.P", pm, Definiteness::Semidefinite)?;
+
+        let c = &self.constraints;
+        check_bound_pair(&c.u_min, &c.u_max, "u", m, "m")?;
+        check_bound_pair(&c.du_min, &c.du_max, "du", m, "m")?;
+        check_bound_pair(&c.x_min, &c.x_max, "x", n, "n")?;
+        if (c.y_min.is_some() || c.y_max.is_some()) && self.model.c.is_none() {
+            let key = if c.y_min.is_some() {
+                "constraints.y_min"
+            } else {
+                "constraints.y_max"
+            };
+            self.model.c_or_err(key)?;
+        }
+        check_bound_pair(&c.y_min, &c.y_max, "y", p, "p")?;
+        check_soft(&c.soft_x, &c.x_min, &c.x_max, "x")?;
+        check_soft(&c.soft_y, &c.y_min, &c.y_max, "y")?;
+
+        check_vector(&self.x0, "x0", n, "n")?;
+        check_vector(&self.u_prev, "u_prev", m, "m")?;
+        let (r_len, r_sym) = match self.track {
+            Tracking::State => (n, "n"),
+            Tracking::Output => (p, "p"),
+        };
+        for (k, r) in self.reference.iter().enumerate() {
+            check_vector(r, &format!("reference[{k}]"), r_len, r_sym)?;
+        }
+        for (k, u) in self.u_reference.iter().enumerate() {
+            check_vector(u, &format!("u_reference[{k}]"), m, "m")?;
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------
+// sections
+
+fn parse_model(value: &Value) -> Result<Model, MpcError> {
+    let obj = object(value, "model", MODEL_KEYS)?;
+    let continuous = match optional(obj, "time") {
+        None => false,
+        Some(v) => match string(v, "model.time")? {
+            "discrete" => false,
+            "continuous" => true,
+            other => {
+                return Err(unknown_value(
+                    "model.time",
+                    other,
+                    "\"discrete\" (default), \"continuous\"",
+                ))
+            }
+        },
+    };
+    let sample_time = match optional(obj, "sample_time") {
+        None if continuous => {
+            return Err(MpcError::Missing {
+                key: "model.sample_time (required by model.time = \"continuous\")".into(),
+            })
+        }
+        None => None,
+        Some(v) => {
+            let ts = number(v, "model.sample_time")?;
+            if ts <= 0.0 {
+                return Err(MpcError::Invalid {
+                    key: "model.sample_time".into(),
+                    reason: format!("expected a number of seconds > 0, got {ts}"),
+                });
+            }
+            Some(ts)
+        }
+    };
+
+    let a = matrix(required(obj, "model", "A")?, "model.A")?;
+    if a.nrows() != a.ncols() {
+        return Err(MpcError::Shape {
+            key: "model.A".into(),
+            expected: "square matrix (n×n)".into(),
+            got: a.describe(),
+        });
+    }
+    let n = a.nrows();
+    let b = matrix(required(obj, "model", "B")?, "model.B")?;
+    if b.nrows() != n {
+        return Err(MpcError::Shape {
+            key: "model.B".into(),
+            expected: format!("{n}×m matrix (n×m)"),
+            got: b.describe(),
+        });
+    }
+    let m = b.ncols();
+    let c = match optional(obj, "C") {
+        None => None,
+        Some(v) => {
+            let c = matrix(v, "model.C")?;
+            if c.ncols() != n {
+                return Err(MpcError::Shape {
+                    key: "model.C".into(),
+                    expected: format!("p×{n} matrix (p×n)"),
+                    got: c.describe(),
+                });
+            }
+            Some(c)
+        }
+    };
+    let d = match (optional(obj, "D"), &c) {
+        (None, _) => None,
+        (Some(_), None) => {
+            return Err(MpcError::Invalid {
+                key: "model.D".into(),
+                reason: "given without model.C (D is the p×m feedthrough of y = Cx + Du)".into(),
+            })
+        }
+        (Some(v), Some(c)) => {
+            let p = c.nrows();
+            Some(sized(v, "model.D", p, m, "p×m")?)
+        }
+    };
+    let (a, b, c) = (a.dense(), b.dense(), c.map(|c| c.dense()));
+    match (continuous, sample_time) {
+        (true, Some(ts)) => Model::continuous_zoh(a, b, c, d, ts),
+        _ => {
+            let mut model = Model::discrete(a, b, c, d)?;
+            model.sample_time = sample_time;
+            Ok(model)
+        }
+    }
+}
+
+fn parse_horizon(value: &Value) -> Result<usize, MpcError> {
+    let bad = || MpcError::Invalid {
+        key: "horizon".into(),
+        reason: format!("expected an integer N ≥ 1, got {}", describe(value)),
+    };
+    let Value::Number(num) = value else {
+        return Err(bad());
+    };
+    if let Some(k) = num.as_u64() {
+        return match usize::try_from(k) {
+            Ok(k) if k >= 1 => Ok(k),
+            _ => Err(bad()),
+        };
+    }
+    // an integral float such as 30.0 (exactly representable: below 2⁵³)
+    match num.as_f64() {
+        Some(f)
+            if f.is_finite() && f >= 1.0 && f.fract() == 0.0 && f <= 9_007_199_254_740_992.0 =>
+        {
+            usize::try_from(f as u64).map_err(|_| bad())
+        }
+        _ => Err(bad()),
+    }
+}
+
+fn dare_terminal(
+    model: &Model,
+    track: Tracking,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<Terminal, MpcError> {
+    let (n, m) = (model.n(), model.m());
+    let solution = match track {
+        Tracking::State => solve_dare(&model.a, &model.b, q, r, None),
+        Tracking::Output => {
+            let c = model.c_or_err("cost.track = \"output\"")?;
+            let d = model.d_or_zero();
+            let ct_q = c.transpose() * q;
+            let qx = symmetrized(&(&ct_q * c));
+            let ru = symmetrized(&(r + d.transpose() * q * &d));
+            let s = &ct_q * &d;
+            solve_dare(&model.a, &model.b, &qx, &ru, Some(&s))
+        }
+    }
+    .map_err(|e| match e {
+        DareError::NotStabilizable(why) => MpcError::NoStabilizingSolution {
+            key: "cost.P".into(),
+            reason: format!("(A, B) is not stabilizable: {why}"),
+        },
+        DareError::NoStabilizingSolution(why) => MpcError::NoStabilizingSolution {
+            key: "cost.P".into(),
+            reason: why,
+        },
+        other => MpcError::NoStabilizingSolution {
+            key: "cost.P".into(),
+            reason: other.to_string(),
+        },
+    })?;
+    let pm = solution.p;
+    if pm.nrows() != n || pm.ncols() != n || pm.iter().any(|v| !v.is_finite()) {
+        return Err(MpcError::NoStabilizingSolution {
+            key: "cost.P".into(),
+            reason: format!(
+                "the DARE solver returned a {}×{} matrix with non-finite entries or of the wrong \
+                 size (expected {n}×{n}, m = {m})",
+                pm.nrows(),
+                pm.ncols()
+            ),
+        });
+    }
+    let pm = symmetrized(&pm);
+    Ok(match track {
+        Tracking::State => Terminal::State { p: pm },
+        Tracking::Output => Terminal::OutputDare { p: pm },
+    })
+}
+
+fn parse_constraints(value: &Value, model: &Model) -> Result<Constraints, MpcError> {
+    let obj = object(value, "constraints", CONSTRAINT_KEYS)?;
+    let (n, m, p) = (model.n(), model.m(), model.p());
+    let bound = |name: &str, len: usize, sym: &str, lower: bool| -> Result<_, MpcError> {
+        optional(obj, name)
+            .map(|v| bound_vector(v, &format!("constraints.{name}"), len, sym, lower))
+            .transpose()
+    };
+    let u_min = bound("u_min", m, "m", true)?;
+    let u_max = bound("u_max", m, "m", false)?;
+    let du_min = bound("du_min", m, "m", true)?;
+    let du_max = bound("du_max", m, "m", false)?;
+    let x_min = bound("x_min", n, "n", true)?;
+    let x_max = bound("x_max", n, "n", false)?;
+    for name in ["y_min", "y_max"] {
+        if optional(obj, name).is_some() {
+            model.c_or_err(&format!("constraints.{name}"))?;
+        }
+    }
+    let y_min = bound("y_min", p, "p", true)?;
+    let y_max = bound("y_max", p, "p", false)?;
+    let (soft_x, soft_y) = match optional(obj, "soft") {
+        None => (None, None),
+        Some(v) => {
+            let soft = object(v, "constraints.soft", SOFT_KEYS)?;
+            let family = |name: &str| -> Result<_, MpcError> {
+                optional(soft, name)
+                    .map(|v| soft_weights(v, &format!("constraints.soft.{name}")))
+                    .transpose()
+            };
+            (family("x")?, family("y")?)
+        }
+    };
+    let constraints = Constraints {
+        u_min,
+        u_max,
+        du_min,
+        du_max,
+        x_min,
+        x_max,
+        y_min,
+        y_max,
+        soft_x,
+        soft_y,
+    };
+    // order checks and soft-family checks (shared with `validate`)
+    let c = &constraints;
+    check_bound_pair(&c.u_min, &c.u_max, "u", m, "m")?;
+    check_bound_pair(&c.du_min, &c.du_max, "du", m, "m")?;
+    check_bound_pair(&c.x_min, &c.x_max, "x", n, "n")?;
+    check_bound_pair(&c.y_min, &c.y_max, "y", p, "p")?;
+    check_soft(&c.soft_x, &c.x_min, &c.x_max, "x")?;
+    check_soft(&c.soft_y, &c.y_min, &c.y_max, "y")?;
+    Ok(constraints)
+}
+
+fn soft_weights(value: &Value, key: &str) -> Result<SoftWeights, MpcError> {
+    let obj = object(value, key, SOFT_WEIGHT_KEYS)?;
+    let weight = |name: &str| -> Result<Option<f64>, MpcError> {
+        let sub = format!("{key}.{name}");
+        match optional(obj, name) {
+            None => Ok(None),
+            Some(v) => {
+                let w = number(v, &sub)?;
+                if w < 0.0 {
+                    Err(MpcError::Invalid {
+                        key: sub,
+                        reason: format!("expected a weight ≥ 0, got {w}"),
+                    })
+                } else {
+                    Ok(Some(w))
+                }
+            }
+        }
+    };
+    let (l1, l2) = (weight("l1")?, weight("l2")?);
+    if l1.is_none() && l2.is_none() {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: "give l1, l2 or both (the weights of l1·s + l2·s²); \
+                     an omitted weight is 0 but not both may be omitted"
+                .into(),
+        });
+    }
+    Ok(SoftWeights {
+        l1: l1.unwrap_or(0.0),
+        l2: l2.unwrap_or(0.0),
+    })
+}
+
+// ---------------------------------------------------------------------------
+// checks shared by parsing and `validate`
+
+#[derive(Clone, Copy, PartialEq)]
+enum Definiteness {
+    Semidefinite,
+    Definite,
+}
+
+/// Finite, symmetric within `SYMMETRY_REL_TOL`, and PSD or PD within
+/// `EIGEN_REL_TOL` (on the matrix scaled to max|entry| = 1).
+fn check_weight(key: &str, w: &DMatrix<f64>, kind: Definiteness) -> Result<(), MpcError> {
+    let dim = w.nrows();
+    if w.ncols() != dim {
+        return Err(shape(key, "a square matrix".into(), w));
+    }
+    check_finite(key, w)?;
+    let scale = w.amax();
+    if scale == 0.0 {
+        return match kind {
+            Definiteness::Semidefinite => Ok(()),
+            Definiteness::Definite => Err(MpcError::Invalid {
+                key: key.into(),
+                reason: "expected a symmetric positive definite matrix, got the zero matrix".into(),
+            }),
+        };
+    }
+    for i in 0..dim {
+        for j in (i + 1)..dim {
+            let (a, b) = (w[(i, j)], w[(j, i)]);
+            if (a - b).abs() > SYMMETRY_REL_TOL * scale {
+                return Err(MpcError::Invalid {
+                    key: key.into(),
+                    reason: format!(
+                        "expected a symmetric matrix (|W_ij − W_ji| ≤ {SYMMETRY_REL_TOL:e}·max|W|), \
+                         but entry [{i}][{j}] = {a} and entry [{j}][{i}] = {b}"
+                    ),
+                });
+            }
+        }
+    }
+    let scaled = symmetrized(&(w / scale));
+    let max_iter = 1000 + 100 * dim;
+    let Some(eig) = SymmetricEigen::try_new(scaled, f64::EPSILON, max_iter) else {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: "the symmetric eigen-decomposition did not converge".into(),
+        });
+    };
+    let lambda_min = eig.eigenvalues.min();
+    let lambda_abs = eig.eigenvalues.amax();
+    let tol = EIGEN_REL_TOL * lambda_abs;
+    match kind {
+        Definiteness::Semidefinite if lambda_min < -tol => Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "expected a positive semidefinite matrix, but its smallest eigenvalue is {:e} \
+                 (below −{EIGEN_REL_TOL:e}·max|λ|)",
+                lambda_min * scale
+            ),
+        }),
+        Definiteness::Definite if lambda_min <= tol => Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "expected a positive definite matrix, but its smallest eigenvalue is {:e} \
+                 (not above {EIGEN_REL_TOL:e}·max|λ| = {:e})",
+                lambda_min * scale,
+                tol * scale
+            ),
+        }),
+        _ => Ok(()),
+    }
+}
+
+fn check_bound_pair(
+    lo: &Option<DVector<f64>>,
+    hi: &Option<DVector<f64>>,
+    family: &str,
+    len: usize,
+    sym: &str,
+) -> Result<(), MpcError> {
+    let lo_key = format!("constraints.{family}_min");
+    let hi_key = format!("constraints.{family}_max");
+    for (v, key, lower) in [(lo, &lo_key, true), (hi, &hi_key, false)] {
+        let Some(v) = v else { continue };
+        if v.len() != len {
+            return Err(MpcError::Shape {
+                key: key.clone(),
+                expected: format!("bound vector of length {len} ({sym})"),
+                got: format!("vector of length {}", v.len()),
+            });
+        }
+        for (i, &x) in v.iter().enumerate() {
+            let wrong_infinity = if lower {
+                x == f64::INFINITY
+            } else {
+                x == f64::NEG_INFINITY
+            };
+            if x.is_nan() || wrong_infinity {
+                return Err(MpcError::Invalid {
+                    key: format!("{key}[{i}]"),
+                    reason: format!(
+                        "expected a number or {} (unbounded), got {x}",
+                        if lower { "−∞" } else { "+∞" }
+                    ),
+                });
+            }
+        }
+    }
+    if let (Some(lo), Some(hi)) = (lo, hi) {
+        for i in 0..len.min(lo.len()).min(hi.len()) {
+            if lo[i] > hi[i] {
+                return Err(MpcError::Invalid {
+                    key: format!("{lo_key}[{i}]"),
+                    reason: format!(
+                        "lower bound {} is above the upper bound {hi_key}[{i}] = {}",
+                        lo[i], hi[i]
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn check_soft(
+    weights: &Option<SoftWeights>,
+    lo: &Option<DVector<f64>>,
+    hi: &Option<DVector<f64>>,
+    family: &str,
+) -> Result<(), MpcError> {
+    let Some(w) = weights else { return Ok(()) };
+    let key = format!("constraints.soft.{family}");
+    for (name, value) in [("l1", w.l1), ("l2", w.l2)] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(MpcError::Invalid {
+                key: format!("{key}.{name}"),
+                reason: format!("expected a finite weight ≥ 0, got {value}"),
+            });
+        }
+    }
+    if w.l1 == 0.0 && w.l2 == 0.0 {
+        return Err(MpcError::Invalid {
+            key,
+            reason: "l1 and l2 are both 0: the soft bounds would cost nothing \
+                     (give a positive l1 or l2, or drop the family)"
+                .into(),
+        });
+    }
+    let finite =
+        |b: &Option<DVector<f64>>| b.as_ref().is_some_and(|b| b.iter().any(|v| v.is_finite()));
+    if !finite(lo) && !finite(hi) {
+        return Err(MpcError::Invalid {
+            key,
+            reason: format!(
+                "soft weights for the {family} bounds, but constraints.{family}_min and \
+                 constraints.{family}_max have no finite entry"
+            ),
+        });
+    }
+    Ok(())
+}
+
+fn check_vector(v: &DVector<f64>, key: &str, len: usize, sym: &str) -> Result<(), MpcError> {
+    if v.len() != len {
+        return Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("vector of length {len} ({sym})"),
+            got: format!("vector of length {}", v.len()),
+        });
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(MpcError::Invalid {
+            key: format!("{key}[{i}]"),
+            reason: format!("expected a finite number, got {}", v[i]),
+        });
+    }
+    Ok(())
+}
+
+fn expect_dims(
+    w: &DMatrix<f64>,
+    key: &str,
+    rows: usize,
+    cols: usize,
+    sym: &str,
+) -> Result<(), MpcError> {
+    if w.nrows() == rows && w.ncols() == cols {
+        Ok(())
+    } else {
+        Err(shape(key, format!("{rows}×{cols} matrix ({sym})"), w))
+    }
+}
+
+/// (W + Wᵀ)/2 without overflow, leaving exactly symmetric pairs untouched.
+fn symmetrized(w: &DMatrix<f64>) -> DMatrix<f64> {
+    let (rows, cols) = w.shape();
+    DMatrix::from_fn(rows, cols, |i, j| {
+        let (a, b) = (w[(i, j)], w.get((j, i)).copied().unwrap_or(w[(i, j)]));
+        if a == b {
+            a
+        } else {
+            0.5 * a + 0.5 * b
+        }
+    })
+}
+
+fn terminal_name(t: &Terminal) -> &'static str {
+    match t {
+        Terminal::State { .. } => "Terminal::State",
+        Terminal::Output { .. } => "Terminal::Output",
+        Terminal::OutputDare { .. } => "Terminal::OutputDare",
+    }
+}
+
+// ---------------------------------------------------------------------------
+// JSON values
+
+fn join(parent: &str, name: &str) -> String {
+    if parent.is_empty() {
+        name.to_owned()
+    } else {
+        format!("{parent}.{name}")
+    }
+}
+
+/// The value of an optional key; `null` counts as absent.
+fn optional<'a>(obj: &'a Map<String, Value>, name: &str) -> Option<&'a Value> {
+    obj.get(name).filter(|v| !v.is_null())
+}
+
+fn required<'a>(
+    obj: &'a Map<String, Value>,
+    parent: &str,
+    name: &str,
+) -> Result<&'a Value, MpcError> {
+    optional(obj, name).ok_or_else(|| MpcError::Missing {
+        key: join(parent, name),
+    })
+}
+
+/// An object whose keys are all in `allowed`.
+fn object<'a>(
+    value: &'a Value,
+    key: &str,
+    allowed: &[&str],
+) -> Result<&'a Map<String, Value>, MpcError> {
+    let obj = value.as_object().ok_or_else(|| MpcError::Shape {
+        key: key.into(),
+        expected: format!("an object with the keys {}", allowed.join(", ")),
+        got: describe(value),
+    })?;
+    if let Some(extra) = obj.keys().find(|k| !allowed.contains(&k.as_str())) {
+        return Err(MpcError::Invalid {
+            key: join(key, extra),
+            reason: format!("unknown key; {key} accepts {}", allowed.join(", ")),
+        });
+    }
+    Ok(obj)
+}
+
+fn string<'a>(value: &'a Value, key: &str) -> Result<&'a str, MpcError> {
+    value.as_str().ok_or_else(|| MpcError::Shape {
+        key: key.into(),
+        expected: "a string".into(),
+        got: describe(value),
+    })
+}
+
+fn unknown_value(key: &str, got: &str, accepted: &str) -> MpcError {
+    MpcError::Invalid {
+        key: key.into(),
+        reason: format!("unknown value {got:?}; accepted: {accepted}"),
+    }
+}
+
+fn number(value: &Value, key: &str) -> Result<f64, MpcError> {
+    match value.as_f64() {
+        Some(x) if x.is_finite() => Ok(x),
+        Some(x) => Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!("expected a finite number, got {x}"),
+        }),
+        None => Err(MpcError::Shape {
+            key: key.into(),
+            expected: "a number".into(),
+            got: describe(value),
+        }),
+    }
+}
+
+/// A JSON array of at most `MAX_DIMENSION` entries.
+fn array<'a>(value: &'a Value, key: &str, expected: &str) -> Result<&'a [Value], MpcError> {
+    match value.as_array() {
+        Some(a) if a.len() <= MAX_DIMENSION => Ok(a.as_slice()),
+        Some(a) => Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("{expected} with at most {MAX_DIMENSION} entries"),
+            got: format!("array of {} entries", a.len()),
+        }),
+        None => Err(MpcError::Shape {
+            key: key.into(),
+            expected: expected.into(),
+            got: describe(value),
+        }),
+    }
+}
+
+fn vector(value: &Value, key: &str, len: usize, sym: &str) -> Result<DVector<f64>, MpcError> {
+    let expected = format!("vector of length {len} ({sym})");
+    let items = array(value, key, &expected)?;
+    if items.len() != len {
+        return Err(MpcError::Shape {
+            key: key.into(),
+            expected,
+            got: format!("array of {} entries", items.len()),
+        });
+    }
+    let mut out = DVector::zeros(len);
+    for (i, v) in items.iter().enumerate() {
+        out[i] = number(v, &format!("{key}[{i}]"))?;
+    }
+    Ok(out)
+}
+
+fn bound_vector(
+    value: &Value,
+    key: &str,
+    len: usize,
+    sym: &str,
+    lower: bool,
+) -> Result<DVector<f64>, MpcError> {
+    let expected = format!("bound vector of length {len} ({sym}): numbers or null");
+    let items = array(value, key, &expected)?;
+    if items.len() != len {
+        return Err(MpcError::Shape {
+            key: key.into(),
+            expected,
+            got: format!("array of {} entries", items.len()),
+        });
+    }
+    let unbounded = if lower {
+        f64::NEG_INFINITY
+    } else {
+        f64::INFINITY
+    };
+    let mut out = DVector::zeros(len);
+    for (i, v) in items.iter().enumerate() {
+        out[i] = match v {
+            Value::Null => unbounded,
+            Value::Number(_) => number(v, &format!("{key}[{i}]"))?,
+            other => {
+                return Err(MpcError::Shape {
+                    key: format!("{key}[{i}]"),
+                    expected: "a number or null (unbounded)".into(),
+                    got: describe(other),
+                })
+            }
+        };
+    }
+    Ok(out)
+}
+
+fn vector_list(
+    value: &Value,
+    key: &str,
+    len: usize,
+    sym: &str,
+) -> Result<Vec<DVector<f64>>, MpcError> {
+    let items = value.as_array().ok_or_else(|| MpcError::Shape {
+        key: key.into(),
+        expected: format!("a list of vectors of length {len} ({sym})"),
+        got: describe(value),
+    })?;
+    items
+        .iter()
+        .enumerate()
+        .map(|(k, v)| vector(v, &format!("{key}[{k}]"), len, sym))
+        .collect()
+}
+
+/// A matrix as written: dense rows, or the diagonal shorthand (kept
+/// unexpanded until its size is checked).
+enum RawMatrix {
+    Dense(DMatrix<f64>),
+    Diag(Vec<f64>),
+}
+
+impl RawMatrix {
+    fn nrows(&self) -> usize {
+        match self {
+            RawMatrix::Dense(m) => m.nrows(),
+            RawMatrix::Diag(d) => d.len(),
+        }
+    }
+    fn ncols(&self) -> usize {
+        match self {
+            RawMatrix::Dense(m) => m.ncols(),
+            RawMatrix::Diag(d) => d.len(),
+        }
+    }
+    fn describe(&self) -> String {
+        match self {
+            RawMatrix::Dense(m) => format!("{}×{} matrix", m.nrows(), m.ncols()),
+            RawMatrix::Diag(d) => format!("{0}×{0} matrix (diag of length {0})", d.len()),
+        }
+    }
+    fn dense(self) -> DMatrix<f64> {
+        match self {
+            RawMatrix::Dense(m) => m,
+            RawMatrix::Diag(d) => DMatrix::from_diagonal(&DVector::from_vec(d)),
+        }
+    }
+}
+
+const MATRIX_DOC: &str = "a matrix (row-major nested array, or {\"diag\": [...]})";
+
+fn matrix(value: &Value, key: &str) -> Result<RawMatrix, MpcError> {
+    match value {
+        Value::Array(_) => {
+            let rows = array(value, key, MATRIX_DOC)?;
+            if rows.is_empty() {
+                return Err(MpcError::Shape {
+                    key: key.into(),
+                    expected: format!("{MATRIX_DOC} with at least one row"),
+                    got: "empty array".into(),
+                });
+            }
+            let mut ncols = None;
+            let mut data = Vec::new();
+            for (i, row) in rows.iter().enumerate() {
+                let row_key = format!("{key}[{i}]");
+                let entries = array(row, &row_key, "a matrix row (array of numbers)")?;
+                match ncols {
+                    None if entries.is_empty() => {
+                        return Err(MpcError::Shape {
+                            key: row_key,
+                            expected: "a matrix row with at least one entry".into(),
+                            got: "empty array".into(),
+                        })
+                    }
+                    None => ncols = Some(entries.len()),
+                    Some(c) if c != entries.len() => {
+                        return Err(MpcError::Shape {
+                            key: row_key,
+                            expected: format!("a matrix row of {c} entries (as row 0)"),
+                            got: format!("array of {} entries", entries.len()),
+                        })
+                    }
+                    Some(_) => {}
+                }
+                for (j, v) in entries.iter().enumerate() {
+                    data.push(number(v, &format!("{key}[{i}][{j}]"))?);
+                }
+            }
+            let ncols = ncols.unwrap_or(0);
+            Ok(RawMatrix::Dense(DMatrix::from_row_slice(
+                rows.len(),
+                ncols,
+                &data,
+            )))
+        }
+        Value::Object(_) => {
+            let obj = object(value, key, &["diag"])?;
+            let diag_key = format!("{key}.diag");
+            let diag = required(obj, key, "diag")?;
+            let items = array(diag, &diag_key, "the diagonal (array of numbers)")?;
+            if items.is_empty() {
+                return Err(MpcError::Shape {
+                    key: diag_key,
+                    expected: "the diagonal (array of numbers) with at least one entry".into(),
+                    got: "empty array".into(),
+                });
+            }
+            let d = items
+                .iter()
+                .enumerate()
+                .map(|(i, v)| number(v, &format!("{diag_key}[{i}]")))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(RawMatrix::Diag(d))
+        }
+        other => Err(MpcError::Shape {
+            key: key.into(),
+            expected: MATRIX_DOC.into(),
+            got: describe(other),
+        }),
+    }
+}
+
+/// A matrix that must be `rows`×`cols` (`sym` names the symbols, "n×m").
+fn sized(
+    value: &Value,
+    key: &str,
+    rows: usize,
+    cols: usize,
+    sym: &str,
+) -> Result<DMatrix<f64>, MpcError> {
+    let raw = matrix(value, key)?;
+    if raw.nrows() != rows || raw.ncols() != cols {
+        return Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("{rows}×{cols} matrix ({sym})"),
+            got: raw.describe(),
+        });
+    }
+    Ok(raw.dense())
+}
+
+/// The dotted path (`model.A[0][1]`) of the innermost value open at the
+/// 1-based `line`/`column` (in bytes, as serde_json reports them) of `text`;
+/// [`DOCUMENT_KEY`] outside every value. A scan of the text up to that point
+/// with an explicit stack: no recursion, no panic on any input.
+fn json_path_at(text: &str, line: usize, column: usize) -> String {
+    enum Frame {
+        Object(Option<String>),
+        Array(usize),
+    }
+    let bytes = text.as_bytes();
+    let mut start = 0;
+    for _ in 1..line {
+        match bytes[start..].iter().position(|&b| b == b'\n') {
+            Some(i) => start += i + 1,
+            None => break,
+        }
+    }
+    let end = start.saturating_add(column).min(bytes.len());
+    let mut stack: Vec<Frame> = Vec::new();
+    let mut i = 0;
+    while i < end {
+        match bytes[i] {
+            b'{' => stack.push(Frame::Object(None)),
+            b'[' => stack.push(Frame::Array(0)),
+            b'}' | b']' => {
+                stack.pop();
+            }
+            b',' => match stack.last_mut() {
+                Some(Frame::Array(k)) => *k += 1,
+                Some(Frame::Object(key)) => *key = None,
+                None => {}
+            },
+            b'"' => {
+                let from = i + 1;
+                let mut j = from;
+                while j < bytes.len() && bytes[j] != b'"' {
+                    j += if bytes[j] == b'\\' { 2 } else { 1 };
+                }
+                let to = j.min(bytes.len());
+                if let Some(Frame::Object(key @ None)) = stack.last_mut() {
+                    *key = Some(String::from_utf8_lossy(&bytes[from..to]).into_owned());
+                }
+                i = j;
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    let mut path = String::new();
+    for frame in &stack {
+        match frame {
+            Frame::Object(Some(key)) => {
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+            }
+            Frame::Object(None) => break,
+            Frame::Array(k) => path.push_str(&format!("[{k}]")),
+        }
+    }
+    if path.is_empty() {
+        DOCUMENT_KEY.into()
+    } else {
+        path
+    }
+}
+
+/// A short description of a JSON value for error messages.
+fn describe(value: &Value) -> String {
+    match value {
+        Value::Null => "null".into(),
+        Value::Bool(b) => format!("boolean {b}"),
+        Value::Number(n) => format!("number {n}"),
+        Value::String(s) if s.chars().count() <= 40 => format!("string {s:?}"),
+        Value::String(_) => "a string".into(),
+        Value::Array(a) => format!("array of {} entries", a.len()),
+        Value::Object(o) if o.len() <= 6 => {
+            let keys: Vec<&str> = o.keys().map(String::as_str).collect();
+            format!("object with keys {{{}}}", keys.join(", "))
+        }
+        Value::Object(o) => format!("object with {} keys", o.len()),
+    }
+}

@@ -1,0 +1,546 @@
+//! The condensed and sparse builders: the objective is J, both formulations
+//! agree with constraints, updates equal rebuilds, and (proptest) P is
+//! symmetric PSD and l ≤ u on random small problems.
+
+mod common;
+
+use common::*;
+use mpc_qp::{
+    build, Constraints, Formulation, MpcError, MpcFormulation, MpcProblem, MpcQp, SoftWeights,
+    Terminal, Tracking,
+};
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+use qp_backends::{Backend, CommonSettings, Qp, Status};
+
+fn solve(qp: &Qp) -> (Vec<f64>, f64) {
+    let settings = CommonSettings {
+        tol: 1e-9,
+        ..CommonSettings::default()
+    };
+    let mut solver = Backend::Clarabel.setup(qp, &settings).unwrap();
+    let summary = solver.solve().unwrap();
+    assert_eq!(summary.status, Status::Solved);
+    (solver.solution().z.to_vec(), summary.objective)
+}
+
+/// Bitwise equality of two QPs: every matrix, vector and constant.
+fn assert_same_qp(a: &Qp, b: &Qp, what: &str) {
+    assert_eq!(a.p(), b.p(), "{what}: P");
+    assert_eq!(a.a(), b.a(), "{what}: A");
+    assert_eq!(a.q(), b.q(), "{what}: q");
+    assert_eq!(a.c().to_bits(), b.c().to_bits(), "{what}: c");
+    assert_eq!(a.l(), b.l(), "{what}: l");
+    assert_eq!(a.u(), b.u(), "{what}: u");
+}
+
+/// Inputs of a fixed pattern, for objective checks at points that are not optimal.
+fn some_inputs(pb: &MpcProblem, scale: f64) -> Vec<DVector<f64>> {
+    (0..pb.horizon)
+        .map(|k| DVector::from_fn(pb.m(), |i, _| scale * ((k * 3 + i) as f64 * 0.7).sin()))
+        .collect()
+}
+
+#[test]
+fn objective_equals_the_cost_j_at_lifted_points() {
+    let mut cases = vec![constrained(7, true), constrained(5, false)];
+    let mut pb = problem(
+        quadrotor_model(),
+        12,
+        Tracking::Output,
+        Terminal::OutputDare { p: psd(3, 3, 0.5) },
+    );
+    pb.reference = references(3, 1, 1.0);
+    pb.constraints.y_min = Some(DVector::from_row_slice(&[-0.2]));
+    pb.constraints.soft_y = Some(SoftWeights { l1: 3.0, l2: 0.0 });
+    cases.push(pb);
+    let mut pb = problem(
+        mimo_model(false),
+        6,
+        Tracking::State,
+        Terminal::State { p: psd(3, 2, 0.5) },
+    );
+    pb.reference = references(3, 3, 1.0);
+    pb.u_reference = references(2, 2, 0.3);
+    cases.push(pb);
+    for pb in &cases {
+        for f in Formulation::ALL {
+            let mq = build(pb, f).unwrap();
+            for scale in [0.0, 0.5, 3.0] {
+                let u = some_inputs(pb, scale);
+                let z = mq.lift(&u).unwrap();
+                let (obj, j) = (mq.qp().objective(&z), pb.cost(&u));
+                assert!(
+                    rel(obj, j) < 1e-12,
+                    "{f}: objective {obj} vs J {j} (scale {scale})"
+                );
+                assert_eq!(mq.inputs(&z).unwrap(), u);
+                assert_eq!(mq.first_input(&z).unwrap(), u[0].as_slice());
+                let x = mq.states(&z).unwrap();
+                assert!(rel_diff(&x, &pb.rollout(&u)) < 1e-14);
+                // A lifted sparse point satisfies the dynamics rows (the first N·n).
+                if f == Formulation::Sparse {
+                    let mut az = vec![0.0; mq.qp().m()];
+                    mq.qp().a().mul_add(&z, &mut az);
+                    for i in 0..pb.horizon * pb.n() {
+                        assert!((az[i] - mq.qp().l()[i]).abs() < 1e-12, "dynamics row {i}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn condensed_and_sparse_agree_with_constraints() {
+    for (pb, label) in [
+        (constrained(10, true), "soft x and y"),
+        (constrained(6, false), "soft y, hard x"),
+    ] {
+        let mut costs = Vec::new();
+        let mut firsts = Vec::new();
+        for f in Formulation::ALL {
+            let mq = build(&pb, f).unwrap();
+            let (z, obj) = solve(mq.qp());
+            let u = mq.inputs(&z).unwrap();
+            let j = pb.cost(&u);
+            assert!(rel(obj, j) < 1e-7, "{label}, {f}: objective {obj} vs J {j}");
+            assert!(rel(mq.qp().objective(&z), obj) < 1e-12);
+            costs.push(j);
+            firsts.push(mq.first_input(&z).unwrap().to_vec());
+        }
+        assert!(
+            rel(costs[0], costs[1]) < 1e-7,
+            "{label}: sparse {} vs condensed {}",
+            costs[0],
+            costs[1]
+        );
+        // Some constraint is active: the unconstrained optimum is cheaper.
+        let ric = mpc_qp::solve_riccati(&pb).unwrap();
+        assert!(
+            pb.cost(&ric.inputs) > costs[0] + 1e-3 || ric.cost < costs[0] - 1e-3,
+            "{label}: nothing active"
+        );
+        assert!((firsts[0][0] - firsts[1][0]).abs() < 1e-5);
+    }
+}
+
+#[test]
+fn hard_state_and_output_bounds_agree_and_hold() {
+    let mut pb = constrained(8, false);
+    pb.constraints.soft_y = None;
+    pb.constraints.y_min = Some(DVector::from_row_slice(&[-3.0, -3.0]));
+    pb.constraints.y_max = Some(DVector::from_row_slice(&[1.5, 0.6]));
+    let mut costs = Vec::new();
+    for f in Formulation::ALL {
+        let mq = build(&pb, f).unwrap();
+        let (z, _) = solve(mq.qp());
+        let u = mq.inputs(&z).unwrap();
+        let x = pb.rollout(&u);
+        for k in 1..=pb.horizon {
+            for i in 0..3 {
+                let (lo, hi) = (
+                    pb.constraints.x_min.as_ref().unwrap()[i],
+                    pb.constraints.x_max.as_ref().unwrap()[i],
+                );
+                assert!(
+                    x[k][i] >= lo - 1e-7 && x[k][i] <= hi + 1e-7,
+                    "{f}: x_{k}[{i}] = {}",
+                    x[k][i]
+                );
+            }
+        }
+        for k in 0..pb.horizon {
+            let du = &u[k]
+                - if k == 0 {
+                    pb.u_prev.clone()
+                } else {
+                    u[k - 1].clone()
+                };
+            assert!(
+                du[0] >= -0.3 - 1e-7 && du[0] <= 0.3 + 1e-7,
+                "{f}: Δu_{k} = {}",
+                du[0]
+            );
+        }
+        costs.push(pb.cost(&u));
+    }
+    assert!(
+        rel(costs[0], costs[1]) < 1e-7,
+        "sparse {} vs condensed {}",
+        costs[0],
+        costs[1]
+    );
+}
+
+/// A second set of parameters for the update tests.
+fn modified(pb: &MpcProblem) -> MpcProblem {
+    let mut p2 = pb.clone();
+    p2.x0 = DVector::from_fn(pb.n(), |i, _| 0.3 * i as f64 - 0.4);
+    p2.u_prev = DVector::from_fn(pb.m(), |i, _| 0.05 * (i as f64 + 1.0));
+    p2.reference = references(pb.horizon + 1, pb.reference_len(), -0.8);
+    p2.u_reference = references(pb.horizon, pb.m(), 0.15);
+    p2
+}
+
+#[test]
+fn update_equals_rebuild_bitwise() {
+    let mut cases = vec![constrained(6, true)];
+    let mut pb = problem(
+        quadrotor_model(),
+        9,
+        Tracking::Output,
+        Terminal::OutputDare { p: psd(3, 3, 0.2) },
+    );
+    pb.constraints.x_max = Some(DVector::from_row_slice(&[1.0, 2.0, f64::INFINITY]));
+    pb.constraints.du_min = Some(DVector::from_row_slice(&[-0.5]));
+    pb.constraints.soft_x = Some(SoftWeights { l1: 1.0, l2: 1.0 });
+    cases.push(pb);
+    let mut pb = problem(
+        mimo_model(false),
+        5,
+        Tracking::State,
+        Terminal::State { p: psd(3, 3, 0.1) },
+    );
+    pb.constraints.y_min = Some(DVector::from_row_slice(&[-1.0, -1.0]));
+    pb.constraints.du_max = Some(DVector::from_row_slice(&[0.2, 0.2]));
+    cases.push(pb);
+    for pb in &cases {
+        let p2 = modified(pb);
+        for f in Formulation::ALL {
+            let fresh = build(&p2, f).unwrap();
+            // One setter at a time.
+            let mut mq = build(pb, f).unwrap();
+            mq.update_x0(p2.x0.as_slice()).unwrap();
+            mq.update_u_prev(p2.u_prev.as_slice()).unwrap();
+            for k in 0..=pb.horizon {
+                mq.set_reference(k, p2.reference_at(k).as_slice()).unwrap();
+            }
+            for k in 0..pb.horizon {
+                mq.set_u_reference(k, p2.u_reference_at(k).as_slice())
+                    .unwrap();
+            }
+            assert_same_qp(mq.qp(), fresh.qp(), &format!("{f}, single setters"));
+            assert_eq!(mq.x0(), p2.x0.as_slice());
+            assert_eq!(
+                mq.reference(pb.horizon).unwrap(),
+                p2.reference_at(pb.horizon).as_slice()
+            );
+            assert!(mq.reference(pb.horizon + 1).is_none() && mq.u_reference(pb.horizon).is_none());
+            // The window setters, in the other order.
+            let mut mq = build(pb, f).unwrap();
+            let rl = pb.reference_len();
+            mq.set_references_with(&mut |k, r| r.copy_from_slice(p2.reference_at(k).as_slice()))
+                .unwrap();
+            mq.set_u_references_with(&mut |k, u| {
+                u.copy_from_slice(p2.u_reference_at(k).as_slice())
+            })
+            .unwrap();
+            mq.update_u_prev(p2.u_prev.as_slice()).unwrap();
+            mq.update_x0(p2.x0.as_slice()).unwrap();
+            assert_same_qp(mq.qp(), fresh.qp(), &format!("{f}, window setters"));
+            // And back: the original QP again.
+            mq.update_x0(pb.x0.as_slice()).unwrap();
+            mq.update_u_prev(pb.u_prev.as_slice()).unwrap();
+            mq.set_references_with(&mut |k, r| r.copy_from_slice(pb.reference_at(k).as_slice()))
+                .unwrap();
+            mq.set_u_references_with(&mut |k, u| {
+                u.copy_from_slice(pb.u_reference_at(k).as_slice())
+            })
+            .unwrap();
+            assert_same_qp(mq.qp(), build(pb, f).unwrap().qp(), &format!("{f}, back"));
+            assert_eq!(rl, mq.reference(0).unwrap().len());
+        }
+    }
+}
+
+#[test]
+fn bad_updates_are_errors_and_change_nothing() {
+    let pb = constrained(4, true);
+    for f in Formulation::ALL {
+        let mut mq = build(&pb, f).unwrap();
+        let before = mq.qp().clone();
+        assert!(matches!(
+            mq.update_x0(&[1.0, 2.0]),
+            Err(MpcError::DimensionMismatch { .. })
+        ));
+        assert!(matches!(
+            mq.update_x0(&[1.0, f64::NAN, 0.0]),
+            Err(MpcError::NonFinite { index: 1, .. })
+        ));
+        assert!(mq.update_u_prev(&[f64::INFINITY, 0.0]).is_err());
+        assert!(mq.set_reference(5, &[0.0, 0.0]).is_err());
+        assert!(mq.set_reference(4, &[0.0]).is_err());
+        assert!(mq.set_u_reference(4, &[0.0, 0.0]).is_err());
+        assert!(mq
+            .set_references_with(&mut |k, r| if k == 2 {
+                r[0] = f64::NAN
+            })
+            .is_err());
+        assert!(mq
+            .set_u_references_with(&mut |_, u| u[1] = f64::INFINITY)
+            .is_err());
+        assert_same_qp(mq.qp(), &before, &format!("{f}, after refused updates"));
+        let z = vec![0.0; mq.qp().n() + 1];
+        assert!(mq.inputs(&z).is_err() && mq.states(&z).is_err() && mq.first_input(&z).is_err());
+        let mut out = vec![0.0; 3];
+        assert!(mq.shift(&z[1..], &mut out).is_err());
+        assert!(mq.lift(&[DVector::zeros(2)]).is_err());
+    }
+    // Bad problems are errors at build.
+    let mut bad = pb.clone();
+    bad.constraints.u_min = Some(DVector::from_row_slice(&[2.0, 0.0]));
+    assert!(
+        build(&bad, Formulation::Sparse).is_err() && build(&bad, Formulation::Condensed).is_err()
+    );
+    let mut bad = pb.clone();
+    bad.model.b = DMatrix::zeros(2, 2);
+    assert!(
+        build(&bad, Formulation::Sparse).is_err() && build(&bad, Formulation::Condensed).is_err()
+    );
+    let mut bad = pb;
+    bad.reference = vec![DVector::zeros(3)];
+    assert!(
+        build(&bad, Formulation::Sparse).is_err() && build(&bad, Formulation::Condensed).is_err()
+    );
+}
+
+#[test]
+fn shift_moves_every_block_one_step() {
+    let pb = constrained(5, true);
+    for f in Formulation::ALL {
+        let mq = build(&pb, f).unwrap();
+        let u = some_inputs(&pb, 2.0);
+        let z = mq.lift(&u).unwrap();
+        let mut out = vec![0.0; z.len()];
+        mq.shift(&z, &mut out).unwrap();
+        let us = mq.inputs(&out).unwrap();
+        for k in 0..pb.horizon - 1 {
+            assert_eq!(us[k], u[k + 1]);
+        }
+        assert_eq!(us[pb.horizon - 1], u[pb.horizon - 1]);
+        if f == Formulation::Sparse {
+            let (xs, x) = (mq.states(&out).unwrap(), mq.states(&z).unwrap());
+            for k in 1..pb.horizon {
+                assert_eq!(xs[k], x[k + 1]);
+            }
+        }
+        // The slacks of the last step are repeated, the others moved.
+        let len = z.len();
+        assert!(
+            z[len - 1] != 0.0 || z[len - 2] != 0.0,
+            "some slack is active"
+        );
+        assert_eq!(out[len - 1], z[len - 1]);
+    }
+}
+
+#[test]
+fn formulation_names_and_serde() {
+    assert_eq!(
+        serde_json::to_string(&Formulation::Sparse).unwrap(),
+        "\"sparse\""
+    );
+    let f: Formulation = serde_json::from_str("\"condensed\"").unwrap();
+    assert_eq!(f, Formulation::Condensed);
+    assert_eq!(Formulation::Condensed.to_string(), "condensed");
+    let mq = MpcQp::build(&constrained(3, false), Formulation::Sparse).unwrap();
+    assert_eq!(mq.formulation(), Formulation::Sparse);
+    assert_eq!((mq.horizon(), mq.n_states(), mq.n_inputs()), (3, 3, 2));
+    // Sparse: u, x, slacks; the condensed one has only u and slacks.
+    let mc = MpcQp::build(&constrained(3, false), Formulation::Condensed).unwrap();
+    assert_eq!(mq.qp().n() - mc.qp().n(), 3 * 3);
+}
+
+// ---------------------------------------------------------------------------
+// Properties on random small problems.
+// ---------------------------------------------------------------------------
+
+fn mat(rows: usize, cols: usize, v: &[f64]) -> DMatrix<f64> {
+    DMatrix::from_fn(rows, cols, |i, j| v[(i * cols + j) % v.len()])
+}
+
+#[derive(Debug, Clone)]
+struct Spec {
+    n: usize,
+    m: usize,
+    p: usize,
+    horizon: usize,
+    output: bool,
+    dare: bool,
+    with_d: bool,
+    vals: Vec<f64>,
+    bounds: Vec<f64>,
+    which: Vec<bool>,
+    soft: (bool, bool),
+}
+
+fn spec() -> impl Strategy<Value = Spec> {
+    (
+        1usize..4,
+        1usize..3,
+        1usize..3,
+        1usize..6,
+        any::<bool>(),
+        any::<bool>(),
+        any::<bool>(),
+        prop::collection::vec(-1.0f64..1.0, 40),
+        prop::collection::vec(0.1f64..2.0, 16),
+        prop::collection::vec(any::<bool>(), 16),
+        (any::<bool>(), any::<bool>()),
+    )
+        .prop_map(
+            |(n, m, p, horizon, output, dare, with_d, vals, bounds, which, soft)| Spec {
+                n,
+                m,
+                p,
+                horizon,
+                output,
+                dare,
+                with_d,
+                vals,
+                bounds,
+                which,
+                soft,
+            },
+        )
+}
+
+fn random_problem(s: &Spec) -> MpcProblem {
+    let v = &s.vals;
+    let a = mat(s.n, s.n, &v[0..]);
+    let b = mat(s.n, s.m, &v[7..]);
+    let c = mat(s.p, s.n, &v[13..]);
+    let d = mat(s.p, s.m, &v[19..]);
+    let rl = if s.output { s.p } else { s.n };
+    let lq = mat(rl, rl, &v[23..]);
+    let lr = mat(s.m, s.m, &v[29..]);
+    let lp = mat(if s.dare || !s.output { s.n } else { s.p }, 2, &v[31..]);
+    let terminal = match (s.output, s.dare) {
+        (false, _) => Terminal::State {
+            p: &lp * lp.transpose(),
+        },
+        (true, false) => Terminal::Output {
+            p: &lp * lp.transpose(),
+        },
+        (true, true) => Terminal::OutputDare {
+            p: &lp * lp.transpose(),
+        },
+    };
+    let bound = |len: usize, off: usize, sign: f64| -> Option<DVector<f64>> {
+        s.which[off % 16].then(|| {
+            DVector::from_fn(len, |i, _| {
+                if s.which[(off + i + 1) % 16] {
+                    sign * s.bounds[(off + i) % 16]
+                } else {
+                    sign * f64::INFINITY
+                }
+            })
+        })
+    };
+    let constraints = Constraints {
+        u_min: bound(s.m, 0, -1.0),
+        u_max: bound(s.m, 2, 1.0),
+        du_min: bound(s.m, 4, -1.0),
+        du_max: bound(s.m, 6, 1.0),
+        x_min: bound(s.n, 8, -1.0),
+        x_max: bound(s.n, 10, 1.0),
+        y_min: bound(s.p, 12, -1.0),
+        y_max: bound(s.p, 14, 1.0),
+        soft_x: s.soft.0.then_some(SoftWeights {
+            l1: 1.0,
+            l2: s.bounds[3],
+        }),
+        soft_y: s.soft.1.then_some(SoftWeights {
+            l1: 0.0,
+            l2: s.bounds[5],
+        }),
+    };
+    MpcProblem {
+        name: "random".into(),
+        model: mpc_qp::Model {
+            a,
+            b,
+            c: Some(c),
+            d: s.with_d.then_some(d),
+            sample_time: None,
+        },
+        horizon: s.horizon,
+        track: if s.output {
+            Tracking::Output
+        } else {
+            Tracking::State
+        },
+        q: &lq * lq.transpose(),
+        r: &lr * lr.transpose() + DMatrix::identity(s.m, s.m) * 0.1,
+        terminal,
+        constraints,
+        x0: DVector::from_fn(s.n, |i, _| 2.0 * v[(i + 33) % 40]),
+        u_prev: DVector::from_fn(s.m, |i, _| v[(i + 37) % 40]),
+        reference: vec![DVector::from_fn(rl, |i, _| v[(i + 3) % 40])],
+        u_reference: Vec::new(),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 96,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x6d70_6371),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+
+    #[test]
+    fn builders_give_symmetric_psd_p_and_ordered_bounds(s in spec()) {
+        let pb = random_problem(&s);
+        for f in Formulation::ALL {
+            let mq = build(&pb, f).unwrap();
+            let qp = mq.qp();
+            prop_assert!(qp.p().is_upper_triangular());
+            let p = dense_sym(qp.p());
+            prop_assert!((&p - p.transpose()).amax() == 0.0);
+            let scale = p.amax().max(1.0);
+            let emin = p.symmetric_eigenvalues().min();
+            prop_assert!(emin >= -1e-10 * scale, "{f}: eigenvalue {emin}");
+            prop_assert!(qp.l().iter().zip(qp.u()).all(|(l, u)| l <= u));
+            prop_assert!(qp.validate().is_ok());
+            // The objective at a lifted point is J.
+            let u: Vec<DVector<f64>> = (0..pb.horizon)
+                .map(|k| DVector::from_fn(pb.m(), |i, _| s.vals[(k + i) % 40]))
+                .collect();
+            let z = mq.lift(&u).unwrap();
+            let (obj, j) = (qp.objective(&z), pb.cost(&u));
+            prop_assert!(rel(obj, j) < 1e-11, "{f}: objective {obj} vs J {j}");
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The shared reference problems (tests/data/problems, copied from shared/problems).
+// ---------------------------------------------------------------------------
+
+#[test]
+fn shared_reference_problems_reach_their_reference_cost() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/problems");
+    for name in [
+        "oscillating_masses_N15",
+        "soft_double_integrator",
+        "uav_state_tracking",
+        "formats_example",
+        "aircraft_ts005_input_bounds",
+    ] {
+        let text = std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap();
+        let pb = MpcProblem::from_json_str(&text).unwrap();
+        let reference: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(format!("{dir}/{name}.ref.json")).unwrap()).unwrap();
+        assert_eq!(reference["status"], "solved");
+        let j_ref = reference["cost"].as_f64().unwrap();
+        for f in Formulation::ALL {
+            let mq = build(&pb, f).unwrap();
+            let (z, obj) = solve(mq.qp());
+            let j = pb.cost(&mq.inputs(&z).unwrap());
+            assert!(rel(j, j_ref) < 1e-7, "{name}, {f}: J = {j}, reference {j_ref}");
+            assert!(rel(obj, j_ref) < 1e-7, "{name}, {f}: objective = {obj}, reference {j_ref}");
+        }
+    }
+}

@@ -1,0 +1,153 @@
+//! `Controller::step` allocates nothing: a counting global allocator over
+//! 10 000 closed-loop steps for every native backend that is built, in both
+//! formulations. Clarabel is measured and reported, not asserted.
+//!
+//! One `#[test]` only, and the counter is per thread, so the harness's own
+//! threads do not disturb the count.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use mpc_qp::{Controller, Formulation, MpcProblem};
+use qp_backends::{Backend, CommonSettings};
+use serde_json::json;
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: the thread-locals may be gone while a thread shuts down.
+    let _ = COUNTING.try_with(|on| {
+        if on.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        }
+    });
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn count_allocations(f: impl FnOnce()) -> u64 {
+    COUNT.with(|c| c.set(0));
+    COUNTING.with(|on| on.set(true));
+    f();
+    COUNTING.with(|on| on.set(false));
+    COUNT.with(|c| c.get())
+}
+
+/// The quadrotor tracking a square wave, with input, rate and output bounds
+/// (the output bound is active on the upper level).
+fn problem() -> MpcProblem {
+    let doc = json!({
+        "format": "mpc-problem/1",
+        "name": "alloc-quadrotor",
+        "model": {
+            "time": "continuous", "sample_time": 0.05,
+            "A": [[-3.3978, 0.0227, 0.0972], [0, 0, 1], [-1.0041, 0, -2.2879]],
+            "B": [[0.7683], [0], [-5.9902]],
+            "C": [[3, -2, 1]]
+        },
+        "horizon": 10,
+        "cost": { "track": "output", "Q": [[10]], "R": [[0.1]] },
+        "constraints": { "u_min": [-1.5], "u_max": [1.5], "du_min": [-0.4], "du_max": [0.4], "y_max": [1.1] },
+        "x0": [0, 0, 0],
+        "reference": [[1.0]]
+    });
+    MpcProblem::from_json(&doc).expect("valid problem")
+}
+
+/// Runs `steps` closed-loop steps (plant: the nominal model, a square-wave
+/// reference set in place every 50 steps) and returns the allocation count
+/// and the fallback count.
+fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (u64, usize) {
+    let (n, m) = (pb.n(), pb.m());
+    let (a, b) = (&pb.model.a, &pb.model.b);
+    let mut x = [0.0; 3];
+    let mut next = [0.0; 3];
+    let mut u = [0.0; 1];
+    let mut fallbacks = 0;
+    let count = count_allocations(|| {
+        for k in 0..steps {
+            let level = if (k / 50) % 2 == 0 { 1.0 } else { -0.5 };
+            ctrl.set_references_with(&mut |_, r| r[0] = level).expect("window");
+            let report = ctrl.step_into(&x, &mut u).expect("step");
+            if report.outcome == mpc_qp::StepOutcome::Fallback {
+                fallbacks += 1;
+            }
+            for i in 0..n {
+                let mut v = 0.0;
+                for j in 0..n {
+                    v += a[(i, j)] * x[j];
+                }
+                for j in 0..m {
+                    v += b[(i, j)] * u[j];
+                }
+                next[i] = v;
+            }
+            x = next;
+        }
+    });
+    (count, fallbacks)
+}
+
+#[test]
+fn step_allocates_nothing_for_the_native_backends() {
+    let pb = problem();
+    const STEPS: usize = 10_000;
+    let mut failures = Vec::new();
+    for backend in [
+        Backend::Newton,
+        Backend::NewtonPd,
+        Backend::Subgradient,
+        Backend::SubgradientPd,
+        Backend::Clarabel,
+    ] {
+        if !backend.is_built() {
+            eprintln!("{backend}: not built, skipped");
+            continue;
+        }
+        let settings = CommonSettings {
+            max_iter: matches!(backend, Backend::Subgradient | Backend::SubgradientPd).then_some(30),
+            ..CommonSettings::default()
+        };
+        for formulation in Formulation::ALL {
+            let mut ctrl = Controller::new(&pb, formulation, backend, &settings).expect("controller");
+            // Warm-up outside the count (first-touch of lazily sized buffers, if any).
+            closed_loop(&mut ctrl, &pb, 5);
+            let steps = if formulation == Formulation::Condensed { STEPS } else { STEPS / 10 };
+            let start = std::time::Instant::now();
+            let (count, fallbacks) = closed_loop(&mut ctrl, &pb, steps);
+            eprintln!(
+                "{backend} {formulation}: {count} allocations over {steps} steps ({fallbacks} fallbacks, {:.2} s)",
+                start.elapsed().as_secs_f64()
+            );
+            if backend != Backend::Clarabel && count != 0 {
+                failures.push(format!("{backend} {formulation}: {count} allocations over {steps} steps"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
