@@ -190,7 +190,13 @@ fn cases() -> Vec<Case> {
         // A second step: every finite side moved by 1e-3·(1 + |bound|).
         let mv = |v: &[f64]| {
             v.iter()
-                .map(|x| x + 1e-3 * (1.0 + x.abs()))
+                .map(|&x| {
+                    if x.is_finite() {
+                        x + 1e-3 * (1.0 + x.abs())
+                    } else {
+                        x
+                    }
+                })
                 .collect::<Vec<_>>()
         };
         out.push(Case {

@@ -39,18 +39,29 @@ impl Plant {
     fn apply(&mut self, u: &[f64]) {
         let x = nalgebra::DVector::from_column_slice(&self.x);
         let u = nalgebra::DVector::from_column_slice(u);
-        self.x = (&self.problem.model.a * x + &self.problem.model.b * u).as_slice().to_vec();
+        self.x = (&self.problem.model.a * x + &self.problem.model.b * u)
+            .as_slice()
+            .to_vec();
     }
     fn output(&self) -> f64 {
-        self.problem.output(&nalgebra::DVector::from_column_slice(&self.x), None)[0]
+        self.problem
+            .output(&nalgebra::DVector::from_column_slice(&self.x), None)[0]
     }
 }
 
 /// Runs 80 samples (4 s) and returns the final output.
 pub fn run() -> Result<f64, Box<dyn std::error::Error>> {
     let problem = MpcProblem::from_json_str(PROBLEM)?;
-    let mut ctrl = Controller::new(&problem, Formulation::Condensed, Backend::Clarabel, &CommonSettings::default())?;
-    let mut plant = Plant { x: problem.x0.as_slice().to_vec(), problem };
+    let mut ctrl = Controller::new(
+        &problem,
+        Formulation::Condensed,
+        Backend::Clarabel,
+        &CommonSettings::default(),
+    )?;
+    let mut plant = Plant {
+        x: problem.x0.as_slice().to_vec(),
+        problem,
+    };
     for _ in 0..80 {
         let x = plant.measure();
         let u = ctrl.step(&x)?; // never NaN: on a failed solve, the clipped fallback
@@ -71,6 +82,9 @@ pub fn run() -> Result<f64, Box<dyn std::error::Error>> {
 #[allow(dead_code)]
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let y = run()?;
-    assert!((y - 1.0).abs() < 1e-2, "the output settles at the reference: y = {y}");
+    assert!(
+        (y - 1.0).abs() < 1e-2,
+        "the output settles at the reference: y = {y}"
+    );
     Ok(())
 }

@@ -25,14 +25,21 @@ pub fn run(steps: usize) -> Result<Vec<(Backend, f64)>, Box<dyn std::error::Erro
             Backend::Subgradient => (Formulation::Condensed, Some(100)),
             _ => (Formulation::Sparse, None),
         };
-        let settings = CommonSettings { max_iter: budget, ..CommonSettings::default() };
+        let settings = CommonSettings {
+            max_iter: budget,
+            ..CommonSettings::default()
+        };
         let mut ctrl = Controller::new(&problem, formulation, backend, &settings)?;
         let mut x = problem.x0.clone();
         let mut sum_sq = 0.0;
         for k in 0..steps {
             // What the camera gives: the target now and its velocity.
             let p = uav_target(k);
-            let v = if k == 0 { 0.0 } else { (p - uav_target(k - 1)) / UAV_TS };
+            let v = if k == 0 {
+                0.0
+            } else {
+                (p - uav_target(k - 1)) / UAV_TS
+            };
             ctrl.set_references_with(&mut |j, r| r[0] = p + j as f64 * UAV_TS * v)?;
             let u = DVector::from_column_slice(ctrl.step(x.as_slice())?);
             x = &problem.model.a * &x + &problem.model.b * &u;

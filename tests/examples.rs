@@ -10,7 +10,11 @@ mod embed_controller;
 mod quadrotor_tracking;
 
 /// The examples this file runs; a new example must be added here.
-const COVERED: [&str; 3] = ["aircraft.rs", "embed_controller.rs", "quadrotor_tracking.rs"];
+const COVERED: [&str; 3] = [
+    "aircraft.rs",
+    "embed_controller.rs",
+    "quadrotor_tracking.rs",
+];
 
 #[test]
 fn every_example_is_covered() {
@@ -34,7 +38,9 @@ fn embed_controller_settles_at_the_reference() {
 #[test]
 fn quadrotor_tracking_follows_the_target() {
     let results = quadrotor_tracking::run(80).expect("runs");
-    assert!(results.iter().any(|(b, _)| *b == mpc_engine::qp_backends::Backend::Clarabel));
+    assert!(results
+        .iter()
+        .any(|(b, _)| *b == mpc_engine::qp_backends::Backend::Clarabel));
     for (backend, rms) in results {
         assert!(rms.is_finite() && rms < 1.0, "{backend}: RMS {rms}");
     }

@@ -3,10 +3,10 @@
 //!
 //! `bench` with no arguments runs the quick cross-section (suites `paper`,
 //! `classic`, `random` with n ∈ {4, 8}, `samples`, `scaling` with
-//! N ∈ {10, 20, 40, 80}; every built backend, both formulations, cold and
+//! N ∈ {10, 20, 40}; every built backend, both formulations, cold and
 //! warm) in about a minute and writes `bench-report/` (`report.md`,
 //! `results.csv`, `results.json`, the SVG plots). `--full` adds sizes
-//! {16, 32, 64}, N = 160, the data sets when `--data` is given, and a 10 s
+//! {16, 32, 64}, N ∈ {80, 160}, the data sets when `--data` is given, and a 10 s
 //! time limit per solve.
 //!
 //! `regress --baseline FILE` re-runs a baseline written by
@@ -48,7 +48,7 @@ pub struct BenchArgs {
     /// State dimensions of the random suite (default 4,8; full 4,8,16,32,64).
     #[arg(long, value_delimiter = ',')]
     pub sizes: Option<Vec<usize>>,
-    /// Horizons of the scaling suite (default 10,20,40,80; full adds 160).
+    /// Horizons of the scaling suite (default 10,20,40; full 10,20,40,80,160).
     #[arg(long, value_delimiter = ',')]
     pub horizons: Option<Vec<usize>>,
     /// The folder holding qp/ and qp-mpc/ (suites maros-meszaros, qp-mpc).

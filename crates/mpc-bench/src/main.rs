@@ -42,6 +42,8 @@ enum Command {
     },
     /// Run the benchmark suites and write a report.
     Bench(mpc_bench::bench::BenchArgs),
+    /// Re-run a baseline's cases; exit 1 when a status or an optimality gap got worse.
+    Regress(mpc_bench::bench::RegressArgs),
     /// Fit the data-driven predictor (§6.1) to simulated data of a problem's model and validate it.
     Predict(mpc_bench::predict::PredictArgs),
     /// Stability analysis (§4) of a problem's model: DARE, LQR gain, Lyapunov, LMI.
@@ -114,6 +116,7 @@ fn run(cli: Cli) -> Result<ExitCode, BenchError> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => mpc_bench::bench::run(&args),
+        Command::Regress(args) => mpc_bench::bench::run_regress(&args),
         Command::Simulate(args) => mpc_bench::simulate::run(&args),
         Command::Scenario(args) => mpc_bench::scenario::run(&args),
         Command::Predict(args) => mpc_bench::predict::run_predict(&args).map(|_| ExitCode::SUCCESS),

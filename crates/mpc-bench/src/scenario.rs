@@ -54,7 +54,9 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::error::BenchError;
-use crate::simulate::{create_dir, plot_tracking, simulate_with, write_file, Simulation, SimulationConfig};
+use crate::simulate::{
+    create_dir, plot_tracking, simulate_with, write_file, Simulation, SimulationConfig,
+};
 
 /// The scenarios of the paper's §6.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -104,8 +106,11 @@ pub struct ScenarioRow {
     pub formulation: String,
     /// Iteration budget per step (`None`: the backend's default).
     pub budget: Option<usize>,
-    /// RMS tracking error (see [`crate::simulate`]).
+    /// RMS tracking error of the whole tracked vector (see [`crate::simulate`]).
     pub tracking_rms: f64,
+    /// RMS error of the scenario's focus signal over k = 1..T (the UAV's
+    /// output in m; the aircraft's pitch angle in degrees).
+    pub focus_rms: f64,
     /// Largest violation of the hard bounds.
     pub max_violation: f64,
     /// Median seconds per controller step.
@@ -131,6 +136,8 @@ pub struct ScenarioReport {
     pub scenario: String,
     /// Steps T.
     pub steps: usize,
+    /// What `focus_rms` measures.
+    pub focus: String,
     /// One row per run.
     pub rows: Vec<ScenarioRow>,
 }
@@ -159,7 +166,9 @@ pub fn uav_target(k: usize) -> f64 {
 /// positions p_0..p_{steps + N} as its reference list.
 pub fn uav_problem(steps: usize) -> Result<MpcProblem, BenchError> {
     let horizon = 20;
-    let reference: Vec<_> = (0..=steps + horizon).map(|k| json!([uav_target(k)])).collect();
+    let reference: Vec<_> = (0..=steps + horizon)
+        .map(|k| json!([uav_target(k)]))
+        .collect();
     let doc = json!({
         "format": "mpc-problem/1",
         "name": "uav-tracking",
@@ -183,7 +192,11 @@ pub fn uav_problem(steps: usize) -> Result<MpcProblem, BenchError> {
 /// The constant-velocity prediction of the target made at step k for step k + j.
 pub fn uav_prediction(k: usize, j: usize) -> f64 {
     let p = uav_target(k);
-    let v = if k == 0 { 0.0 } else { (p - uav_target(k - 1)) / UAV_TS };
+    let v = if k == 0 {
+        0.0
+    } else {
+        (p - uav_target(k - 1)) / UAV_TS
+    };
     p + j as f64 * UAV_TS * v
 }
 
@@ -217,7 +230,11 @@ pub fn aircraft_problem() -> Result<MpcProblem, BenchError> {
     let ad = Model::continuous_zoh(
         DMatrix::from_fn(7, 7, |i, j| a[i][j]),
         DMatrix::from_fn(7, 2, |i, j| b[i][j]),
-        Some(DMatrix::from_fn(1, 7, |_, j| if j == 1 { 1.0 } else { 0.0 })),
+        Some(DMatrix::from_fn(
+            1,
+            7,
+            |_, j| if j == 1 { 1.0 } else { 0.0 },
+        )),
         None,
         0.05,
     )
@@ -229,16 +246,28 @@ pub fn aircraft_problem() -> Result<MpcProblem, BenchError> {
         track: mpc_qp::Tracking::Output,
         q: DMatrix::identity(1, 1),
         r: DMatrix::identity(2, 2),
-        terminal: mpc_qp::Terminal::Output { p: DMatrix::identity(1, 1) },
+        terminal: mpc_qp::Terminal::Output {
+            p: DMatrix::identity(1, 1),
+        },
         constraints: Default::default(),
         x0: DVector::zeros(7),
         u_prev: DVector::zeros(2),
         reference: vec![],
         u_reference: vec![],
     };
-    let xbar: Vec<f64> = probe.steady_state(&DVector::from_element(1, theta)).iter().copied().collect();
+    let xbar: Vec<f64> = probe
+        .steady_state(&DVector::from_element(1, theta))
+        .iter()
+        .copied()
+        .collect();
     let reference: Vec<_> = (0..=AIRCRAFT_STEP_AT)
-        .map(|k| if k < AIRCRAFT_STEP_AT { json!(vec![0.0; 7]) } else { json!(xbar) })
+        .map(|k| {
+            if k < AIRCRAFT_STEP_AT {
+                json!(vec![0.0; 7])
+            } else {
+                json!(xbar)
+            }
+        })
         .collect();
     let q_rate = 12.0;
     let doc = json!({
@@ -262,7 +291,12 @@ pub fn aircraft_problem() -> Result<MpcProblem, BenchError> {
 pub fn runs(budgets: &[usize], only: &[Backend]) -> Vec<(Backend, Formulation, Option<usize>)> {
     let mut out = Vec::new();
     let wanted = |b: Backend| b.is_built() && (only.is_empty() || only.contains(&b));
-    for backend in [Backend::Newton, Backend::NewtonPd, Backend::Subgradient, Backend::SubgradientPd] {
+    for backend in [
+        Backend::Newton,
+        Backend::NewtonPd,
+        Backend::Subgradient,
+        Backend::SubgradientPd,
+    ] {
         if !wanted(backend) {
             continue;
         }
@@ -282,13 +316,38 @@ pub fn runs(budgets: &[usize], only: &[Backend]) -> Vec<(Backend, Formulation, O
     out
 }
 
-fn row(sim: &Simulation, budget: Option<usize>) -> ScenarioRow {
+/// The focus signal of a scenario: (component of the tracked vector, scale, description).
+fn focus(name: ScenarioName) -> (usize, f64, &'static str) {
+    match name {
+        ScenarioName::UavTracking => (0, 1.0, "output y − target position [m]"),
+        ScenarioName::Aircraft => (1, 57.2958, "pitch angle x₂ − reference [deg]"),
+    }
+}
+
+fn row(sim: &Simulation, budget: Option<usize>, name: ScenarioName) -> ScenarioRow {
     let t = sim.time_stats();
+    let (i, scale, _) = focus(name);
+    let steps = sim.steps();
+    let sum: f64 = (1..=steps)
+        .map(|k| {
+            let v = match sim.track {
+                mpc_qp::Tracking::State => sim.x[k][i],
+                mpc_qp::Tracking::Output => sim.y[k][i],
+            };
+            (scale * (v - sim.r[k][i])).powi(2)
+        })
+        .sum();
+    let focus_rms = if steps == 0 {
+        0.0
+    } else {
+        (sum / steps as f64).sqrt()
+    };
     ScenarioRow {
         backend: sim.backend.name().to_string(),
         formulation: sim.formulation.name().to_string(),
         budget,
         tracking_rms: sim.tracking_rms,
+        focus_rms,
         max_violation: sim.max_violation,
         step_time_median_s: t.median,
         step_time_p95_s: t.p95,
@@ -336,7 +395,7 @@ pub fn run_scenario(
             }
             ScenarioName::Aircraft => simulate_with(&problem, &cfg, None)?,
         };
-        rows.push(row(&sim, budget));
+        rows.push(row(&sim, budget, name));
         let label = match budget {
             Some(b) => format!("{backend} ({b} it)"),
             None => backend.name().to_string(),
@@ -347,13 +406,17 @@ pub fn run_scenario(
         format: "mpc-scenario/1",
         scenario: name.name().to_string(),
         steps,
+        focus: focus(name).2.to_string(),
         rows,
     };
     Ok((report, sims))
 }
 
 fn counts(map: &std::collections::BTreeMap<String, usize>) -> String {
-    map.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ")
+    map.iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The Markdown table of a report.
@@ -362,17 +425,19 @@ pub fn markdown(report: &ScenarioReport) -> String {
         "# Scenario `{}` ({} closed-loop steps)\n\n\
          Generated by `mpc-bench scenario {}`. Tracking RMS = sqrt((1/T) Σ_{{k=1}}^{{T}} ‖e_k‖²); \
          violation = largest violation of the hard u, Δu, x, y bounds; times are whole controller \
-         steps (update, warm start, solve) on the machine that ran it — compare ratios, not absolute figures.\n\n\
-         | backend | formulation | budget | tracking RMS | max violation | step median [µs] | step p95 [µs] | median it. | statuses | outcomes |\n\
-         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |\n",
-        report.scenario, report.steps, report.scenario
+         steps (update, warm start, solve) on the machine that ran it — compare ratios, not absolute figures. \
+         Focus RMS: {}.\n\n\
+         | backend | formulation | budget | focus RMS | tracking RMS | max violation | step median [µs] | step p95 [µs] | median it. | statuses | outcomes |\n\
+         | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |\n",
+        report.scenario, report.steps, report.scenario, report.focus
     );
     for r in &report.rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {:.4e} | {:.2e} | {:.1} | {:.1} | {} | {} | {} |\n",
+            "| {} | {} | {} | {:.4} | {:.4e} | {:.2e} | {:.1} | {:.1} | {} | {} | {} |\n",
             r.backend,
             r.formulation,
             r.budget.map_or("default".to_string(), |b| b.to_string()),
+            r.focus_rms,
             r.tracking_rms,
             r.max_violation,
             r.step_time_median_s * 1e6,
@@ -388,7 +453,9 @@ pub fn markdown(report: &ScenarioReport) -> String {
 /// Runs `mpc-bench scenario NAME` and writes its files.
 pub fn run(args: &ScenarioArgs) -> Result<ExitCode, BenchError> {
     if args.budgets.contains(&0) {
-        return Err(BenchError::Input("--budgets: every budget must be at least 1".into()));
+        return Err(BenchError::Input(
+            "--budgets: every budget must be at least 1".into(),
+        ));
     }
     let out = args
         .out
@@ -410,12 +477,16 @@ pub fn write_report(
 ) -> Result<(), BenchError> {
     create_dir(dir)?;
     write_file(&dir.join("scenario.md"), &markdown(report))?;
-    let json = serde_json::to_string_pretty(report).map_err(|e| BenchError::Input(e.to_string()))?;
+    let json =
+        serde_json::to_string_pretty(report).map_err(|e| BenchError::Input(e.to_string()))?;
     write_file(&dir.join("scenario.json"), &format!("{json}\n"))?;
     let runs: Vec<(String, &Simulation)> = sims.iter().map(|(l, s)| (l.clone(), s)).collect();
     let (title, comps): (&str, Option<&[usize]>) = match name {
         ScenarioName::UavTracking => ("uav-tracking: output y vs the target", None),
-        ScenarioName::Aircraft => ("aircraft: pitch angle x1 (rad) vs its reference", Some(&[1])),
+        ScenarioName::Aircraft => (
+            "aircraft: pitch angle x1 (rad) vs its reference",
+            Some(&[1]),
+        ),
     };
     plot_tracking(&runs, &dir.join("outputs.svg"), title, comps)
 }

@@ -46,7 +46,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use mpc_qp::{Controller, ControllerOptions, Formulation, Model, MpcProblem, StepOutcome, Tracking};
+use mpc_qp::{
+    Controller, ControllerOptions, Formulation, Model, MpcProblem, StepOutcome, Tracking,
+};
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{Backend, CommonSettings, Status};
 use rand::{Rng, SeedableRng};
@@ -277,7 +279,9 @@ pub fn simulate_with(
             cfg.disturbance
         )));
     }
-    cfg.settings.validate().map_err(|e| BenchError::Input(e.to_string()))?;
+    cfg.settings
+        .validate()
+        .map_err(|e| BenchError::Input(e.to_string()))?;
     let (n, m) = (problem.n(), problem.m());
     let plant = cfg.plant.as_ref().unwrap_or(&problem.model);
     if plant.n() != n || plant.m() != m {
@@ -314,11 +318,17 @@ pub fn simulate_with(
         }
     };
 
-    let mut ctrl = Controller::with_options(problem, cfg.formulation, cfg.backend, &cfg.settings, cfg.options)
-        .map_err(|e| match e {
-            mpc_qp::MpcError::Solver(s) => BenchError::from_setup(s),
-            other => BenchError::Mpc(other),
-        })?;
+    let mut ctrl = Controller::with_options(
+        problem,
+        cfg.formulation,
+        cfg.backend,
+        &cfg.settings,
+        cfg.options,
+    )
+    .map_err(|e| match e {
+        mpc_qp::MpcError::Solver(s) => BenchError::from_setup(s),
+        other => BenchError::Mpc(other),
+    })?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let steps = cfg.steps;
     let mut x = Vec::with_capacity(steps + 1);
@@ -335,7 +345,9 @@ pub fn simulate_with(
             ctrl.set_references_with(&mut |j, r| w(k, j, r))?;
         }
         let report = ctrl.step_into(&xk, &mut uk).map_err(|e| {
-            BenchError::Input(format!("step {k}: the closed loop diverged (the state is not finite): {e}"))
+            BenchError::Input(format!(
+                "step {k}: the closed loop diverged (the state is not finite): {e}"
+            ))
         })?;
         statuses.push(report.status);
         outcomes.push(report.outcome);
@@ -371,9 +383,17 @@ pub fn simulate_with(
             Tracking::State => &x[k],
             Tracking::Output => &y[k],
         };
-        sum += v.iter().zip(&r[k]).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
+        sum += v
+            .iter()
+            .zip(&r[k])
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>();
     }
-    let tracking_rms = if steps == 0 { 0.0 } else { (sum / steps as f64).sqrt() };
+    let tracking_rms = if steps == 0 {
+        0.0
+    } else {
+        (sum / steps as f64).sqrt()
+    };
     let max_violation = violation(problem, &x, &u, &y);
     Ok(Simulation {
         backend: cfg.backend,
@@ -447,7 +467,11 @@ impl Simulation {
         let t = &self.step_time_s;
         TimeStats {
             median: if t.is_empty() { 0.0 } else { median(t) },
-            p95: if t.is_empty() { 0.0 } else { percentile(t, 95.0) },
+            p95: if t.is_empty() {
+                0.0
+            } else {
+                percentile(t, 95.0)
+            },
             max: t.iter().copied().fold(0.0, f64::max),
         }
     }
@@ -498,7 +522,10 @@ impl Simulation {
 
     /// `trajectory.csv` as text (see the module docs).
     pub fn trajectory_csv(&self) -> String {
-        let (n, m) = (self.x[0].len(), self.u.first().map_or(self.u_bounds.0.len(), Vec::len));
+        let (n, m) = (
+            self.x[0].len(),
+            self.u.first().map_or(self.u_bounds.0.len(), Vec::len),
+        );
         let (p, q) = (self.y[0].len(), self.r[0].len());
         let mut s = String::from("k");
         let mut head = |name: &str, count: usize| {
@@ -539,10 +566,16 @@ impl Simulation {
     pub fn write(&self, dir: &Path, plots: bool) -> Result<(), BenchError> {
         create_dir(dir)?;
         write_file(&dir.join("trajectory.csv"), &self.trajectory_csv())?;
-        let json = serde_json::to_string_pretty(&self.summary()).map_err(|e| BenchError::Input(e.to_string()))?;
+        let json = serde_json::to_string_pretty(&self.summary())
+            .map_err(|e| BenchError::Input(e.to_string()))?;
         write_file(&dir.join("summary.json"), &format!("{json}\n"))?;
         if plots {
-            plot_tracking(&[(self.backend.name().to_string(), self)], &dir.join("outputs.svg"), "closed loop", None)?;
+            plot_tracking(
+                &[(self.backend.name().to_string(), self)],
+                &dir.join("outputs.svg"),
+                "closed loop",
+                None,
+            )?;
             plot_inputs(self, &dir.join("inputs.svg"))?;
         }
         Ok(())
@@ -622,8 +655,15 @@ pub fn plot_tracking(
     let comps = &comps;
     let values = runs
         .iter()
-        .flat_map(|(_, s)| (0..=s.steps()).flat_map(move |k| comps.iter().map(move |&i| s.tracked(k)[i])))
-        .chain(first.r.iter().flat_map(|r| comps.iter().map(move |&i| r[i])));
+        .flat_map(|(_, s)| {
+            (0..=s.steps()).flat_map(move |k| comps.iter().map(move |&i| s.tracked(k)[i]))
+        })
+        .chain(
+            first
+                .r
+                .iter()
+                .flat_map(|r| comps.iter().map(move |&i| r[i])),
+        );
     let (y0, y1) = finite_range(values);
     let what = match first.track {
         Tracking::State => "x",
@@ -640,12 +680,18 @@ pub fn plot_tracking(
         .map_err(|e| plot_error(path, e))?;
     chart
         .configure_mesh()
-        .x_desc(if first.sample_time.is_some() { "t [s]" } else { "k" })
+        .x_desc(if first.sample_time.is_some() {
+            "t [s]"
+        } else {
+            "k"
+        })
         .y_desc(what)
         .draw()
         .map_err(|e| plot_error(path, e))?;
     for &i in comps {
-        let pts: Vec<(f64, f64)> = (0..=steps).map(|k| (first.time(k), first.r[k][i])).collect();
+        let pts: Vec<(f64, f64)> = (0..=steps)
+            .map(|k| (first.time(k), first.r[k][i]))
+            .collect();
         chart
             .draw_series(DashedLineSeries::new(pts, 6, 4, BLACK.stroke_width(2)))
             .map_err(|e| plot_error(path, e))?
@@ -657,7 +703,9 @@ pub fn plot_tracking(
         for &i in comps {
             let c = Palette99::pick(color).to_rgba();
             color += 1;
-            let pts: Vec<(f64, f64)> = (0..=sim.steps()).map(|k| (sim.time(k), sim.tracked(k)[i])).collect();
+            let pts: Vec<(f64, f64)> = (0..=sim.steps())
+                .map(|k| (sim.time(k), sim.tracked(k)[i]))
+                .collect();
             let label = if comps.len() == 1 {
                 name.clone()
             } else {
@@ -667,7 +715,9 @@ pub fn plot_tracking(
                 .draw_series(LineSeries::new(pts, c.stroke_width(2)))
                 .map_err(|e| plot_error(path, e))?
                 .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
         }
     }
     chart
@@ -687,7 +737,13 @@ pub fn plot_inputs(sim: &Simulation, path: &Path) -> Result<(), BenchError> {
     let steps = sim.steps();
     let (lo, hi) = &sim.u_bounds;
     let (t0, t1) = (0.0, sim.time(steps.max(1)));
-    let values = sim.u.iter().flatten().copied().chain(lo.iter().copied()).chain(hi.iter().copied());
+    let values = sim
+        .u
+        .iter()
+        .flatten()
+        .copied()
+        .chain(lo.iter().copied())
+        .chain(hi.iter().copied());
     let (y0, y1) = finite_range(values);
     let root = SVGBackend::new(path, (960, 400)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
@@ -700,7 +756,11 @@ pub fn plot_inputs(sim: &Simulation, path: &Path) -> Result<(), BenchError> {
         .map_err(|e| plot_error(path, e))?;
     chart
         .configure_mesh()
-        .x_desc(if sim.sample_time.is_some() { "t [s]" } else { "k" })
+        .x_desc(if sim.sample_time.is_some() {
+            "t [s]"
+        } else {
+            "k"
+        })
         .y_desc("u")
         .draw()
         .map_err(|e| plot_error(path, e))?;
@@ -720,7 +780,12 @@ pub fn plot_inputs(sim: &Simulation, path: &Path) -> Result<(), BenchError> {
         for b in [lo[i], hi[i]] {
             if b.is_finite() {
                 chart
-                    .draw_series(DashedLineSeries::new(vec![(t0, b), (t1, b)], 6, 4, c.stroke_width(1)))
+                    .draw_series(DashedLineSeries::new(
+                        vec![(t0, b), (t1, b)],
+                        6,
+                        4,
+                        c.stroke_width(1),
+                    ))
                     .map_err(|e| plot_error(path, e))?;
             }
         }
@@ -740,7 +805,8 @@ fn read_problem(path: &Path) -> Result<MpcProblem, BenchError> {
         path: path.display().to_string(),
         source,
     })?;
-    MpcProblem::from_json_str(&text).map_err(|e| BenchError::Input(format!("{}: {e}", path.display())))
+    MpcProblem::from_json_str(&text)
+        .map_err(|e| BenchError::Input(format!("{}: {e}", path.display())))
 }
 
 /// The settings and policy of the command-line arguments.
@@ -753,7 +819,9 @@ pub fn config_from_args(args: &SimulateArgs) -> Result<SimulationConfig, BenchEr
     if let Some(t) = args.tol {
         settings.tol = t;
     }
-    settings.validate().map_err(|e| BenchError::Input(e.to_string()))?;
+    settings
+        .validate()
+        .map_err(|e| BenchError::Input(e.to_string()))?;
     let mut options = ControllerOptions::for_backend(args.backend);
     if let Some(a) = args.accept_budget_exhausted {
         options.accept_budget_exhausted = a;

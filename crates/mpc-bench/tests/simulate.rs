@@ -15,7 +15,9 @@ use qp_backends::{Backend, CommonSettings};
 use serde_json::{json, Value};
 
 fn sample(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/samples").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/samples")
+        .join(name)
 }
 
 fn tmp_dir(tag: &str) -> PathBuf {
@@ -29,7 +31,9 @@ fn tmp_dir(tag: &str) -> PathBuf {
 /// changing reference, an input reference, rate bounds, output bounds and a
 /// non-zero u_prev.
 fn rich_problem_file(dir: &Path) -> PathBuf {
-    let reference: Vec<_> = (0..30).map(|k| json!([if k < 6 { 0.5 } else { -0.4 }])).collect();
+    let reference: Vec<_> = (0..30)
+        .map(|k| json!([if k < 6 { 0.5 } else { -0.4 }]))
+        .collect();
     let doc = json!({
         "format": "mpc-problem/1",
         "name": "rich",
@@ -52,7 +56,13 @@ fn rich_problem_file(dir: &Path) -> PathBuf {
     path
 }
 
-fn args(file: PathBuf, backend: Backend, formulation: Formulation, steps: usize, out: PathBuf) -> SimulateArgs {
+fn args(
+    file: PathBuf,
+    backend: Backend,
+    formulation: Formulation,
+    steps: usize,
+    out: PathBuf,
+) -> SimulateArgs {
     SimulateArgs {
         file,
         backend,
@@ -78,7 +88,13 @@ fn rows(v: &Value) -> Vec<Vec<f64>> {
     v.as_array()
         .unwrap()
         .iter()
-        .map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
         .collect()
 }
 
@@ -86,8 +102,15 @@ fn rows(v: &Value) -> Vec<Vec<f64>> {
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
-    let body = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let body = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
     (header, body)
 }
 
@@ -107,19 +130,40 @@ fn violation(v: &[f64], lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>) ->
 /// Checks one simulate run against an independent computation.
 fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usize, tag: &str) {
     let out = tmp_dir(tag);
-    simulate::run(&args(file.to_path_buf(), backend, formulation, steps, out.clone())).expect("simulate runs");
+    simulate::run(&args(
+        file.to_path_buf(),
+        backend,
+        formulation,
+        steps,
+        out.clone(),
+    ))
+    .expect("simulate runs");
     let pb = MpcProblem::from_json_str(&std::fs::read_to_string(file).unwrap()).unwrap();
     let (n, m, p) = (pb.n(), pb.m(), pb.p());
 
     // summary.json: exactly the keys of the format.
     let summary = read_json(&out.join("summary.json"));
-    let mut keys: Vec<&str> = summary.as_object().unwrap().keys().map(String::as_str).collect();
+    let mut keys: Vec<&str> = summary
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
     keys.sort_unstable();
     assert_eq!(
         keys,
         [
-            "backend", "format", "formulation", "iterations", "max_violation", "solve_time_s", "statuses", "steps",
-            "tracking_rms", "u", "x"
+            "backend",
+            "format",
+            "formulation",
+            "iterations",
+            "max_violation",
+            "solve_time_s",
+            "statuses",
+            "steps",
+            "tracking_rms",
+            "u",
+            "x"
         ]
     );
     assert_eq!(summary["format"], "mpc-simulation/1");
@@ -131,16 +175,35 @@ fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usi
     assert_eq!(x.len(), steps + 1);
     assert_eq!(u.len(), steps);
     assert_eq!(x[0], pb.x0.as_slice());
-    let mut tkeys: Vec<&str> = summary["solve_time_s"].as_object().unwrap().keys().map(String::as_str).collect();
+    let mut tkeys: Vec<&str> = summary["solve_time_s"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
     tkeys.sort_unstable();
     assert_eq!(tkeys, ["max", "median", "p95"]);
     let t = &summary["solve_time_s"];
-    let (med, p95, max) = (t["median"].as_f64().unwrap(), t["p95"].as_f64().unwrap(), t["max"].as_f64().unwrap());
+    let (med, p95, max) = (
+        t["median"].as_f64().unwrap(),
+        t["p95"].as_f64().unwrap(),
+        t["max"].as_f64().unwrap(),
+    );
     assert!(0.0 < med && med <= p95 && p95 <= max, "{t}");
-    let mut ikeys: Vec<&str> = summary["iterations"].as_object().unwrap().keys().map(String::as_str).collect();
+    let mut ikeys: Vec<&str> = summary["iterations"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
     ikeys.sort_unstable();
     assert_eq!(ikeys, ["max", "median"]);
-    let counted: u64 = summary["statuses"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    let counted: u64 = summary["statuses"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
     assert_eq!(counted, steps as u64);
 
     // trajectory.csv: header, T rows of steps and the final row.
@@ -175,14 +238,19 @@ fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usi
                 pb.output(&xk, None)
             };
             for i in 0..p {
-                assert!((yk[i] - expect[i]).abs() <= 1e-12 * (1.0 + expect[i].abs()), "y at row {k}");
+                assert!(
+                    (yk[i] - expect[i]).abs() <= 1e-12 * (1.0 + expect[i].abs()),
+                    "y at row {k}"
+                );
             }
         }
         if k < steps {
             for i in 0..m {
                 assert_eq!(f(&row[1 + n + i]), u[k][i], "u at row {k}");
             }
-            *status_counts.entry(row[header.len() - 2].clone()).or_default() += 1;
+            *status_counts
+                .entry(row[header.len() - 2].clone())
+                .or_default() += 1;
             assert!(f(&row[header.len() - 1]) > 0.0);
         } else {
             // The last row: x_T, y_T, r_T; no input, status or time.
@@ -221,12 +289,22 @@ fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usi
         if backend == Backend::Clarabel {
             let expect = &sol.u.as_ref().expect("feasible at every step")[0];
             for i in 0..m {
-                assert!((u[k][i] - expect[i]).abs() <= 1e-8, "{tag}: u at k = {k}: {} vs {}", u[k][i], expect[i]);
+                assert!(
+                    (u[k][i] - expect[i]).abs() <= 1e-8,
+                    "{tag}: u at k = {k}: {} vs {}",
+                    u[k][i],
+                    expect[i]
+                );
             }
         }
-        let next = &pb.model.a * DVector::from_column_slice(&x[k]) + &pb.model.b * DVector::from_column_slice(&u[k]);
+        let next = &pb.model.a * DVector::from_column_slice(&x[k])
+            + &pb.model.b * DVector::from_column_slice(&u[k]);
         for i in 0..n {
-            assert!((x[k + 1][i] - next[i]).abs() <= 1e-12 * (1.0 + next[i].abs()), "{tag}: x at k = {}", k + 1);
+            assert!(
+                (x[k + 1][i] - next[i]).abs() <= 1e-12 * (1.0 + next[i].abs()),
+                "{tag}: x at k = {}",
+                k + 1
+            );
         }
         u_prev.clone_from(&u[k]);
     }
@@ -237,13 +315,23 @@ fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usi
         let r = pb.reference_at(k);
         let v: Vec<f64> = match pb.track {
             Tracking::State => x[k].clone(),
-            Tracking::Output => body[k][1 + n + m..1 + n + m + p].iter().map(|s| f(s)).collect(),
+            Tracking::Output => body[k][1 + n + m..1 + n + m + p]
+                .iter()
+                .map(|s| f(s))
+                .collect(),
         };
-        sum += v.iter().zip(r.iter()).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+        sum += v
+            .iter()
+            .zip(r.iter())
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>();
     }
     let rms = (sum / steps as f64).sqrt();
     let got = summary["tracking_rms"].as_f64().unwrap();
-    assert!((got - rms).abs() <= 1e-12 * (1.0 + rms), "{tag}: tracking_rms {got} vs {rms}");
+    assert!(
+        (got - rms).abs() <= 1e-12 * (1.0 + rms),
+        "{tag}: tracking_rms {got} vs {rms}"
+    );
     let c = &pb.constraints;
     let mut worst: f64 = 0.0;
     let mut prev = pb.u_prev.as_slice().to_vec();
@@ -258,15 +346,24 @@ fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usi
             worst = worst.max(violation(&x[k], &c.x_min, &c.x_max));
         }
         if p > 0 && c.soft_y.is_none() {
-            let yk: Vec<f64> = body[k][1 + n + m..1 + n + m + p].iter().map(|s| f(s)).collect();
+            let yk: Vec<f64> = body[k][1 + n + m..1 + n + m + p]
+                .iter()
+                .map(|s| f(s))
+                .collect();
             worst = worst.max(violation(&yk, &c.y_min, &c.y_max));
         }
     }
     let got = summary["max_violation"].as_f64().unwrap();
-    assert!((got - worst).abs() <= 1e-15 + 1e-12 * worst, "{tag}: max_violation {got} vs {worst}");
+    assert!(
+        (got - worst).abs() <= 1e-15 + 1e-12 * worst,
+        "{tag}: max_violation {got} vs {worst}"
+    );
     for svg in ["outputs.svg", "inputs.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).unwrap();
-        assert!(text.starts_with("<svg") && text.contains("polyline"), "{svg}");
+        assert!(
+            text.starts_with("<svg") && text.contains("polyline"),
+            "{svg}"
+        );
     }
     let _ = std::fs::remove_dir_all(&out);
 }
@@ -276,14 +373,44 @@ fn simulate_matches_the_independent_closed_loop_on_every_kind_of_problem() {
     let dir = tmp_dir("problems");
     let rich = rich_problem_file(&dir);
     for formulation in Formulation::ALL {
-        check_run(&rich, Backend::Clarabel, formulation, 20, &format!("rich-{formulation}"));
+        check_run(
+            &rich,
+            Backend::Clarabel,
+            formulation,
+            20,
+            &format!("rich-{formulation}"),
+        );
     }
-    check_run(&sample("formats_example.json"), Backend::Clarabel, Formulation::Sparse, 12, "formats");
-    check_run(&sample("uav_state_tracking.json"), Backend::Clarabel, Formulation::Condensed, 12, "uav");
-    check_run(&sample("soft_double_integrator.json"), Backend::Clarabel, Formulation::Sparse, 12, "soft");
+    check_run(
+        &sample("formats_example.json"),
+        Backend::Clarabel,
+        Formulation::Sparse,
+        12,
+        "formats",
+    );
+    check_run(
+        &sample("uav_state_tracking.json"),
+        Backend::Clarabel,
+        Formulation::Condensed,
+        12,
+        "uav",
+    );
+    check_run(
+        &sample("soft_double_integrator.json"),
+        Backend::Clarabel,
+        Formulation::Sparse,
+        12,
+        "soft",
+    );
     // Another backend: the trajectory conventions and the summary hold for it too.
     if Backend::NewtonPd.is_built() {
-        check_run(&rich, Backend::NewtonPd, Formulation::Sparse, 10, "rich-newton-pd");
+        check_run(
+            &rich,
+            Backend::NewtonPd,
+            Formulation::Sparse,
+            10,
+            "rich-newton-pd",
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -292,7 +419,14 @@ fn simulate_matches_the_independent_closed_loop_on_every_kind_of_problem() {
 fn infeasible_problem_records_the_fallback_and_finite_inputs() {
     let out = tmp_dir("infeasible");
     let file = sample("infeasible_double_integrator.json");
-    simulate::run(&args(file, Backend::Clarabel, Formulation::Sparse, 8, out.clone())).unwrap();
+    simulate::run(&args(
+        file,
+        Backend::Clarabel,
+        Formulation::Sparse,
+        8,
+        out.clone(),
+    ))
+    .unwrap();
     let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["statuses"], json!({"primal_infeasible": 8}));
     let u = rows(&summary["u"]);
@@ -306,7 +440,8 @@ fn infeasible_problem_records_the_fallback_and_finite_inputs() {
 fn plant_mismatch_and_seeded_disturbance() {
     let dir = tmp_dir("plant");
     let rich = rich_problem_file(&dir);
-    let mut plant_doc: Value = serde_json::from_str(&std::fs::read_to_string(&rich).unwrap()).unwrap();
+    let mut plant_doc: Value =
+        serde_json::from_str(&std::fs::read_to_string(&rich).unwrap()).unwrap();
     plant_doc["model"]["B"] = json!([[0.9], [0], [-6.5]]);
     let plant_file = dir.join("plant.json");
     std::fs::write(&plant_file, plant_doc.to_string()).unwrap();
@@ -314,7 +449,13 @@ fn plant_mismatch_and_seeded_disturbance() {
 
     let run = |seed: u64, sigma: f64, plant: Option<PathBuf>, tag: &str| {
         let out = dir.join(tag);
-        let mut a = args(rich.clone(), Backend::Clarabel, Formulation::Condensed, 15, out.clone());
+        let mut a = args(
+            rich.clone(),
+            Backend::Clarabel,
+            Formulation::Condensed,
+            15,
+            out.clone(),
+        );
         a.plant = plant;
         a.disturbance = sigma;
         a.seed = seed;
@@ -326,7 +467,8 @@ fn plant_mismatch_and_seeded_disturbance() {
     // Mismatch: the states follow the plant's model, not the problem's.
     let (x, u) = run(0, 0.0, Some(plant_file.clone()), "mismatch");
     for k in 0..15 {
-        let next = &plant.model.a * DVector::from_column_slice(&x[k]) + &plant.model.b * DVector::from_column_slice(&u[k]);
+        let next = &plant.model.a * DVector::from_column_slice(&x[k])
+            + &plant.model.b * DVector::from_column_slice(&u[k]);
         for i in 0..3 {
             assert!((x[k + 1][i] - next[i]).abs() <= 1e-12 * (1.0 + next[i].abs()));
         }
@@ -340,8 +482,8 @@ fn plant_mismatch_and_seeded_disturbance() {
     let nominal = MpcProblem::from_json_str(&std::fs::read_to_string(&rich).unwrap()).unwrap();
     let mut sq = 0.0;
     for k in 0..15 {
-        let next =
-            &nominal.model.a * DVector::from_column_slice(&x1[k]) + &nominal.model.b * DVector::from_column_slice(&u1[k]);
+        let next = &nominal.model.a * DVector::from_column_slice(&x1[k])
+            + &nominal.model.b * DVector::from_column_slice(&u1[k]);
         for i in 0..3 {
             sq += (x1[k + 1][i] - next[i]).powi(2);
         }
@@ -349,10 +491,22 @@ fn plant_mismatch_and_seeded_disturbance() {
     let sigma_hat = (sq / 45.0).sqrt();
     assert!((0.005..0.02).contains(&sigma_hat), "σ̂ = {sigma_hat}");
     // Bad arguments are errors, not panics.
-    let mut bad = args(rich.clone(), Backend::Clarabel, Formulation::Sparse, 5, dir.join("bad"));
+    let mut bad = args(
+        rich.clone(),
+        Backend::Clarabel,
+        Formulation::Sparse,
+        5,
+        dir.join("bad"),
+    );
     bad.disturbance = -1.0;
     assert!(simulate::run(&bad).is_err());
-    let mut bad = args(rich.clone(), Backend::Clarabel, Formulation::Sparse, 5, dir.join("bad"));
+    let mut bad = args(
+        rich.clone(),
+        Backend::Clarabel,
+        Formulation::Sparse,
+        5,
+        dir.join("bad"),
+    );
     bad.plant = Some(sample("aircraft_ts005_input_bounds.json"));
     assert!(simulate::run(&bad).is_err());
     let _ = std::fs::remove_dir_all(&dir);
@@ -363,8 +517,20 @@ fn the_commands_run_from_the_binary() {
     let dir = tmp_dir("cli");
     let sim_out = dir.join("sim");
     let o = Command::new(env!("CARGO_BIN_EXE_mpc-bench"))
-        .args(["simulate", sample("formats_example.json").to_str().unwrap(), "--backend", "clarabel"])
-        .args(["--formulation", "condensed", "--steps", "5", "--out", sim_out.to_str().unwrap()])
+        .args([
+            "simulate",
+            sample("formats_example.json").to_str().unwrap(),
+            "--backend",
+            "clarabel",
+        ])
+        .args([
+            "--formulation",
+            "condensed",
+            "--steps",
+            "5",
+            "--out",
+            sim_out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -377,8 +543,20 @@ fn the_commands_run_from_the_binary() {
 
     let sc_out = dir.join("uav");
     let o = Command::new(env!("CARGO_BIN_EXE_mpc-bench"))
-        .args(["scenario", "uav-tracking", "--steps", "12", "--budgets", "10"])
-        .args(["--backends", "clarabel,subgradient", "--out", sc_out.to_str().unwrap()])
+        .args([
+            "scenario",
+            "uav-tracking",
+            "--steps",
+            "12",
+            "--budgets",
+            "10",
+        ])
+        .args([
+            "--backends",
+            "clarabel,subgradient",
+            "--out",
+            sc_out.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

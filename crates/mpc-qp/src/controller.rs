@@ -70,7 +70,9 @@ use nalgebra::DVector;
 use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, SolverError, Status};
 
 use crate::error::MpcError;
-use crate::formulation::{check_len, check_vec, shift_blocks, FamilyBounds, Formulation, MpcFormulation, MpcQp};
+use crate::formulation::{
+    check_len, check_vec, shift_blocks, FamilyBounds, Formulation, MpcFormulation, MpcQp,
+};
 use crate::problem::{MpcProblem, SoftWeights};
 
 /// How the controller treats a solve that ran out of its budget, and
@@ -101,7 +103,10 @@ impl ControllerOptions {
     /// for `subgradient` and `subgradient-pd` only; warm start on.
     pub fn for_backend(backend: Backend) -> Self {
         Self {
-            accept_budget_exhausted: matches!(backend, Backend::Subgradient | Backend::SubgradientPd),
+            accept_budget_exhausted: matches!(
+                backend,
+                Backend::Subgradient | Backend::SubgradientPd
+            ),
             warm_start: true,
         }
     }
@@ -209,7 +214,13 @@ impl Controller {
         backend: Backend,
         settings: &CommonSettings,
     ) -> Result<Self, MpcError> {
-        Self::with_options(problem, formulation, backend, settings, ControllerOptions::for_backend(backend))
+        Self::with_options(
+            problem,
+            formulation,
+            backend,
+            settings,
+            ControllerOptions::for_backend(backend),
+        )
     }
 
     /// As [`Controller::new`] with an explicit policy.
@@ -220,7 +231,12 @@ impl Controller {
         settings: &CommonSettings,
         options: ControllerOptions,
     ) -> Result<Self, MpcError> {
-        Self::with_solver(problem, formulation, |qp| backend.setup(qp, settings), options)
+        Self::with_solver(
+            problem,
+            formulation,
+            |qp| backend.setup(qp, settings),
+            options,
+        )
     }
 
     /// Builds the QP and hands it to `factory`, which sets up any
@@ -244,7 +260,12 @@ impl Controller {
                 got: solver.qp().n() + solver.qp().m(),
             });
         }
-        let (n, m, rl, horizon) = (problem.n(), problem.m(), problem.reference_len(), problem.horizon);
+        let (n, m, rl, horizon) = (
+            problem.n(),
+            problem.m(),
+            problem.reference_len(),
+            problem.horizon,
+        );
         let c = &problem.constraints;
         let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
         let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
@@ -342,7 +363,12 @@ impl Controller {
                     }
                     self.have_plan = true;
                 }
-                (summary.status, summary.iterations, summary.solve_time_s, outcome)
+                (
+                    summary.status,
+                    summary.iterations,
+                    summary.solve_time_s,
+                    outcome,
+                )
             }
             Err(e) => {
                 self.last_summary = None;
@@ -386,11 +412,13 @@ impl Controller {
         let qp = self.qp.qp();
         self.solver.update_q(qp.q())?;
         self.solver.update_bounds(qp.l(), qp.u())?;
-        if self.options.warm_start && self.have_plan && self.solver.capabilities().warm_start {
-            if self.shift_plan().is_ok() {
-                // A refused warm start leaves the backend's own start: not a failure.
-                let _ = self.solver.warm_start(&self.z_ws, &self.y_ws);
-            }
+        if self.options.warm_start
+            && self.have_plan
+            && self.solver.capabilities().warm_start
+            && self.shift_plan().is_ok()
+        {
+            // A refused warm start leaves the backend's own start: not a failure.
+            let _ = self.solver.warm_start(&self.z_ws, &self.y_ws);
         }
         self.solver.solve()
     }
@@ -412,7 +440,8 @@ impl Controller {
             let hi_rate = self.u_prev[i] + self.du_hi[i];
             let mut lo = self.u_lo[i].max(lo_rate);
             let mut hi = self.u_hi[i].min(hi_rate);
-            if !(lo <= hi) {
+            // Bounds are ±∞ or finite and u_prev is finite: no NaN here.
+            if lo > hi {
                 lo = self.u_lo[i];
                 hi = self.u_hi[i];
             }
@@ -450,7 +479,10 @@ impl Controller {
     /// Sets the reference window in place: `fill(j, r)` overwrites r_{k+j}
     /// (j = 0..=N, holding the current value); allocation-free. The window
     /// stays like [`Controller::set_reference_window`]'s.
-    pub fn set_references_with(&mut self, fill: &mut dyn FnMut(usize, &mut [f64])) -> Result<(), MpcError> {
+    pub fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
         self.qp.set_references_with(fill)?;
         self.manual_reference = true;
         Ok(())
@@ -469,7 +501,10 @@ impl Controller {
 
     /// Sets the input-reference window in place (j = 0..N−1), like
     /// [`Controller::set_references_with`].
-    pub fn set_u_references_with(&mut self, fill: &mut dyn FnMut(usize, &mut [f64])) -> Result<(), MpcError> {
+    pub fn set_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
         self.qp.set_u_references_with(fill)?;
         self.manual_u_reference = true;
         Ok(())
@@ -487,7 +522,10 @@ impl Controller {
     }
 
     /// Replaces the input-reference list indexed by absolute time and follows it again.
-    pub fn set_u_reference_schedule(&mut self, u_reference: Vec<DVector<f64>>) -> Result<(), MpcError> {
+    pub fn set_u_reference_schedule(
+        &mut self,
+        u_reference: Vec<DVector<f64>>,
+    ) -> Result<(), MpcError> {
         if !u_reference.is_empty() {
             check_window("u_reference", &u_reference, self.m)?;
         }
@@ -654,7 +692,11 @@ fn check_window(what: &'static str, window: &[DVector<f64>], len: usize) -> Resu
 /// with the time step, in the row order of the builders (see
 /// [`crate::sparse`] and [`crate::condensed`]); `None` when they do not add
 /// up to the QP's row count (then the multipliers are reused unshifted).
-fn multiplier_blocks(pb: &MpcProblem, formulation: Formulation, rows: usize) -> Option<Vec<(usize, usize, usize)>> {
+fn multiplier_blocks(
+    pb: &MpcProblem,
+    formulation: Formulation,
+    rows: usize,
+) -> Option<Vec<(usize, usize, usize)>> {
     let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
     let c = &pb.constraints;
     let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);

@@ -3,7 +3,10 @@
 //! (infeasible, exhausted budget, bad measurements) gives finite clipped
 //! inputs and the right status.
 
-use mpc_qp::{build, Controller, ControllerOptions, Formulation, MpcError, MpcFormulation, MpcProblem, StepOutcome};
+use mpc_qp::{
+    build, Controller, ControllerOptions, Formulation, MpcError, MpcFormulation, MpcProblem,
+    StepOutcome,
+};
 use nalgebra::DVector;
 use qp_backends::{Backend, CommonSettings, Status};
 use serde_json::json;
@@ -28,7 +31,9 @@ fn quadrotor_problem() -> MpcProblem {
             _ => json!([-0.5]),
         })
         .collect();
-    let u_reference: Vec<_> = (0..25).map(|k| json!([0.02 * (k as f64 / 5.0).sin()])).collect();
+    let u_reference: Vec<_> = (0..25)
+        .map(|k| json!([0.02 * (k as f64 / 5.0).sin()]))
+        .collect();
     let doc = json!({
         "format": "mpc-problem/1",
         "name": "quadrotor-steps",
@@ -56,7 +61,13 @@ fn quadrotor_problem() -> MpcProblem {
 /// bounds and changing references.
 fn double_integrator_problem() -> MpcProblem {
     let reference: Vec<_> = (0..30)
-        .map(|k| if k < 8 { json!([0.0, 0.0]) } else { json!([1.0, 0.0]) })
+        .map(|k| {
+            if k < 8 {
+                json!([0.0, 0.0])
+            } else {
+                json!([1.0, 0.0])
+            }
+        })
         .collect();
     let doc = json!({
         "format": "mpc-problem/1",
@@ -79,7 +90,13 @@ fn double_integrator_problem() -> MpcProblem {
 
 /// u_0 of the open-loop problem at sample k from scratch: x₀ = x, the
 /// shifted windows, u_prev = the last applied input, a fresh build and setup.
-fn open_loop_u0(pb: &MpcProblem, formulation: Formulation, k: usize, x: &[f64], u_prev: &[f64]) -> Vec<f64> {
+fn open_loop_u0(
+    pb: &MpcProblem,
+    formulation: Formulation,
+    k: usize,
+    x: &[f64],
+    u_prev: &[f64],
+) -> Vec<f64> {
     let mut fresh = pb.clone();
     fresh.x0 = DVector::from_column_slice(x);
     fresh.u_prev = DVector::from_column_slice(u_prev);
@@ -93,15 +110,20 @@ fn open_loop_u0(pb: &MpcProblem, formulation: Formulation, k: usize, x: &[f64], 
 }
 
 fn plant_step(pb: &MpcProblem, x: &[f64], u: &[f64]) -> Vec<f64> {
-    let next = &pb.model.a * DVector::from_column_slice(x) + &pb.model.b * DVector::from_column_slice(u);
+    let next =
+        &pb.model.a * DVector::from_column_slice(x) + &pb.model.b * DVector::from_column_slice(u);
     next.as_slice().to_vec()
 }
 
 #[test]
 fn closed_loop_equals_open_loop_solves_from_scratch() {
-    for (pb, steps, rate) in [(quadrotor_problem(), 35, 0.4), (double_integrator_problem(), 25, 0.3)] {
+    for (pb, steps, rate) in [
+        (quadrotor_problem(), 35, 0.4),
+        (double_integrator_problem(), 25, 0.3),
+    ] {
         for formulation in Formulation::ALL {
-            let mut ctrl = Controller::new(&pb, formulation, Backend::Clarabel, &exact()).expect("controller");
+            let mut ctrl =
+                Controller::new(&pb, formulation, Backend::Clarabel, &exact()).expect("controller");
             let mut x = pb.x0.as_slice().to_vec();
             let mut u_prev = pb.u_prev.as_slice().to_vec();
             let mut worst: f64 = 0.0;
@@ -109,7 +131,12 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
             for k in 0..steps {
                 let expected = open_loop_u0(&pb, formulation, k, &x, &u_prev);
                 let u = ctrl.step(&x).expect("step").to_vec();
-                assert_eq!(ctrl.last_status(), Some(Status::Solved), "{} {formulation} k = {k}", pb.name);
+                assert_eq!(
+                    ctrl.last_status(),
+                    Some(Status::Solved),
+                    "{} {formulation} k = {k}",
+                    pb.name
+                );
                 assert_eq!(ctrl.step_count(), k + 1);
                 for i in 0..u.len() {
                     worst = worst.max((u[i] - expected[i]).abs());
@@ -126,7 +153,11 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
                 pb.name
             );
             // The scenario exercises the rate bounds (otherwise it would not test u_prev).
-            assert!(rate_active, "{} {formulation}: no rate bound became active", pb.name);
+            assert!(
+                rate_active,
+                "{} {formulation}: no rate bound became active",
+                pb.name
+            );
         }
     }
 }
@@ -134,18 +165,22 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
 #[test]
 fn hand_set_windows_equal_the_schedule() {
     let pb = quadrotor_problem();
-    let mut by_schedule = Controller::new(&pb, Formulation::Condensed, Backend::Clarabel, &exact()).unwrap();
+    let mut by_schedule =
+        Controller::new(&pb, Formulation::Condensed, Backend::Clarabel, &exact()).unwrap();
     let mut bare = pb.clone();
     bare.reference.clear();
     bare.u_reference.clear();
-    let mut by_hand = Controller::new(&bare, Formulation::Condensed, Backend::Clarabel, &exact()).unwrap();
+    let mut by_hand =
+        Controller::new(&bare, Formulation::Condensed, Backend::Clarabel, &exact()).unwrap();
     let mut x = pb.x0.as_slice().to_vec();
     for k in 0..20 {
         let window: Vec<_> = (0..=pb.horizon).map(|j| pb.reference_at(k + j)).collect();
         by_hand.set_reference_window(&window).unwrap();
         // The in-place variant for the input reference.
         by_hand
-            .set_u_references_with(&mut |j, u| u.copy_from_slice(pb.u_reference_at(k + j).as_slice()))
+            .set_u_references_with(&mut |j, u| {
+                u.copy_from_slice(pb.u_reference_at(k + j).as_slice())
+            })
             .unwrap();
         let a = by_schedule.step(&x).unwrap().to_vec();
         let b = by_hand.step(&x).unwrap().to_vec();
@@ -161,8 +196,12 @@ fn hand_set_windows_equal_the_schedule() {
     }
     // Bad windows are refused without a change.
     assert!(by_hand.set_reference_window(&[]).is_err());
-    assert!(by_hand.set_reference_window(&[DVector::from_element(2, 0.0)]).is_err());
-    assert!(by_hand.set_reference_window(&[DVector::from_element(1, f64::NAN)]).is_err());
+    assert!(by_hand
+        .set_reference_window(&[DVector::from_element(2, 0.0)])
+        .is_err());
+    assert!(by_hand
+        .set_reference_window(&[DVector::from_element(1, f64::NAN)])
+        .is_err());
 }
 
 #[test]
@@ -173,7 +212,11 @@ fn infeasible_sample_gives_a_finite_clipped_fallback_and_reports_it() {
         let mut x = pb.x0.as_slice().to_vec();
         for _ in 0..5 {
             let u = ctrl.step(&x).unwrap().to_vec();
-            assert_eq!(ctrl.last_status(), Some(Status::PrimalInfeasible), "{formulation}");
+            assert_eq!(
+                ctrl.last_status(),
+                Some(Status::PrimalInfeasible),
+                "{formulation}"
+            );
             let report = *ctrl.last_report().unwrap();
             assert_eq!(report.outcome, StepOutcome::Fallback);
             assert!(u.iter().all(|v| v.is_finite()));
@@ -209,7 +252,8 @@ fn fallback_is_clipped_to_rate_and_input_bounds() {
     let mut pb = MpcProblem::from_json_str(INFEASIBLE).unwrap();
     pb.constraints.du_min = Some(DVector::from_element(1, -0.1));
     pb.constraints.du_max = Some(DVector::from_element(1, 0.1));
-    let mut ctrl = Controller::new(&pb, Formulation::Condensed, Backend::Clarabel, &exact()).unwrap();
+    let mut ctrl =
+        Controller::new(&pb, Formulation::Condensed, Backend::Clarabel, &exact()).unwrap();
     ctrl.set_u_prev(&[0.45]).unwrap();
     let u = ctrl.step(&[-4.0, 0.0]).unwrap().to_vec();
     assert_eq!(ctrl.last_status(), Some(Status::PrimalInfeasible));
@@ -244,7 +288,10 @@ fn every_built_backend_stays_finite_on_the_infeasible_sample() {
                 );
                 let status = ctrl.last_status().unwrap();
                 assert!(!status.has_solution(), "{backend} {formulation}: {status}");
-                if ctrl.solver().capabilities().detects_infeasibility && backend != Backend::Subgradient && backend != Backend::SubgradientPd {
+                if ctrl.solver().capabilities().detects_infeasibility
+                    && backend != Backend::Subgradient
+                    && backend != Backend::SubgradientPd
+                {
                     assert_eq!(status, Status::PrimalInfeasible, "{backend} {formulation}");
                 }
                 x = plant_step(&pb, &x, &u);
@@ -261,12 +308,22 @@ fn bad_measurements_are_errors_and_change_nothing() {
     let before = ctrl.u_prev().to_vec();
     assert!(matches!(
         ctrl.step(&[0.0, f64::NAN, 0.0]),
-        Err(MpcError::NonFinite { what: "x", index: 1 })
+        Err(MpcError::NonFinite {
+            what: "x",
+            index: 1
+        })
     ));
-    assert!(matches!(ctrl.step(&[0.0, f64::INFINITY, 0.0]), Err(MpcError::NonFinite { .. })));
+    assert!(matches!(
+        ctrl.step(&[0.0, f64::INFINITY, 0.0]),
+        Err(MpcError::NonFinite { .. })
+    ));
     assert!(matches!(
         ctrl.step(&[0.0, 0.0]),
-        Err(MpcError::DimensionMismatch { what: "x", expected: 3, got: 2 })
+        Err(MpcError::DimensionMismatch {
+            what: "x",
+            expected: 3,
+            got: 2
+        })
     ));
     let mut out = [0.0; 2];
     assert!(ctrl.step_into(pb.x0.as_slice(), &mut out).is_err());
@@ -301,8 +358,14 @@ fn an_exhausted_budget_is_accepted_only_when_the_policy_says_so() {
             accept_budget_exhausted: accept,
             ..ControllerOptions::default()
         };
-        let mut ctrl =
-            Controller::with_options(&pb, Formulation::Condensed, Backend::Subgradient, &settings, options).unwrap();
+        let mut ctrl = Controller::with_options(
+            &pb,
+            Formulation::Condensed,
+            Backend::Subgradient,
+            &settings,
+            options,
+        )
+        .unwrap();
         let mut x = pb.x0.as_slice().to_vec();
         let mut u_prev = pb.u_prev[0];
         for k in 0..10 {
@@ -310,7 +373,11 @@ fn an_exhausted_budget_is_accepted_only_when_the_policy_says_so() {
             let report = *ctrl.last_report().unwrap();
             assert_eq!(report.status, Status::MaxIterations, "k = {k}");
             assert_eq!(report.iterations, 10);
-            let expected = if accept { StepOutcome::BudgetAccepted } else { StepOutcome::Fallback };
+            let expected = if accept {
+                StepOutcome::BudgetAccepted
+            } else {
+                StepOutcome::Fallback
+            };
             assert_eq!(report.outcome, expected);
             assert!(u[0].is_finite() && u[0].abs() <= 1.5 && (u[0] - u_prev).abs() <= 0.4 + 1e-12);
             if !accept {

@@ -1,6 +1,8 @@
 //! `Controller::step` allocates nothing: a counting global allocator over
-//! 10 000 closed-loop steps for every native backend that is built, in both
-//! formulations. Clarabel is measured and reported, not asserted.
+//! 10 000 closed-loop steps (condensed form; 1 000 in the sparse form and
+//! for the slower barrier method) for every native backend that is built.
+//! Clarabel is measured and reported, not asserted (it makes one
+//! allocation per solve).
 //!
 //! One `#[test]` only, and the counter is per thread, so the harness's own
 //! threads do not disturb the count.
@@ -92,7 +94,8 @@ fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (u64, us
     let count = count_allocations(|| {
         for k in 0..steps {
             let level = if (k / 50) % 2 == 0 { 1.0 } else { -0.5 };
-            ctrl.set_references_with(&mut |_, r| r[0] = level).expect("window");
+            ctrl.set_references_with(&mut |_, r| r[0] = level)
+                .expect("window");
             let report = ctrl.step_into(&x, &mut u).expect("step");
             if report.outcome == mpc_qp::StepOutcome::Fallback {
                 fallbacks += 1;
@@ -129,15 +132,26 @@ fn step_allocates_nothing_for_the_native_backends() {
             eprintln!("{backend}: not built, skipped");
             continue;
         }
+        // Small budgets keep the test fast; the fallback path is counted too.
         let settings = CommonSettings {
-            max_iter: matches!(backend, Backend::Subgradient | Backend::SubgradientPd).then_some(30),
+            max_iter: match backend {
+                Backend::Subgradient | Backend::SubgradientPd => Some(30),
+                Backend::Newton => Some(40),
+                _ => None,
+            },
             ..CommonSettings::default()
         };
         for formulation in Formulation::ALL {
-            let mut ctrl = Controller::new(&pb, formulation, backend, &settings).expect("controller");
+            let mut ctrl =
+                Controller::new(&pb, formulation, backend, &settings).expect("controller");
             // Warm-up outside the count (first-touch of lazily sized buffers, if any).
             closed_loop(&mut ctrl, &pb, 5);
-            let steps = if formulation == Formulation::Condensed { STEPS } else { STEPS / 10 };
+            // 10 000 steps in the condensed form; fewer where a step is slow
+            // (sparse form, the barrier method, Clarabel, which is only measured).
+            let steps = match (backend, formulation) {
+                (Backend::Newton | Backend::Clarabel, _) | (_, Formulation::Sparse) => STEPS / 10,
+                _ => STEPS,
+            };
             let start = std::time::Instant::now();
             let (count, fallbacks) = closed_loop(&mut ctrl, &pb, steps);
             eprintln!(
@@ -145,7 +159,9 @@ fn step_allocates_nothing_for_the_native_backends() {
                 start.elapsed().as_secs_f64()
             );
             if backend != Backend::Clarabel && count != 0 {
-                failures.push(format!("{backend} {formulation}: {count} allocations over {steps} steps"));
+                failures.push(format!(
+                    "{backend} {formulation}: {count} allocations over {steps} steps"
+                ));
             }
         }
     }

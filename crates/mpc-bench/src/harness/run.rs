@@ -10,7 +10,9 @@
 //!   `warm_start`): x₀ is perturbed by δᵢ = 0.01·(|x₀ᵢ| + 0.1)·(−1)ⁱ, the
 //!   QP updated in place (q, l, u pushed to the backend set up by the cold
 //!   case), and the solve warm-started from the cold solution (z, y), the
-//!   same start before each repeat.
+//!   same start before each repeat; the outcome reported is the first
+//!   re-solve's (later repeats only add timings). The scaling suite runs
+//!   cold only.
 //! * **Value**: the MPC cost J of formats.md, `problem.cost(u)` with u read
 //!   from the returned z (states rolled out exactly), or the QP objective
 //!   ½zᵀPz + qᵀz + c. A budget-limited solve (`max_iterations`,
@@ -69,7 +71,7 @@ impl RunConfig {
             suites,
             suite_options: SuiteOptions {
                 sizes: vec![4, 8],
-                horizons: vec![10, 20, 40, 80],
+                horizons: vec![10, 20, 40],
                 data: None,
                 full: false,
                 seed: 1,
@@ -153,8 +155,7 @@ pub struct RunResults {
     pub wall_time_s: f64,
 }
 
-fn numerical(summary_err: String) -> SolveSummary {
-    let _ = summary_err;
+fn numerical() -> SolveSummary {
     SolveSummary {
         status: Status::NumericalError,
         objective: f64::NAN,
@@ -326,7 +327,9 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
     }
     let mut out = Vec::new();
     for problem in problems {
-        let prepared = prepare(problem, config.warm);
+        // The scaling suite measures cold solves only (time against N).
+        let warm = config.warm && problem.scaling.is_none();
+        let prepared = prepare(problem, warm);
         let forms: Vec<Option<Formulation>> = match prepared.problem.data {
             ProblemData::Mpc(_) => config.formulations.iter().copied().map(Some).collect(),
             ProblemData::Qp(_) => vec![None],
@@ -371,7 +374,7 @@ fn cold_solves(
     let mut setup = Vec::new();
     let mut solve = Vec::new();
     let mut last = None;
-    let mut summary = numerical(String::new());
+    let mut summary = numerical();
     let mut error = None;
     for _ in 0..repeats {
         let t = Instant::now();
@@ -397,7 +400,7 @@ fn cold_solves(
             }
             Err(e) => {
                 error = Some(format!("solve: {e}"));
-                summary = numerical(e.to_string());
+                summary = numerical();
                 last = None;
                 break;
             }
@@ -417,9 +420,18 @@ fn cold_solves(
     )
 }
 
-fn warm_solves(solver: &mut dyn QpSolver, z0: &[f64], y0: &[f64], repeats: usize, budget: f64) -> Solved {
+/// Warm-started re-solves: the reported outcome is the first solve's (so
+/// that it does not depend on how many repeats the time budget allows);
+/// the later repeats only add timings.
+fn warm_solves(
+    solver: &mut dyn QpSolver,
+    z0: &[f64],
+    y0: &[f64],
+    repeats: usize,
+    budget: f64,
+) -> (Solved, Option<(Vec<f64>, Vec<f64>)>) {
     let mut solve = Vec::new();
-    let mut summary = numerical(String::new());
+    let mut first: Option<(SolveSummary, Vec<f64>, Vec<f64>)> = None;
     let mut error = None;
     for _ in 0..repeats {
         if let Err(e) = solver.warm_start(z0, y0) {
@@ -431,12 +443,14 @@ fn warm_solves(solver: &mut dyn QpSolver, z0: &[f64], y0: &[f64], repeats: usize
         let tv = t.elapsed().as_secs_f64();
         match r {
             Ok(s) => {
-                summary = s;
                 solve.push(tv);
+                if first.is_none() {
+                    let v = solver.solution();
+                    first = Some((s, v.z.to_vec(), v.y.to_vec()));
+                }
             }
             Err(e) => {
                 error = Some(format!("solve: {e}"));
-                summary = numerical(e.to_string());
                 break;
             }
         }
@@ -444,11 +458,25 @@ fn warm_solves(solver: &mut dyn QpSolver, z0: &[f64], y0: &[f64], repeats: usize
             break;
         }
     }
-    Solved {
-        summary,
-        setup: Vec::new(),
-        solve,
-        error,
+    match first {
+        Some((summary, z, y)) => (
+            Solved {
+                summary,
+                setup: Vec::new(),
+                solve,
+                error,
+            },
+            Some((z, y)),
+        ),
+        None => (
+            Solved {
+                summary: numerical(),
+                setup: Vec::new(),
+                solve,
+                error,
+            },
+            None,
+        ),
     }
 }
 
@@ -570,7 +598,7 @@ fn run_case(
                 Ok(x) => x,
                 Err(e) => {
                     let solved = Solved {
-                        summary: numerical(String::new()),
+                        summary: numerical(),
                         setup: Vec::new(),
                         solve: Vec::new(),
                         error: Some(format!("formulation: {e}")),
@@ -633,16 +661,18 @@ fn run_case(
                     solver.update_q(qp.q()).map_err(|e| e.to_string())?;
                     solver.update_bounds(qp.l(), qp.u()).map_err(|e| e.to_string())
                 });
-            let warm_solved = match pushed {
+            let (warm_solved, warm_zy) = match pushed {
                 Ok(()) => warm_solves(solver.as_mut(), &z0, &y0, config.repeats, config.case_budget_s),
-                Err(e) => Solved {
-                    summary: numerical(String::new()),
-                    setup: Vec::new(),
-                    solve: Vec::new(),
-                    error: Some(format!("update: {e}")),
-                },
+                Err(e) => (
+                    Solved {
+                        summary: numerical(),
+                        setup: Vec::new(),
+                        solve: Vec::new(),
+                        error: Some(format!("update: {e}")),
+                    },
+                    None,
+                ),
             };
-            let v = solver.solution();
             out.push(measure(
                 prepared,
                 Some(pb2),
@@ -652,7 +682,7 @@ fn run_case(
                 Some(f),
                 true,
                 &warm_solved,
-                Some((v.z, v.y)),
+                warm_zy.as_ref().map(|(z, y)| (z.as_slice(), y.as_slice())),
                 warm_ref,
                 limited,
             ));
