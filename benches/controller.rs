@@ -49,7 +49,9 @@ fn controller(c: &mut Criterion) {
                         x = pb.x0.clone();
                     }
                     k += 1;
-                    let u = DVector::from_column_slice(ctrl.step(x.as_slice()).expect("a finite state"));
+                    let u = DVector::from_column_slice(
+                        ctrl.step(x.as_slice()).expect("a finite state"),
+                    );
                     x = &pb.model.a * &x + &pb.model.b * black_box(u);
                 })
             });

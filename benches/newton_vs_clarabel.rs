@@ -19,16 +19,20 @@ fn with_horizon(text: &str, n: usize) -> MpcProblem {
 
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("newton_vs_clarabel");
-    group.measurement_time(Duration::from_secs(2)).sample_size(20);
+    group
+        .measurement_time(Duration::from_secs(2))
+        .sample_size(20);
     let settings = CommonSettings::default();
     for (family, text) in [("quadrotor", UAV), ("masses", MASSES)] {
         for n in [10usize, 30, 100] {
             let qp = build(&with_horizon(text, n), Formulation::Sparse).expect("builds");
             for backend in [Backend::Clarabel, Backend::NewtonPd, Backend::Newton] {
                 let mut solver = backend.setup(qp.qp(), &settings).expect("setup");
-                group.bench_with_input(BenchmarkId::new(format!("{family}/{backend}"), n), &n, |b, _| {
-                    b.iter(|| solver.solve().expect("solve"))
-                });
+                group.bench_with_input(
+                    BenchmarkId::new(format!("{family}/{backend}"), n),
+                    &n,
+                    |b, _| b.iter(|| solver.solve().expect("solve")),
+                );
             }
         }
     }

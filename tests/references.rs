@@ -23,11 +23,16 @@ fn samples() -> Vec<(String, Value, Value)> {
         let stem = name.trim_end_matches(".json").to_string();
         let doc: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
         let rpath = dir.join(format!("{stem}.ref.json"));
-        let reference: Value = serde_json::from_str(&std::fs::read_to_string(rpath).unwrap()).unwrap();
+        let reference: Value =
+            serde_json::from_str(&std::fs::read_to_string(rpath).unwrap()).unwrap();
         out.push((stem, doc, reference));
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
-    assert!(out.len() >= 8, "expected the shared samples, found {}", out.len());
+    assert!(
+        out.len() >= 8,
+        "expected the shared samples, found {}",
+        out.len()
+    );
     out
 }
 
@@ -38,17 +43,33 @@ fn rel(a: f64, b: f64) -> f64 {
 /// Checks one backend on every sample: status, then cost within `cost_tol`
 /// relative and inputs within `u_tol`. A backend that does not certify
 /// infeasibility (`newton`) must still not claim a solution of an infeasible sample.
-fn check(backend: Backend, formulation: Formulation, settings: CommonSettings, cost_tol: f64, u_tol: f64) {
+fn check(
+    backend: Backend,
+    formulation: Formulation,
+    settings: CommonSettings,
+    cost_tol: f64,
+    u_tol: f64,
+) {
     for (name, doc, reference) in samples() {
-        let opts = SolveOptions { backend, formulation, settings };
+        let opts = SolveOptions {
+            backend,
+            formulation,
+            settings,
+        };
         let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
         let status = sol["status"].as_str().unwrap();
         let want_status = reference["status"].as_str().unwrap();
         if want_status == "primal_infeasible" && backend == Backend::Newton {
-            assert!(!status.starts_with("solved"), "{name}: newton claims {status} on an infeasible problem");
+            assert!(
+                !status.starts_with("solved"),
+                "{name}: newton claims {status} on an infeasible problem"
+            );
             continue;
         }
-        assert_eq!(status, want_status, "{name} ({backend}, {formulation:?}): status");
+        assert_eq!(
+            status, want_status,
+            "{name} ({backend}, {formulation:?}): status"
+        );
         if status != "solved" {
             continue;
         }
@@ -56,13 +77,23 @@ fn check(backend: Backend, formulation: Formulation, settings: CommonSettings, c
         let key = if is_qp { "objective" } else { "cost" };
         let got = sol[key].as_f64().unwrap();
         let want = reference[key].as_f64().unwrap();
-        assert!(rel(got, want) <= cost_tol, "{name} ({backend}, {formulation:?}): {key} {got} vs reference {want}");
+        assert!(
+            rel(got, want) <= cost_tol,
+            "{name} ({backend}, {formulation:?}): {key} {got} vs reference {want}"
+        );
         let (vkey, rkey) = if is_qp { ("z", "z") } else { ("u", "u") };
         let got_v: Vec<f64> = flatten(&sol[vkey]);
         let want_v: Vec<f64> = flatten(&reference[rkey]);
         assert_eq!(got_v.len(), want_v.len(), "{name}: length of {vkey}");
-        let worst = got_v.iter().zip(&want_v).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        assert!(worst <= u_tol, "{name} ({backend}, {formulation:?}): {vkey} differs by {worst:.2e}");
+        let worst = got_v
+            .iter()
+            .zip(&want_v)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= u_tol,
+            "{name} ({backend}, {formulation:?}): {vkey} differs by {worst:.2e}"
+        );
     }
 }
 
@@ -75,7 +106,10 @@ fn flatten(v: &Value) -> Vec<f64> {
 }
 
 fn tight() -> CommonSettings {
-    CommonSettings { tol: 1e-9, ..CommonSettings::default() }
+    CommonSettings {
+        tol: 1e-9,
+        ..CommonSettings::default()
+    }
 }
 
 #[test]
@@ -85,7 +119,13 @@ fn clarabel_sparse_meets_every_reference() {
 
 #[test]
 fn clarabel_condensed_meets_every_reference() {
-    check(Backend::Clarabel, Formulation::Condensed, tight(), 1e-6, 1e-5);
+    check(
+        Backend::Clarabel,
+        Formulation::Condensed,
+        tight(),
+        1e-6,
+        1e-5,
+    );
 }
 
 /// The improved Newton method (primal–dual interior point): 1e-6 relative on the cost.
@@ -114,9 +154,15 @@ fn load(name: &str) -> (Value, Value) {
 
 fn solve_cost(name: &str, backend: Backend, settings: CommonSettings) -> (Value, f64, f64) {
     let (doc, reference) = load(name);
-    let opts = SolveOptions { backend, formulation: Formulation::Condensed, settings };
+    let opts = SolveOptions {
+        backend,
+        formulation: Formulation::Condensed,
+        settings,
+    };
     let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
-    let cost = sol["cost"].as_f64().unwrap_or_else(|| panic!("{name}: no cost in {sol}"));
+    let cost = sol["cost"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{name}: no cost in {sol}"));
     let want = reference["cost"].as_f64().unwrap();
     (sol, cost, want)
 }
@@ -126,13 +172,19 @@ fn solve_cost(name: &str, backend: Backend, settings: CommonSettings) -> (Value,
 /// the reference to 1e-8 in a few hundred iterations.
 #[test]
 fn subgradient_smooth_condensed_reaches_the_reference() {
-    let settings = CommonSettings { tol: 1e-10, ..CommonSettings::default() };
+    let settings = CommonSettings {
+        tol: 1e-10,
+        ..CommonSettings::default()
+    };
     for backend in [Backend::Subgradient, Backend::SubgradientPd] {
         let (sol, cost, want) = solve_cost("aircraft_ts005_input_bounds", backend, settings);
         assert!(rel(cost, want) <= 1e-8, "{backend}: cost {cost} vs {want}");
         let it = sol["iterations"].as_u64().unwrap();
         assert!(it <= 500, "{backend}: {it} iterations");
-        assert!(sol["gap_bound"].as_f64().is_some(), "a box gives a certificate");
+        assert!(
+            sol["gap_bound"].as_f64().is_some(),
+            "a box gives a certificate"
+        );
     }
 }
 
@@ -155,12 +207,38 @@ fn subgradient_nonsmooth_condensed_within_1e_3() {
     ];
     for (name, backend) in cases {
         let (sol, cost, want) = solve_cost(name, backend, CommonSettings::default());
-        assert!(rel(cost, want) <= 1e-3, "{name} ({backend}): cost {cost} vs {want}");
+        assert!(
+            rel(cost, want) <= 1e-3,
+            "{name} ({backend}): cost {cost} vs {want}"
+        );
         let viol = sol["primal_residual"].as_f64().unwrap();
         // The exact penalty leaves small violations at a budget-limited
         // best iterate (largest seen: 7e-3 on the soft double integrator).
         assert!(viol <= 1e-2, "{name} ({backend}): violation {viol}");
     }
-    let (_, cost, want) = solve_cost("formats_example", Backend::SubgradientPd, CommonSettings::default());
-    assert!(rel(cost, want) > 1e-3, "the named exception now passes: move it to the list above");
+    let (_, cost, want) = solve_cost(
+        "formats_example",
+        Backend::SubgradientPd,
+        CommonSettings::default(),
+    );
+    assert!(
+        rel(cost, want) > 1e-3,
+        "the named exception now passes: move it to the list above"
+    );
+}
+
+/// OSQP at tol 1e-9 with polishing: 1e-6 relative on the cost of every MPC
+/// sample (its advertised accuracy once polished), the status of every one.
+#[cfg(feature = "osqp")]
+#[test]
+fn osqp_meets_every_reference() {
+    let settings = CommonSettings {
+        tol: 1e-9,
+        polish: true,
+        max_iter: Some(100_000),
+        ..CommonSettings::default()
+    };
+    for f in Formulation::ALL {
+        check(Backend::Osqp, f, settings, 1e-6, 1e-4);
+    }
 }

@@ -22,21 +22,34 @@ use serde_json::Value;
 fn sample(name: &str) -> (MpcProblem, f64) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/problems");
     let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
-    let reference: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join(format!("{name}.ref.json"))).unwrap()).unwrap();
-    (MpcProblem::from_json_str(&text).unwrap(), reference["cost"].as_f64().unwrap())
+    let reference: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(format!("{name}.ref.json"))).unwrap(),
+    )
+    .unwrap();
+    (
+        MpcProblem::from_json_str(&text).unwrap(),
+        reference["cost"].as_f64().unwrap(),
+    )
 }
 
 #[test]
 fn gap_against_iterations_for_each_step_rule() {
-    let problems = ["uav_state_tracking", "oscillating_masses_N15", "formats_example"];
+    let problems = [
+        "uav_state_tracking",
+        "oscillating_masses_N15",
+        "formats_example",
+    ];
     let budgets = [10usize, 100, 1000, 10_000];
     let rules: [(&str, bool, StepRule); 5] = [
         ("subgradient, constant", false, StepRule::Constant),
         ("subgradient, c/sqrt(t+1)", false, StepRule::DiminishingSqrt),
         ("subgradient, Polyak (f* = J*)", false, StepRule::Polyak),
         ("subgradient-pd, constant", true, StepRule::Constant),
-        ("subgradient-pd, c/sqrt(t+1)", true, StepRule::DiminishingSqrt),
+        (
+            "subgradient-pd, c/sqrt(t+1)",
+            true,
+            StepRule::DiminishingSqrt,
+        ),
     ];
     let mut md = String::from(
         "| problem | method, step rule | T = 10 | T = 100 | T = 1000 | T = 10000 |\n| --- | --- | --- | --- | --- | --- |\n",
@@ -49,7 +62,11 @@ fn gap_against_iterations_for_each_step_rule() {
             let mut gaps = Vec::new();
             for &t in &budgets {
                 let settings = SubgradientSettings {
-                    common: CommonSettings { max_iter: Some(t), tol: 1e-12, ..CommonSettings::default() },
+                    common: CommonSettings {
+                        max_iter: Some(t),
+                        tol: 1e-12,
+                        ..CommonSettings::default()
+                    },
                     step_rule: rule,
                     polyak_target: (rule == StepRule::Polyak).then_some(j_star),
                     ..SubgradientSettings::default()
@@ -71,9 +88,9 @@ fn gap_against_iterations_for_each_step_rule() {
                         "{name} {label} T={t}: gap {abs_gap} above the bound {bound}"
                     );
                 }
-                let bound = summary
-                    .gap_bound
-                    .map_or("none".to_string(), |b| format!("{:.1e}", b / j_star.abs().max(1.0)));
+                let bound = summary.gap_bound.map_or("none".to_string(), |b| {
+                    format!("{:.1e}", b / j_star.abs().max(1.0))
+                });
                 let _ = write!(line, " {gap:.1e} ({bound}) |");
                 gaps.push(gap.abs());
             }
@@ -81,7 +98,11 @@ fn gap_against_iterations_for_each_step_rule() {
             md.push('\n');
             // The rules `Auto` picks (√ for the projected method, constant for
             // the primal–dual one) end within 1e-2 relative at T = 10 000.
-            let default_rule = if pd { StepRule::Constant } else { StepRule::DiminishingSqrt };
+            let default_rule = if pd {
+                StepRule::Constant
+            } else {
+                StepRule::DiminishingSqrt
+            };
             if rule == default_rule {
                 assert!(gaps[3] <= 1e-2, "{name} {label}: {gaps:?}");
             }

@@ -23,11 +23,11 @@ use mpc_qp::Formulation;
 use qp_backends::Backend;
 
 use crate::error::BenchError;
+use crate::harness::plots;
 use crate::harness::regress::{self, Baseline, Tolerances};
 use crate::harness::report::{self, Machine, RunInfo, Versions};
 use crate::harness::run::{self, RunConfig};
 use crate::harness::suites::{BuiltinSuite, SuiteSpec};
-use crate::harness::plots;
 
 pub use crate::harness::suites::SAMPLES;
 
@@ -109,7 +109,10 @@ pub struct RegressArgs {
 /// The run configuration of `bench` arguments.
 pub fn config(args: &BenchArgs) -> Result<RunConfig, BenchError> {
     let suites: Vec<SuiteSpec> = if args.suites.is_empty() {
-        let mut s: Vec<SuiteSpec> = BuiltinSuite::DEFAULT.into_iter().map(SuiteSpec::Builtin).collect();
+        let mut s: Vec<SuiteSpec> = BuiltinSuite::DEFAULT
+            .into_iter()
+            .map(SuiteSpec::Builtin)
+            .collect();
         if args.full && args.data.is_some() {
             s.push(SuiteSpec::Builtin(BuiltinSuite::MarosMeszaros));
             s.push(SuiteSpec::Builtin(BuiltinSuite::QpMpc));
@@ -132,7 +135,9 @@ pub fn config(args: &BenchArgs) -> Result<RunConfig, BenchError> {
     }
     if let Some(h) = &args.horizons {
         if h.contains(&0) {
-            return Err(BenchError::Input("--horizons: every horizon must be at least 1".into()));
+            return Err(BenchError::Input(
+                "--horizons: every horizon must be at least 1".into(),
+            ));
         }
         c.suite_options.horizons = h.clone();
     }
@@ -144,7 +149,11 @@ pub fn config(args: &BenchArgs) -> Result<RunConfig, BenchError> {
             if !b.is_built() {
                 return Err(BenchError::Input(format!(
                     "--backend {b}: not built into this binary (built: {})",
-                    Backend::built().iter().map(|b| b.name()).collect::<Vec<_>>().join(", ")
+                    Backend::built()
+                        .iter()
+                        .map(|b| b.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 )));
             }
         }
@@ -170,7 +179,11 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
     let machine = Machine::detect();
     let versions = Versions::detect();
     let info = RunInfo {
-        mode: if args.full { "full".into() } else { "quick".into() },
+        mode: if args.full {
+            "full".into()
+        } else {
+            "quick".into()
+        },
         repeats: config.repeats,
         time_limit_s: config.time_limit,
     };
@@ -180,7 +193,11 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
     })?;
     let md = report::markdown(&results, &info, &machine, &versions);
     report::write(&args.out, "report.md", &md)?;
-    report::write(&args.out, "results.csv", &report::csv(&results, &machine, &versions))?;
+    report::write(
+        &args.out,
+        "results.csv",
+        &report::csv(&results, &machine, &versions),
+    )?;
     let json = report::json(&results, &info, &machine, &versions);
     let text = serde_json::to_string_pretty(&json).map_err(|e| BenchError::Input(e.to_string()))?;
     report::write(&args.out, "results.json", &text)?;
@@ -213,14 +230,21 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
 
 /// Runs `regress`: exit 1 when anything regressed, each regression printed with its case.
 pub fn run_regress(args: &RegressArgs) -> Result<ExitCode, BenchError> {
-    for (what, v) in [("--gap-factor", args.gap_factor), ("--gap-abs", args.gap_abs)] {
+    for (what, v) in [
+        ("--gap-factor", args.gap_factor),
+        ("--gap-abs", args.gap_abs),
+    ] {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(BenchError::Input(format!("{what}: must be a nonnegative number, got {v}")));
+            return Err(BenchError::Input(format!(
+                "{what}: must be a nonnegative number, got {v}"
+            )));
         }
     }
     if let Some(f) = args.time_factor {
         if !(f.is_finite() && f > 0.0) {
-            return Err(BenchError::Input(format!("--time-factor: must be positive, got {f}")));
+            return Err(BenchError::Input(format!(
+                "--time-factor: must be positive, got {f}"
+            )));
         }
     }
     let baseline = Baseline::read(&args.baseline)?;

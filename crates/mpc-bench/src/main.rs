@@ -9,7 +9,11 @@ use mpc_bench::{BenchError, SolveOptions};
 use qp_backends::{Backend, CommonSettings};
 
 #[derive(Parser)]
-#[command(name = "mpc-bench", version, about = "Solve and benchmark linear MPC problems and convex QPs")]
+#[command(
+    name = "mpc-bench",
+    version,
+    about = "Solve and benchmark linear MPC problems and convex QPs"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -96,7 +100,9 @@ fn run(cli: Cli) -> Result<ExitCode, BenchError> {
             if let Some(t) = tol {
                 settings.tol = t;
             }
-            settings.validate().map_err(|e| BenchError::Input(e.to_string()))?;
+            settings
+                .validate()
+                .map_err(|e| BenchError::Input(e.to_string()))?;
             if !backend.is_built() {
                 // Setup says why (and how to enable it).
                 backend
@@ -111,7 +117,8 @@ fn run(cli: Cli) -> Result<ExitCode, BenchError> {
             };
             let text = read(&file)?;
             let doc = mpc_bench::solve_text(&text, &opts)?;
-            let pretty = serde_json::to_string_pretty(&doc).map_err(|e| BenchError::Input(e.to_string()))?;
+            let pretty =
+                serde_json::to_string_pretty(&doc).map_err(|e| BenchError::Input(e.to_string()))?;
             write_out(output.as_ref(), &pretty)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -122,7 +129,8 @@ fn run(cli: Cli) -> Result<ExitCode, BenchError> {
         Command::Predict(args) => mpc_bench::predict::run_predict(&args).map(|_| ExitCode::SUCCESS),
         Command::Stability(args) => {
             let doc = mpc_bench::stability::run(&args)?;
-            let pretty = serde_json::to_string_pretty(&doc).map_err(|e| BenchError::Input(e.to_string()))?;
+            let pretty =
+                serde_json::to_string_pretty(&doc).map_err(|e| BenchError::Input(e.to_string()))?;
             write_out(args.output.as_ref(), &pretty)?;
             Ok(ExitCode::SUCCESS)
         }

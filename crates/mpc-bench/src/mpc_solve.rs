@@ -58,7 +58,10 @@ pub fn solve_mpc(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> 
 }
 
 /// Solves a validated problem and builds its solution document.
-pub fn solve_problem(problem: &MpcProblem, opts: &SolveOptions) -> Result<MpcSolutionDoc, BenchError> {
+pub fn solve_problem(
+    problem: &MpcProblem,
+    opts: &SolveOptions,
+) -> Result<MpcSolutionDoc, BenchError> {
     let formulated = mpc_qp::build(problem, opts.formulation)?;
     let mut solver = opts
         .backend
@@ -90,7 +93,11 @@ pub fn solve_problem(problem: &MpcProblem, opts: &SolveOptions) -> Result<MpcSol
         let u = formulated.inputs(solver.solution().z)?;
         let x = problem.rollout(&u);
         let cost = problem.cost(&u);
-        (cost.is_finite().then_some(cost), Some(rows(&u)), Some(rows(&x)))
+        (
+            cost.is_finite().then_some(cost),
+            Some(rows(&u)),
+            Some(rows(&x)),
+        )
     } else {
         (None, None, None)
     };

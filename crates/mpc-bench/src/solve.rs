@@ -36,7 +36,8 @@ impl Default for SolveOptions {
 /// Errors are for unreadable or invalid input and for a backend that cannot
 /// be set up; every solver outcome, infeasible included, is a document.
 pub fn solve_text(text: &str, opts: &SolveOptions) -> Result<Value, BenchError> {
-    let doc: Value = serde_json::from_str(text).map_err(|e| BenchError::Input(format!("not valid JSON: {e}")))?;
+    let doc: Value = serde_json::from_str(text)
+        .map_err(|e| BenchError::Input(format!("not valid JSON: {e}")))?;
     solve_value(&doc, opts)
 }
 
@@ -58,7 +59,10 @@ pub fn solve_value(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError
 
 fn solve_qp(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> {
     let qp = qp_from_json(doc).map_err(|e| BenchError::Input(e.to_string()))?;
-    let mut solver = opts.backend.setup(&qp, &opts.settings).map_err(BenchError::from_setup)?;
+    let mut solver = opts
+        .backend
+        .setup(&qp, &opts.settings)
+        .map_err(BenchError::from_setup)?;
     let summary = match solver.solve() {
         Ok(s) => s,
         Err(SolverError::Numerical(msg)) => {

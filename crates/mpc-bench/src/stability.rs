@@ -34,11 +34,12 @@ fn read(path: &PathBuf) -> Result<String, BenchError> {
 
 /// Reads a gain matrix document (see the module docs).
 pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
-    let v: Value = serde_json::from_str(text).map_err(|e| BenchError::Input(format!("gain: not valid JSON: {e}")))?;
+    let v: Value = serde_json::from_str(text)
+        .map_err(|e| BenchError::Input(format!("gain: not valid JSON: {e}")))?;
     let m = match &v {
-        Value::Object(o) => o
-            .get("gain")
-            .ok_or_else(|| BenchError::Input("gain: missing key `gain` (an m×n row-major matrix)".into()))?,
+        Value::Object(o) => o.get("gain").ok_or_else(|| {
+            BenchError::Input("gain: missing key `gain` (an m×n row-major matrix)".into())
+        })?,
         other => other,
     };
     let rows = m
@@ -46,19 +47,19 @@ pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
         .ok_or_else(|| BenchError::Input("gain: expected an m×n row-major nested array".into()))?;
     let ncols = rows.first().and_then(Value::as_array).map_or(0, Vec::len);
     if rows.is_empty() || ncols == 0 {
-        return Err(BenchError::Input("gain: expected a nonempty m×n row-major nested array".into()));
+        return Err(BenchError::Input(
+            "gain: expected a nonempty m×n row-major nested array".into(),
+        ));
     }
     let mut data = Vec::with_capacity(rows.len() * ncols);
     for (i, row) in rows.iter().enumerate() {
-        let row = row
-            .as_array()
-            .filter(|r| r.len() == ncols)
-            .ok_or_else(|| BenchError::Input(format!("gain[{i}]: expected a row of {ncols} numbers")))?;
+        let row = row.as_array().filter(|r| r.len() == ncols).ok_or_else(|| {
+            BenchError::Input(format!("gain[{i}]: expected a row of {ncols} numbers"))
+        })?;
         for (j, x) in row.iter().enumerate() {
-            let x = x
-                .as_f64()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| BenchError::Input(format!("gain[{i}][{j}]: expected a finite number")))?;
+            let x = x.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                BenchError::Input(format!("gain[{i}][{j}]: expected a finite number"))
+            })?;
             data.push(x);
         }
     }
@@ -67,7 +68,8 @@ pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
 
 /// Runs the analysis and returns the `mpc-stability/1` document.
 pub fn run(args: &StabilityArgs) -> Result<Value, BenchError> {
-    let problem = MpcProblem::from_json_str(&read(&args.file)?).map_err(|e| BenchError::Input(e.to_string()))?;
+    let problem = MpcProblem::from_json_str(&read(&args.file)?)
+        .map_err(|e| BenchError::Input(e.to_string()))?;
     let gain = match &args.gain {
         Some(p) => Some(parse_gain(&read(p)?)?),
         None => None,

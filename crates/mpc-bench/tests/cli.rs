@@ -12,7 +12,9 @@ fn bin() -> Command {
 }
 
 fn sample(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/samples").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/samples")
+        .join(name)
 }
 
 fn tmp_file(tag: &str, text: &str) -> PathBuf {
@@ -35,7 +37,14 @@ fn stderr(o: &Output) -> String {
 fn solves_an_mpc_sample_with_both_formulations() {
     for formulation in ["sparse", "condensed"] {
         let path = sample("uav_state_tracking.json");
-        let o = run(&["solve", path.to_str().unwrap(), "--formulation", formulation, "--tol", "1e-9"]);
+        let o = run(&[
+            "solve",
+            path.to_str().unwrap(),
+            "--formulation",
+            formulation,
+            "--tol",
+            "1e-9",
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
         let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
         assert_eq!(doc["format"], "mpc-solution/1");
@@ -44,26 +53,47 @@ fn solves_an_mpc_sample_with_both_formulations() {
         assert_eq!(doc["u"].as_array().unwrap().len(), 25);
         assert_eq!(doc["x"].as_array().unwrap().len(), 26);
         let cost = doc["cost"].as_f64().unwrap();
-        assert!((cost - 1.3413752947777486).abs() <= 1e-6 * 1.3413752947777486, "{cost}");
+        assert!(
+            (cost - 1.3413752947777486).abs() <= 1e-6 * 1.3413752947777486,
+            "{cost}"
+        );
     }
 }
 
 #[test]
 fn solves_a_qp_and_writes_to_a_file() {
     let out = std::env::temp_dir().join(format!("mpc-bench-cli-out-{}.json", std::process::id()));
-    let o = run(&["solve", sample("qp_tiny.json").to_str().unwrap(), "--output", out.to_str().unwrap()]);
+    let o = run(&[
+        "solve",
+        sample("qp_tiny.json").to_str().unwrap(),
+        "--output",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(doc["format"], "qp-solution/1");
     assert_eq!(doc["status"], "solved");
     assert!((doc["objective"].as_f64().unwrap() - 1.88).abs() < 1e-7);
-    let y: Vec<f64> = doc["y"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-    assert!((y[0] + 2.9).abs() < 1e-6 && (y[2] - 0.2).abs() < 1e-6, "OSQP sign convention: {y:?}");
+    let y: Vec<f64> = doc["y"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        (y[0] + 2.9).abs() < 1e-6 && (y[2] - 0.2).abs() < 1e-6,
+        "OSQP sign convention: {y:?}"
+    );
 }
 
 #[test]
 fn infeasible_is_a_document_with_exit_zero() {
-    let o = run(&["solve", sample("infeasible_double_integrator.json").to_str().unwrap()]);
+    let o = run(&[
+        "solve",
+        sample("infeasible_double_integrator.json")
+            .to_str()
+            .unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["status"], "primal_infeasible");
@@ -72,16 +102,53 @@ fn infeasible_is_a_document_with_exit_zero() {
 
 #[test]
 fn bad_input_exits_two_naming_the_key() {
-    let base: Value = serde_json::from_str(&std::fs::read_to_string(sample("uav_state_tracking.json")).unwrap()).unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut Value)>, &str)> = vec![
-        ("format", Box::new(|d| d["format"] = "mpc-problem/9".into()), "format"),
-        ("b_shape", Box::new(|d| d["model"]["B"] = serde_json::json!([[1], [0]])), "model.B"),
-        ("x0_len", Box::new(|d| d["x0"] = serde_json::json!([0, 0])), "x0"),
-        ("r_neg", Box::new(|d| d["cost"]["R"] = serde_json::json!([[-1]])), "cost.R"),
-        ("q_asym", Box::new(|d| d["cost"]["Q"] = serde_json::json!([[1, 2, 0], [0, 1, 0], [0, 0, 1]])), "cost.Q"),
-        ("u_bounds", Box::new(|d| d["constraints"]["u_min"] = serde_json::json!([2])), "constraints.u_min"),
-        ("no_horizon", Box::new(|d| { d.as_object_mut().unwrap().remove("horizon"); }), "horizon"),
-        ("ts", Box::new(|d| d["model"]["sample_time"] = serde_json::json!(-1)), "model.sample_time"),
+    let base: Value =
+        serde_json::from_str(&std::fs::read_to_string(sample("uav_state_tracking.json")).unwrap())
+            .unwrap();
+    type Edit = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
+        (
+            "format",
+            Box::new(|d| d["format"] = "mpc-problem/9".into()),
+            "format",
+        ),
+        (
+            "b_shape",
+            Box::new(|d| d["model"]["B"] = serde_json::json!([[1], [0]])),
+            "model.B",
+        ),
+        (
+            "x0_len",
+            Box::new(|d| d["x0"] = serde_json::json!([0, 0])),
+            "x0",
+        ),
+        (
+            "r_neg",
+            Box::new(|d| d["cost"]["R"] = serde_json::json!([[-1]])),
+            "cost.R",
+        ),
+        (
+            "q_asym",
+            Box::new(|d| d["cost"]["Q"] = serde_json::json!([[1, 2, 0], [0, 1, 0], [0, 0, 1]])),
+            "cost.Q",
+        ),
+        (
+            "u_bounds",
+            Box::new(|d| d["constraints"]["u_min"] = serde_json::json!([2])),
+            "constraints.u_min",
+        ),
+        (
+            "no_horizon",
+            Box::new(|d| {
+                d.as_object_mut().unwrap().remove("horizon");
+            }),
+            "horizon",
+        ),
+        (
+            "ts",
+            Box::new(|d| d["model"]["sample_time"] = serde_json::json!(-1)),
+            "model.sample_time",
+        ),
     ];
     for (tag, edit, key) in cases {
         let mut doc = base.clone();
@@ -90,8 +157,15 @@ fn bad_input_exits_two_naming_the_key() {
         let o = run(&["solve", path.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(2), "{tag}: {}", stderr(&o));
         let msg = stderr(&o);
-        assert!(msg.contains(key), "{tag}: message {msg:?} should name {key}");
-        assert_eq!(msg.trim_end().lines().count(), 1, "{tag}: one line: {msg:?}");
+        assert!(
+            msg.contains(key),
+            "{tag}: message {msg:?} should name {key}"
+        );
+        assert_eq!(
+            msg.trim_end().lines().count(),
+            1,
+            "{tag}: one line: {msg:?}"
+        );
         assert!(!msg.contains("panicked"), "{tag}: {msg}");
     }
     for (tag, text) in [("garbage", "{not json"), ("array", "[1, 2]"), ("empty", "")] {
@@ -118,14 +192,22 @@ fn usage_errors_exit_two() {
 #[cfg(not(feature = "osqp"))]
 #[test]
 fn osqp_without_the_feature_says_how_to_enable_it() {
-    let o = run(&["solve", sample("qp_tiny.json").to_str().unwrap(), "--backend", "osqp"]);
+    let o = run(&[
+        "solve",
+        sample("qp_tiny.json").to_str().unwrap(),
+        "--backend",
+        "osqp",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--features osqp"), "{}", stderr(&o));
 }
 
 #[test]
 fn stability_prints_the_report() {
-    let o = run(&["stability", sample("uav_state_tracking.json").to_str().unwrap()]);
+    let o = run(&[
+        "stability",
+        sample("uav_state_tracking.json").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["format"], "mpc-stability/1");
@@ -139,12 +221,22 @@ fn stability_prints_the_report() {
     assert!(doc["mpc_gain_matches_lqr"].as_f64().is_some());
     // A destabilizing user gain: the loop is unstable and the Lyapunov certificate fails.
     let gain = tmp_file("gain", r#"{"gain": [[100, 0, 0]]}"#);
-    let o = run(&["stability", sample("uav_state_tracking.json").to_str().unwrap(), "--gain", gain.to_str().unwrap()]);
+    let o = run(&[
+        "stability",
+        sample("uav_state_tracking.json").to_str().unwrap(),
+        "--gain",
+        gain.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["stable"], false);
     let bad = tmp_file("gain_bad", r#"[[1, 2]]"#);
-    let o = run(&["stability", sample("uav_state_tracking.json").to_str().unwrap(), "--gain", bad.to_str().unwrap()]);
+    let o = run(&[
+        "stability",
+        sample("uav_state_tracking.json").to_str().unwrap(),
+        "--gain",
+        bad.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "a 1×2 gain for n = 3 is an error");
     assert!(stderr(&o).contains("gain"), "{}", stderr(&o));
 }

@@ -2,7 +2,8 @@
 //! its errors on bad input.
 
 use mpc_bench::harness::metrics::{
-    fit_power_law, gap, performance_profile, performance_ratios, shifted_geometric_mean, success, TimeStats,
+    fit_power_law, gap, performance_profile, performance_ratios, shifted_geometric_mean, success,
+    TimeStats,
 };
 use mpc_bench::harness::regress::{status_rank, status_regressed};
 use mpc_bench::harness::run::{perturbed_x0, RunConfig};
@@ -23,8 +24,16 @@ fn shifted_geometric_mean_matches_hand_values() {
     let v = shifted_geometric_mean(&[0.01, 0.03], 0.01).unwrap();
     assert!(close(v, 0.0008f64.sqrt() - 0.01, 1e-14), "{v}");
     // A single value is itself; equal values are themselves.
-    assert!(close(shifted_geometric_mean(&[0.25], 0.01).unwrap(), 0.25, 1e-15));
-    assert!(close(shifted_geometric_mean(&[0.5, 0.5, 0.5], 0.01).unwrap(), 0.5, 1e-15));
+    assert!(close(
+        shifted_geometric_mean(&[0.25], 0.01).unwrap(),
+        0.25,
+        1e-15
+    ));
+    assert!(close(
+        shifted_geometric_mean(&[0.5, 0.5, 0.5], 0.01).unwrap(),
+        0.5,
+        1e-15
+    ));
     // Zeros are allowed (the shift keeps the logarithm finite).
     assert!(shifted_geometric_mean(&[0.0, 0.0], 0.01).unwrap().abs() < 1e-15);
     assert_eq!(shifted_geometric_mean(&[], 0.01), None);
@@ -36,9 +45,17 @@ fn shifted_geometric_mean_matches_hand_values() {
 #[test]
 fn power_law_fit_matches_hand_values() {
     // Exact power law t = 2 N^1.5.
-    let pts: Vec<(f64, f64)> = [10.0, 20.0, 40.0, 80.0].iter().map(|&n: &f64| (n, 2.0 * n.powf(1.5))).collect();
+    let pts: Vec<(f64, f64)> = [10.0, 20.0, 40.0, 80.0]
+        .iter()
+        .map(|&n: &f64| (n, 2.0 * n.powf(1.5)))
+        .collect();
     let f = fit_power_law(&pts).unwrap();
-    assert!(close(f.exponent, 1.5, 1e-12) && close(f.factor, 2.0, 1e-12) && close(f.r_squared, 1.0, 1e-12), "{f:?}");
+    assert!(
+        close(f.exponent, 1.5, 1e-12)
+            && close(f.factor, 2.0, 1e-12)
+            && close(f.r_squared, 1.0, 1e-12),
+        "{f:?}"
+    );
     assert_eq!(f.points, 4);
     // (1, 1), (2, 4), (4, 8): in units of ln 2, x = 0, 1, 2 and y = 0, 2, 3, so
     // slope = Sxy/Sxx = 3/2, intercept = 5/3 − 3/2 = 1/6 (factor 2^(1/6)),
@@ -75,7 +92,10 @@ fn performance_profile_matches_hand_values() {
 #[test]
 fn time_statistics_and_gap_match_hand_values() {
     let s = TimeStats::of(&[3.0, 1.0, 2.0]).unwrap();
-    assert_eq!((s.median, s.min, s.max, s.p95, s.samples), (2.0, 1.0, 3.0, None, 3));
+    assert_eq!(
+        (s.median, s.min, s.max, s.p95, s.samples),
+        (2.0, 1.0, 3.0, None, 3)
+    );
     let s = TimeStats::of(&[4.0, 1.0, 3.0, 2.0]).unwrap();
     assert_eq!(s.median, 2.5);
     // 20 samples 1..=20: nearest-rank p95 is the 19th.
@@ -99,10 +119,34 @@ fn the_success_rule_is_the_documented_one() {
     assert!(!success(Status::Solved, true, true, Some(1e-2), Some(0.0)));
     assert!(success(Status::SolvedInaccurate, false, true, None, None));
     // Budget-limited: gap and violation both needed.
-    assert!(success(Status::MaxIterations, false, true, Some(5e-4), Some(1e-7)));
-    assert!(!success(Status::MaxIterations, false, true, Some(5e-4), Some(1e-5)));
-    assert!(!success(Status::MaxIterations, false, true, Some(2e-3), Some(0.0)));
-    assert!(!success(Status::MaxIterations, false, true, None, Some(0.0)));
+    assert!(success(
+        Status::MaxIterations,
+        false,
+        true,
+        Some(5e-4),
+        Some(1e-7)
+    ));
+    assert!(!success(
+        Status::MaxIterations,
+        false,
+        true,
+        Some(5e-4),
+        Some(1e-5)
+    ));
+    assert!(!success(
+        Status::MaxIterations,
+        false,
+        true,
+        Some(2e-3),
+        Some(0.0)
+    ));
+    assert!(!success(
+        Status::MaxIterations,
+        false,
+        true,
+        None,
+        Some(0.0)
+    ));
     // Infeasible reference: the same status is the success.
     assert!(success(Status::PrimalInfeasible, true, false, None, None));
     assert!(!success(Status::MaxIterations, false, false, None, None));
@@ -113,15 +157,24 @@ fn the_success_rule_is_the_documented_one() {
 fn the_status_order_of_regress() {
     assert!(status_rank(Status::Solved) < status_rank(Status::SolvedInaccurate));
     assert!(status_rank(Status::SolvedInaccurate) < status_rank(Status::MaxIterations));
-    assert_eq!(status_rank(Status::MaxIterations), status_rank(Status::TimeLimit));
+    assert_eq!(
+        status_rank(Status::MaxIterations),
+        status_rank(Status::TimeLimit)
+    );
     assert!(status_rank(Status::TimeLimit) < status_rank(Status::NumericalError));
     assert!(status_regressed(Status::Solved, Status::MaxIterations));
     assert!(!status_regressed(Status::MaxIterations, Status::Solved));
     assert!(!status_regressed(Status::TimeLimit, Status::MaxIterations));
     assert!(status_regressed(Status::PrimalInfeasible, Status::Solved));
     assert!(status_regressed(Status::Solved, Status::PrimalInfeasible));
-    assert!(status_regressed(Status::PrimalInfeasible, Status::DualInfeasible));
-    assert!(!status_regressed(Status::PrimalInfeasible, Status::PrimalInfeasible));
+    assert!(status_regressed(
+        Status::PrimalInfeasible,
+        Status::DualInfeasible
+    ));
+    assert!(!status_regressed(
+        Status::PrimalInfeasible,
+        Status::PrimalInfeasible
+    ));
 }
 
 #[test]
@@ -129,13 +182,20 @@ fn the_random_suite_is_seeded_and_marginally_stable() {
     let a = suites::random_control(8, 1).unwrap();
     let b = suites::random_control(8, 1).unwrap();
     let c = suites::random_control(8, 2).unwrap();
-    let (ProblemData::Mpc(a), ProblemData::Mpc(b), ProblemData::Mpc(c)) = (a.data, b.data, c.data) else {
+    let (ProblemData::Mpc(a), ProblemData::Mpc(b), ProblemData::Mpc(c)) = (a.data, b.data, c.data)
+    else {
         panic!("the random suite builds MPC problems");
     };
     assert_eq!(a, b);
     assert_ne!(a.model.a, c.model.a);
     assert_eq!((a.n(), a.m(), a.horizon), (8, 4, 10));
-    let rho = a.model.a.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max);
+    let rho = a
+        .model
+        .a
+        .complex_eigenvalues()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max);
     assert!(rho < 1.0, "spectral radius {rho}");
     assert!(suites::random_control(1, 1).is_err());
 }
@@ -144,7 +204,9 @@ fn the_random_suite_is_seeded_and_marginally_stable() {
 fn built_in_suites_load_and_the_perturbation_is_small() {
     let paper = suites::paper().unwrap();
     assert_eq!(paper.len(), 2);
-    let ProblemData::Mpc(air) = &paper[0].data else { panic!("the aircraft is an MPC problem") };
+    let ProblemData::Mpc(air) = &paper[0].data else {
+        panic!("the aircraft is an MPC problem")
+    };
     assert_eq!((air.n(), air.m()), (7, 2));
     let classic = suites::classic().unwrap();
     let dims: Vec<(usize, usize)> = classic
@@ -159,18 +221,31 @@ fn built_in_suites_load_and_the_perturbation_is_small() {
     let x0 = nalgebra::DVector::from_vec(vec![0.0, 2.0, -1.0]);
     let x1 = perturbed_x0(&x0);
     // δᵢ = 0.01 (|x₀ᵢ| + 0.1)(−1)ⁱ.
-    assert!(close(x1[0], 0.001, 1e-15) && close(x1[1], 2.0 - 0.021, 1e-15) && close(x1[2], -1.0 + 0.011, 1e-15));
+    assert!(
+        close(x1[0], 0.001, 1e-15)
+            && close(x1[1], 2.0 - 0.021, 1e-15)
+            && close(x1[2], -1.0 + 0.011, 1e-15)
+    );
 }
 
 #[test]
 fn a_missing_data_folder_is_an_error_naming_the_path() {
     let mut cfg = RunConfig::quick(vec![SuiteSpec::parse("maros-meszaros")]);
     let err = mpc_bench::harness::run::run(&cfg).unwrap_err();
-    assert!(matches!(err, BenchError::Input(ref m) if m.contains("--data")), "{err}");
+    assert!(
+        matches!(err, BenchError::Input(ref m) if m.contains("--data")),
+        "{err}"
+    );
     cfg.suite_options.data = Some("/nonexistent/data-dir".into());
     let err = mpc_bench::harness::run::run(&cfg).unwrap_err();
-    assert!(err.to_string().contains("/nonexistent/data-dir/qp"), "{err}");
+    assert!(
+        err.to_string().contains("/nonexistent/data-dir/qp"),
+        "{err}"
+    );
     let cfg = RunConfig::quick(vec![SuiteSpec::parse("/nonexistent/suite-folder")]);
     let err = mpc_bench::harness::run::run(&cfg).unwrap_err();
-    assert!(err.to_string().contains("/nonexistent/suite-folder"), "{err}");
+    assert!(
+        err.to_string().contains("/nonexistent/suite-folder"),
+        "{err}"
+    );
 }

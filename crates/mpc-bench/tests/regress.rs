@@ -11,10 +11,17 @@ use mpc_bench::harness::suites::SuiteSpec;
 use qp_backends::Status;
 
 fn tiny_suite() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mpc-bench-regress-{}", std::process::id())).join("tiny");
+    let dir = std::env::temp_dir()
+        .join(format!("mpc-bench-regress-{}", std::process::id()))
+        .join("tiny");
     std::fs::create_dir_all(&dir).unwrap();
     let samples = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/samples");
-    for f in ["qp_tiny.json", "qp_tiny.ref.json", "formats_example.json", "formats_example.ref.json"] {
+    for f in [
+        "qp_tiny.json",
+        "qp_tiny.ref.json",
+        "formats_example.json",
+        "formats_example.ref.json",
+    ] {
         std::fs::copy(samples.join(f), dir.join(f)).unwrap();
     }
     dir
@@ -65,7 +72,11 @@ fn regress_passes_on_a_fresh_baseline_and_names_the_regressed_case() {
     assert_eq!(rep.regressions.len(), 1, "{:?}", rep.regressions);
     assert_eq!(rep.regressions[0].key, key);
     assert!(rep.regressions[0].to_string().contains(&key));
-    assert!(rep.regressions[0].reason.starts_with("gap"), "{}", rep.regressions[0].reason);
+    assert!(
+        rep.regressions[0].reason.starts_with("gap"),
+        "{}",
+        rep.regressions[0].reason
+    );
 
     // A better status than the code reaches.
     let (key, _) = baseline
@@ -78,12 +89,16 @@ fn regress_passes_on_a_fresh_baseline_and_names_the_regressed_case() {
     let (_, rep) = regress(&edited, None, None, &tol, false).unwrap();
     assert_eq!(rep.regressions.len(), 1, "{:?}", rep.regressions);
     assert_eq!(&rep.regressions[0].key, key);
-    assert!(rep.regressions[0].reason.contains("status solved → max_iterations"));
+    assert!(rep.regressions[0]
+        .reason
+        .contains("status solved → max_iterations"));
 
     // A case the run no longer produces is a regression too.
     let mut edited = baseline.clone();
     let some = edited.cases.values().next().copied().unwrap();
-    edited.cases.insert("tiny/qp_tiny/clarabel/condensed/cold".into(), some);
+    edited
+        .cases
+        .insert("tiny/qp_tiny/clarabel/condensed/cold".into(), some);
     let rep = compare(&edited, &first, &tol, None);
     assert_eq!(rep.regressions.len(), 1);
     assert_eq!(rep.regressions[0].reason, "missing from this run");

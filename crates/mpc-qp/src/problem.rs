@@ -145,7 +145,11 @@ impl MpcProblem {
 
     /// y_k = C x_k + D u_k (k < N), or C x_N when `u` is `None`.
     pub fn output(&self, x: &DVector<f64>, u: Option<&DVector<f64>>) -> DVector<f64> {
-        let c = self.model.c.as_ref().expect("output() needs C; validated problems with outputs have it");
+        let c = self
+            .model
+            .c
+            .as_ref()
+            .expect("output() needs C; validated problems with outputs have it");
         let mut y = c * x;
         if let (Some(d), Some(u)) = (self.model.d.as_ref(), u) {
             y += d * u;
@@ -204,7 +208,10 @@ impl MpcProblem {
             Terminal::OutputDare { p } => quad(p, &(&x[nh] - self.steady_state(&r_n))),
         };
         let c = &self.constraints;
-        let soft = |w: &SoftWeights, v: &DVector<f64>, lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>| {
+        let soft = |w: &SoftWeights,
+                    v: &DVector<f64>,
+                    lo: &Option<DVector<f64>>,
+                    hi: &Option<DVector<f64>>| {
             let mut pen = 0.0;
             for i in 0..v.len() {
                 let lo_i = lo.as_ref().map_or(f64::NEG_INFINITY, |b| b[i]);

@@ -531,16 +531,24 @@ fn shared_reference_problems_reach_their_reference_cost() {
     ] {
         let text = std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap();
         let pb = MpcProblem::from_json_str(&text).unwrap();
-        let reference: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(format!("{dir}/{name}.ref.json")).unwrap()).unwrap();
+        let reference: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(format!("{dir}/{name}.ref.json")).unwrap(),
+        )
+        .unwrap();
         assert_eq!(reference["status"], "solved");
         let j_ref = reference["cost"].as_f64().unwrap();
         for f in Formulation::ALL {
             let mq = build(&pb, f).unwrap();
             let (z, obj) = solve(mq.qp());
             let j = pb.cost(&mq.inputs(&z).unwrap());
-            assert!(rel(j, j_ref) < 1e-7, "{name}, {f}: J = {j}, reference {j_ref}");
-            assert!(rel(obj, j_ref) < 1e-7, "{name}, {f}: objective = {obj}, reference {j_ref}");
+            assert!(
+                rel(j, j_ref) < 1e-7,
+                "{name}, {f}: J = {j}, reference {j_ref}"
+            );
+            assert!(
+                rel(obj, j_ref) < 1e-7,
+                "{name}, {f}: objective = {obj}, reference {j_ref}"
+            );
         }
     }
 }

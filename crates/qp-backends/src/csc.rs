@@ -73,9 +73,7 @@ impl CscMatrix {
             if i >= nrows || j >= ncols {
                 return Err(QpError::InvalidMatrix {
                     what,
-                    reason: format!(
-                        "entry {k} at ({i}, {j}) is outside the {nrows}×{ncols} shape"
-                    ),
+                    reason: format!("entry {k} at ({i}, {j}) is outside the {nrows}×{ncols} shape"),
                 });
             }
             if !vals[k].is_finite() {
@@ -151,9 +149,14 @@ impl CscMatrix {
     pub fn check(&self, what: &'static str) -> Result<(), QpError> {
         let bad = |reason: String| Err(QpError::InvalidMatrix { what, reason });
         if self.colptr.len() != self.ncols + 1 || self.colptr[0] != 0 {
-            return bad(format!("colptr must have length ncols + 1 = {} and start at 0", self.ncols + 1));
+            return bad(format!(
+                "colptr must have length ncols + 1 = {} and start at 0",
+                self.ncols + 1
+            ));
         }
-        if *self.colptr.last().unwrap_or(&0) != self.rowval.len() || self.rowval.len() != self.nzval.len() {
+        if *self.colptr.last().unwrap_or(&0) != self.rowval.len()
+            || self.rowval.len() != self.nzval.len()
+        {
             return bad("colptr, rowval and nzval lengths disagree".into());
         }
         for j in 0..self.ncols {
@@ -163,7 +166,10 @@ impl CscMatrix {
             }
             for k in s..e {
                 if self.rowval[k] >= self.nrows {
-                    return bad(format!("row index {} out of range in column {j}", self.rowval[k]));
+                    return bad(format!(
+                        "row index {} out of range in column {j}",
+                        self.rowval[k]
+                    ));
                 }
                 if k > s && self.rowval[k] <= self.rowval[k - 1] {
                     return bad(format!("row indices not strictly increasing in column {j}"));
@@ -289,8 +295,15 @@ mod tests {
 
     #[test]
     fn triplets_sum_duplicates_and_sort() {
-        let a = CscMatrix::from_triplets("A", 2, 2, &[1, 0, 1, 0], &[0, 1, 0, 0], &[1.0, 2.0, 3.0, 4.0])
-            .unwrap();
+        let a = CscMatrix::from_triplets(
+            "A",
+            2,
+            2,
+            &[1, 0, 1, 0],
+            &[0, 1, 0, 0],
+            &[1.0, 2.0, 3.0, 4.0],
+        )
+        .unwrap();
         assert_eq!(a.colptr, vec![0, 2, 3]);
         assert_eq!(a.rowval, vec![0, 1, 0]);
         assert_eq!(a.nzval, vec![4.0, 4.0, 2.0]);
@@ -306,8 +319,15 @@ mod tests {
 
     #[test]
     fn products_match_dense() {
-        let a = CscMatrix::from_triplets("A", 2, 3, &[0, 1, 1, 0], &[0, 0, 2, 1], &[1.0, 2.0, 3.0, 4.0])
-            .unwrap();
+        let a = CscMatrix::from_triplets(
+            "A",
+            2,
+            3,
+            &[0, 1, 1, 0],
+            &[0, 0, 2, 1],
+            &[1.0, 2.0, 3.0, 4.0],
+        )
+        .unwrap();
         let x = [1.0, -1.0, 2.0];
         let mut y = [0.0; 2];
         a.mul_add(&x, &mut y);
@@ -317,7 +337,8 @@ mod tests {
         assert_eq!(w, [3.0, 4.0, 3.0]);
         let at = a.transpose();
         assert_eq!(at.transpose(), a);
-        let s = CscMatrix::from_triplets("P", 2, 2, &[0, 0, 1], &[0, 1, 1], &[4.0, 1.0, 2.0]).unwrap();
+        let s =
+            CscMatrix::from_triplets("P", 2, 2, &[0, 0, 1], &[0, 1, 1], &[4.0, 1.0, 2.0]).unwrap();
         let mut sy = [0.0; 2];
         s.sym_upper_mul_add(&[1.0, 2.0], &mut sy);
         assert_eq!(sy, [6.0, 5.0]);

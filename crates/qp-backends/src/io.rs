@@ -28,7 +28,8 @@ fn err(key: impl Into<String>, reason: impl Into<String>) -> QpError {
 
 /// Reads a `qp/1` document from JSON text.
 pub fn qp_from_json_str(text: &str) -> Result<Qp, QpError> {
-    let v: Value = serde_json::from_str(text).map_err(|e| err("<document>", format!("not valid JSON: {e}")))?;
+    let v: Value = serde_json::from_str(text)
+        .map_err(|e| err("<document>", format!("not valid JSON: {e}")))?;
     qp_from_json(&v)
 }
 
@@ -39,7 +40,12 @@ pub fn qp_from_json(v: &Value) -> Result<Qp, QpError> {
         .ok_or_else(|| err("<document>", "expected a JSON object"))?;
     match obj.get("format") {
         Some(Value::String(s)) if s == QP_FORMAT => {}
-        Some(Value::String(s)) => return Err(err("format", format!("unknown format \"{s}\", expected \"{QP_FORMAT}\""))),
+        Some(Value::String(s)) => {
+            return Err(err(
+                "format",
+                format!("unknown format \"{s}\", expected \"{QP_FORMAT}\""),
+            ))
+        }
         Some(_) => return Err(err("format", "expected a string")),
         None => return Err(err("format", "missing required key")),
     }
@@ -69,7 +75,10 @@ pub fn qp_from_json(v: &Value) -> Result<Qp, QpError> {
         if l[i] > u[i] {
             return Err(err(
                 format!("l[{i}]"),
-                format!("lower bound {} is above the upper bound u[{i}] = {}", l[i], u[i]),
+                format!(
+                    "lower bound {} is above the upper bound u[{i}] = {}",
+                    l[i], u[i]
+                ),
             ));
         }
     }
@@ -81,13 +90,19 @@ fn number(v: &Value) -> Option<f64> {
 }
 
 fn get_usize(obj: &Map<String, Value>, key: &str) -> Result<usize, QpError> {
-    let v = obj.get(key).ok_or_else(|| err(key, "missing required key"))?;
+    let v = obj
+        .get(key)
+        .ok_or_else(|| err(key, "missing required key"))?;
     v.as_u64()
         .and_then(|x| usize::try_from(x).ok())
         .ok_or_else(|| err(key, "expected a nonnegative integer"))
 }
 
-fn get_number_vec(obj: &Map<String, Value>, key: &str, len: Option<usize>) -> Result<Vec<f64>, QpError> {
+fn get_number_vec(
+    obj: &Map<String, Value>,
+    key: &str,
+    len: Option<usize>,
+) -> Result<Vec<f64>, QpError> {
     let arr = obj
         .get(key)
         .ok_or_else(|| err(key, "missing required key"))?
@@ -95,29 +110,43 @@ fn get_number_vec(obj: &Map<String, Value>, key: &str, len: Option<usize>) -> Re
         .ok_or_else(|| err(key, "expected an array of numbers"))?;
     if let Some(len) = len {
         if arr.len() != len {
-            return Err(err(key, format!("expected an array of length {len}, got {}", arr.len())));
+            return Err(err(
+                key,
+                format!("expected an array of length {len}, got {}", arr.len()),
+            ));
         }
     }
     arr.iter()
         .enumerate()
-        .map(|(i, x)| number(x).ok_or_else(|| err(format!("{key}[{i}]"), "expected a finite number")))
+        .map(|(i, x)| {
+            number(x).ok_or_else(|| err(format!("{key}[{i}]"), "expected a finite number"))
+        })
         .collect()
 }
 
-fn get_bound_vec(obj: &Map<String, Value>, key: &str, len: usize, inf: f64) -> Result<Vec<f64>, QpError> {
+fn get_bound_vec(
+    obj: &Map<String, Value>,
+    key: &str,
+    len: usize,
+    inf: f64,
+) -> Result<Vec<f64>, QpError> {
     let arr = obj
         .get(key)
         .ok_or_else(|| err(key, "missing required key"))?
         .as_array()
         .ok_or_else(|| err(key, "expected an array of numbers or null"))?;
     if arr.len() != len {
-        return Err(err(key, format!("expected an array of length m = {len}, got {}", arr.len())));
+        return Err(err(
+            key,
+            format!("expected an array of length m = {len}, got {}", arr.len()),
+        ));
     }
     arr.iter()
         .enumerate()
         .map(|(i, x)| match x {
             Value::Null => Ok(inf),
-            _ => number(x).ok_or_else(|| err(format!("{key}[{i}]"), "expected a finite number or null")),
+            _ => number(x)
+                .ok_or_else(|| err(format!("{key}[{i}]"), "expected a finite number or null")),
         })
         .collect()
 }
@@ -139,12 +168,22 @@ fn get_index_vec(obj: &Map<String, Value>, key: &str, sub: &str) -> Result<Vec<u
         .collect()
 }
 
-fn get_triplets(obj: &Map<String, Value>, key: &'static str, nrows: usize, ncols: usize) -> Result<CscMatrix, QpError> {
+fn get_triplets(
+    obj: &Map<String, Value>,
+    key: &'static str,
+    nrows: usize,
+    ncols: usize,
+) -> Result<CscMatrix, QpError> {
     let t = obj
         .get(key)
         .ok_or_else(|| err(key, "missing required key"))?
         .as_object()
-        .ok_or_else(|| err(key, "expected an object {\"rows\": [...], \"cols\": [...], \"vals\": [...]}"))?;
+        .ok_or_else(|| {
+            err(
+                key,
+                "expected an object {\"rows\": [...], \"cols\": [...], \"vals\": [...]}",
+            )
+        })?;
     let rows = get_index_vec(t, key, "rows")?;
     let cols = get_index_vec(t, key, "cols")?;
     let vals = get_number_vec(t, "vals", None).map_err(|e| match e {
@@ -298,10 +337,22 @@ mod tests {
             (TINY.replace("\"qp/1\"", "\"qp/2\""), "format"),
             (TINY.replace("\"n\": 2,", ""), "n"),
             (TINY.replace("\"q\": [1, 1]", "\"q\": [1]"), "q"),
-            (TINY.replace("\"l\": [1, 0, 0]", "\"l\": [1, 0, 0.8]"), "l[2]"),
-            (TINY.replace("\"rows\": [0, 0, 1], \"cols\": [0, 1, 1]", "\"rows\": [0, 1, 1], \"cols\": [0, 0, 1]"), "P"),
+            (
+                TINY.replace("\"l\": [1, 0, 0]", "\"l\": [1, 0, 0.8]"),
+                "l[2]",
+            ),
+            (
+                TINY.replace(
+                    "\"rows\": [0, 0, 1], \"cols\": [0, 1, 1]",
+                    "\"rows\": [0, 1, 1], \"cols\": [0, 0, 1]",
+                ),
+                "P",
+            ),
             (TINY.replace("\"vals\": [4, 1, 2]", "\"vals\": [4, 1]"), "P"),
-            (TINY.replace("\"u\": [1, 0.7, 0.7]", "\"u\": [1, \"x\", 0.7]"), "u[1]"),
+            (
+                TINY.replace("\"u\": [1, 0.7, 0.7]", "\"u\": [1, \"x\", 0.7]"),
+                "u[1]",
+            ),
         ];
         for (text, key) in cases {
             match qp_from_json_str(&text) {

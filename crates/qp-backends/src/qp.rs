@@ -107,7 +107,10 @@ impl Qp {
             return Err(QpError::NonFinite { what: "q", index });
         }
         if !self.c.is_finite() {
-            return Err(QpError::NonFinite { what: "c", index: 0 });
+            return Err(QpError::NonFinite {
+                what: "c",
+                index: 0,
+            });
         }
         check_bounds(&self.l, &self.u)
     }
@@ -194,7 +197,10 @@ impl Qp {
     pub fn set_p_values(&mut self, vals: &[f64]) -> Result<(), QpError> {
         check_len("P values", vals.len(), self.p.nnz())?;
         if let Some(index) = vals.iter().position(|x| !x.is_finite()) {
-            return Err(QpError::NonFinite { what: "P values", index });
+            return Err(QpError::NonFinite {
+                what: "P values",
+                index,
+            });
         }
         self.p.nzval.copy_from_slice(vals);
         Ok(())
@@ -204,7 +210,10 @@ impl Qp {
     pub fn set_a_values(&mut self, vals: &[f64]) -> Result<(), QpError> {
         check_len("A values", vals.len(), self.a.nnz())?;
         if let Some(index) = vals.iter().position(|x| !x.is_finite()) {
-            return Err(QpError::NonFinite { what: "A values", index });
+            return Err(QpError::NonFinite {
+                what: "A values",
+                index,
+            });
         }
         self.a.nzval.copy_from_slice(vals);
         Ok(())
@@ -296,10 +305,16 @@ fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), QpEr
 fn check_bounds(l: &[f64], u: &[f64]) -> Result<(), QpError> {
     for (row, (&lo, &hi)) in l.iter().zip(u).enumerate() {
         if lo.is_nan() || lo == f64::INFINITY {
-            return Err(QpError::NonFinite { what: "l", index: row });
+            return Err(QpError::NonFinite {
+                what: "l",
+                index: row,
+            });
         }
         if hi.is_nan() || hi == f64::NEG_INFINITY {
-            return Err(QpError::NonFinite { what: "u", index: row });
+            return Err(QpError::NonFinite {
+                what: "u",
+                index: row,
+            });
         }
         if lo > hi {
             return Err(QpError::InvertedBounds {
@@ -318,9 +333,19 @@ mod tests {
 
     /// The tiny QP of formats.md: optimum z = (0.3, 0.7), objective 1.88.
     pub(crate) fn tiny() -> Qp {
-        let p = CscMatrix::from_triplets("P", 2, 2, &[0, 0, 1], &[0, 1, 1], &[4.0, 1.0, 2.0]).unwrap();
-        let a = CscMatrix::from_triplets("A", 3, 2, &[0, 0, 1, 2], &[0, 1, 0, 1], &[1.0; 4]).unwrap();
-        Qp::new(p, vec![1.0, 1.0], 0.0, a, vec![1.0, 0.0, 0.0], vec![1.0, 0.7, 0.7]).unwrap()
+        let p =
+            CscMatrix::from_triplets("P", 2, 2, &[0, 0, 1], &[0, 1, 1], &[4.0, 1.0, 2.0]).unwrap();
+        let a =
+            CscMatrix::from_triplets("A", 3, 2, &[0, 0, 1, 2], &[0, 1, 0, 1], &[1.0; 4]).unwrap();
+        Qp::new(
+            p,
+            vec![1.0, 1.0],
+            0.0,
+            a,
+            vec![1.0, 0.0, 0.0],
+            vec![1.0, 0.7, 0.7],
+        )
+        .unwrap()
     }
 
     #[test]
@@ -331,7 +356,10 @@ mod tests {
         // KKT: Pz + q = (4·0.3 + 0.7 + 1, 0.3 + 2·0.7 + 1) = (2.9, 2.7);
         // y = (−2.9, 0, 0.2) gives Aᵀy = (−2.9, −2.7).
         let r = qp.residuals(&z, &[-2.9, 0.0, 0.2]);
-        assert!(r.primal < 1e-15 && r.dual < 1e-12 && r.complementarity < 1e-12, "{r:?}");
+        assert!(
+            r.primal < 1e-15 && r.dual < 1e-12 && r.complementarity < 1e-12,
+            "{r:?}"
+        );
     }
 
     #[test]
@@ -345,11 +373,34 @@ mod tests {
         let p = CscMatrix::zeros(2, 2);
         let a1 = CscMatrix::identity(2);
         assert!(matches!(
-            Qp::new(p.clone(), vec![0.0; 2], 0.0, a1.clone(), vec![1.0, 0.0], vec![0.0, 0.0]),
+            Qp::new(
+                p.clone(),
+                vec![0.0; 2],
+                0.0,
+                a1.clone(),
+                vec![1.0, 0.0],
+                vec![0.0, 0.0]
+            ),
             Err(QpError::InvertedBounds { row: 0, .. })
         ));
-        assert!(Qp::new(p.clone(), vec![f64::NAN, 0.0], 0.0, a.clone(), vec![], vec![]).is_err());
+        assert!(Qp::new(
+            p.clone(),
+            vec![f64::NAN, 0.0],
+            0.0,
+            a.clone(),
+            vec![],
+            vec![]
+        )
+        .is_err());
         assert!(Qp::new(p.clone(), vec![0.0; 3], 0.0, a, vec![], vec![]).is_err());
-        assert!(Qp::new(p, vec![0.0; 2], 0.0, a1, vec![f64::INFINITY, 0.0], vec![f64::INFINITY, 0.0]).is_err());
+        assert!(Qp::new(
+            p,
+            vec![0.0; 2],
+            0.0,
+            a1,
+            vec![f64::INFINITY, 0.0],
+            vec![f64::INFINITY, 0.0]
+        )
+        .is_err());
     }
 }

@@ -66,7 +66,9 @@ impl TimeStats {
 /// absolute below 1); `None` when either is missing or not finite.
 pub fn gap(value: Option<f64>, reference: Option<f64>) -> Option<f64> {
     match (value, reference) {
-        (Some(v), Some(r)) if v.is_finite() && r.is_finite() => Some((v - r).abs() / r.abs().max(1.0)),
+        (Some(v), Some(r)) if v.is_finite() && r.is_finite() => {
+            Some((v - r).abs() / r.abs().max(1.0))
+        }
         _ => None,
     }
 }
@@ -97,7 +99,8 @@ pub fn success(
     match status {
         Solved | SolvedInaccurate => gap_ok,
         MaxIterations | TimeLimit => {
-            gap.is_some_and(|g| g <= SUCCESS_GAP) && violation.is_some_and(|v| v <= SUCCESS_VIOLATION)
+            gap.is_some_and(|g| g <= SUCCESS_GAP)
+                && violation.is_some_and(|v| v <= SUCCESS_VIOLATION)
         }
         PrimalInfeasible | DualInfeasible | NumericalError => false,
     }
@@ -107,7 +110,11 @@ pub fn success(
 /// (Mittelmann's and qpbenchmark's summary of runtimes); `None` for an
 /// empty list, a non-finite or negative value, or a non-positive shift.
 pub fn shifted_geometric_mean(values: &[f64], shift: f64) -> Option<f64> {
-    if values.is_empty() || !(shift > 0.0) || values.iter().any(|v| !v.is_finite() || *v < 0.0) {
+    if values.is_empty()
+        || shift.is_nan()
+        || shift <= 0.0
+        || values.iter().any(|v| !v.is_finite() || *v < 0.0)
+    {
         return None;
     }
     let mean_log = values.iter().map(|v| (v + shift).ln()).sum::<f64>() / values.len() as f64;
@@ -131,7 +138,11 @@ pub struct PowerFit {
 /// ln N; `None` with fewer than two points, a non-positive or non-finite
 /// coordinate, or all N equal.
 pub fn fit_power_law(points: &[(f64, f64)]) -> Option<PowerFit> {
-    if points.len() < 2 || points.iter().any(|&(x, y)| !(x > 0.0 && y > 0.0 && x.is_finite() && y.is_finite())) {
+    if points.len() < 2
+        || points
+            .iter()
+            .any(|&(x, y)| !(x > 0.0 && y > 0.0 && x.is_finite() && y.is_finite()))
+    {
         return None;
     }
     let k = points.len() as f64;
@@ -147,7 +158,11 @@ pub fn fit_power_law(points: &[(f64, f64)]) -> Option<PowerFit> {
     let syy: f64 = ly.iter().map(|y| (y - my) * (y - my)).sum();
     let slope = sxy / sxx;
     let intercept = my - slope * mx;
-    let r_squared = if syy > 0.0 { (sxy * sxy) / (sxx * syy) } else { 1.0 };
+    let r_squared = if syy > 0.0 {
+        (sxy * sxy) / (sxx * syy)
+    } else {
+        1.0
+    };
     Some(PowerFit {
         exponent: slope,
         factor: intercept.exp(),
@@ -191,13 +206,23 @@ pub fn performance_ratios(times: &[Vec<Option<f64>>]) -> Vec<Vec<f64>> {
 /// `taus`, the fraction of instances with r_{p,s} ≤ τ (`profile[s][j]` at
 /// `taus[j]`). Every instance counts in the denominator, solved by someone
 /// or not. `solvers` is the number of columns of `times`.
-pub fn performance_profile(times: &[Vec<Option<f64>>], solvers: usize, taus: &[f64]) -> Vec<Vec<f64>> {
+pub fn performance_profile(
+    times: &[Vec<Option<f64>>],
+    solvers: usize,
+    taus: &[f64],
+) -> Vec<Vec<f64>> {
     let ratios = performance_ratios(times);
     let np = ratios.len().max(1) as f64;
     (0..solvers)
         .map(|s| {
             taus.iter()
-                .map(|&tau| ratios.iter().filter(|row| row.get(s).is_some_and(|r| *r <= tau)).count() as f64 / np)
+                .map(|&tau| {
+                    ratios
+                        .iter()
+                        .filter(|row| row.get(s).is_some_and(|r| *r <= tau))
+                        .count() as f64
+                        / np
+                })
                 .collect()
         })
         .collect()

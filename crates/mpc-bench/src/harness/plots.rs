@@ -29,9 +29,15 @@ pub fn profile_table(results: &RunResults) -> (Vec<Backend>, Vec<Vec<Option<f64>
         .collect();
     let mut rows: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
     for m in &results.measurements {
-        let row = rows.entry(instance_key(m)).or_insert_with(|| vec![None; backends.len()]);
+        let row = rows
+            .entry(instance_key(m))
+            .or_insert_with(|| vec![None; backends.len()]);
         if let Some(j) = backends.iter().position(|b| *b == m.backend) {
-            row[j] = if m.success { m.solve_time.map(|t| t.median) } else { None };
+            row[j] = if m.success {
+                m.solve_time.map(|t| t.median)
+            } else {
+                None
+            };
         }
     }
     (backends, rows.into_values().collect())
@@ -63,7 +69,10 @@ fn performance_profile(results: &RunResults, path: &Path) -> Result<(), BenchErr
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("Performance profile ({} instances; solve time, successes only)", times.len()),
+            format!(
+                "Performance profile ({} instances; solve time, successes only)",
+                times.len()
+            ),
             ("sans-serif", 18),
         )
         .margin(12)
@@ -86,7 +95,9 @@ fn performance_profile(results: &RunResults, path: &Path) -> Result<(), BenchErr
             ))
             .map_err(|e| err(path, e))?
             .label(b.name())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
     }
     chart
         .configure_series_labels()
@@ -107,16 +118,19 @@ fn time_vs_n(results: &RunResults, path: &Path) -> Result<bool, BenchError> {
     let (nmin, nmax) = all
         .iter()
         .fold((usize::MAX, 0), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (tmin, tmax) = all
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let (tmin, tmax) = all.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
+        (a.min(p.1), b.max(p.1))
+    });
     if !(tmin > 0.0 && tmax.is_finite()) {
         return Ok(false);
     }
     let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("Solve time against the horizon ({})", fits[0].family), ("sans-serif", 18))
+        .caption(
+            format!("Solve time against the horizon ({})", fits[0].family),
+            ("sans-serif", 18),
+        )
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(60)
@@ -145,7 +159,9 @@ fn time_vs_n(results: &RunResults, path: &Path) -> Result<bool, BenchError> {
             .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
             .map_err(|e| err(path, e))?
             .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
         chart
             .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
             .map_err(|e| err(path, e))?;
@@ -217,7 +233,11 @@ fn gap_per_backend(results: &RunResults, path: &Path) -> Result<(), BenchError> 
             .draw_series(ms.iter().enumerate().map(|(j, (g, ok))| {
                 // Spread the points of one backend across its column.
                 let x = i as f64 - 0.3 + 0.6 * (j as f64 + 0.5) / k;
-                let style = if *ok { color.filled() } else { color.stroke_width(1) };
+                let style = if *ok {
+                    color.filled()
+                } else {
+                    color.stroke_width(1)
+                };
                 Circle::new((x, g.max(FLOOR)), 3, style)
             }))
             .map_err(|e| err(path, e))?;

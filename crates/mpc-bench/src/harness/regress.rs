@@ -125,8 +125,9 @@ impl Baseline {
             path: path.display().to_string(),
             source,
         })?;
-        let b: Baseline = serde_json::from_str(&text)
-            .map_err(|e| BenchError::Input(format!("{}: not a baseline document: {e}", path.display())))?;
+        let b: Baseline = serde_json::from_str(&text).map_err(|e| {
+            BenchError::Input(format!("{}: not a baseline document: {e}", path.display()))
+        })?;
         if b.format != BASELINE_FORMAT {
             return Err(BenchError::Input(format!(
                 "{}: format: unknown format \"{}\", expected \"{BASELINE_FORMAT}\"",
@@ -139,7 +140,8 @@ impl Baseline {
 
     /// Writes the baseline as pretty JSON.
     pub fn write(&self, path: &Path) -> Result<(), BenchError> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| BenchError::Input(e.to_string()))?;
+        let text =
+            serde_json::to_string_pretty(self).map_err(|e| BenchError::Input(e.to_string()))?;
         std::fs::write(path, format!("{text}\n")).map_err(|source| BenchError::Io {
             path: path.display().to_string(),
             source,
@@ -148,17 +150,32 @@ impl Baseline {
 
     /// The run configuration that repeats this baseline: its backends that
     /// are built here, restricted to `suites` when given.
-    pub fn config(&self, suites: Option<&[SuiteSpec]>, data: Option<std::path::PathBuf>) -> RunConfig {
+    pub fn config(
+        &self,
+        suites: Option<&[SuiteSpec]>,
+        data: Option<std::path::PathBuf>,
+    ) -> RunConfig {
         let mut c = RunConfig::quick(match suites {
             Some(s) => s.to_vec(),
-            None => self.run.suites.iter().map(|s| SuiteSpec::parse(s)).collect(),
+            None => self
+                .run
+                .suites
+                .iter()
+                .map(|s| SuiteSpec::parse(s))
+                .collect(),
         });
         c.suite_options.sizes = self.run.sizes.clone();
         c.suite_options.horizons = self.run.horizons.clone();
         c.suite_options.full = self.run.full;
         c.suite_options.seed = self.run.seed;
         c.suite_options.data = data;
-        c.backends = self.run.backends.iter().copied().filter(|b| b.is_built()).collect();
+        c.backends = self
+            .run
+            .backends
+            .iter()
+            .copied()
+            .filter(|b| b.is_built())
+            .collect();
         c.formulations = self.run.formulations.clone();
         c.warm = self.run.warm;
         c
@@ -236,10 +253,18 @@ pub struct RegressReport {
 
 /// Compares a run with a baseline. `suite_names` restricts the comparison
 /// to those suites (`None`: all of the baseline's).
-pub fn compare(baseline: &Baseline, results: &RunResults, tol: &Tolerances, suite_names: Option<&[String]>) -> RegressReport {
+pub fn compare(
+    baseline: &Baseline,
+    results: &RunResults,
+    tol: &Tolerances,
+    suite_names: Option<&[String]>,
+) -> RegressReport {
     let mut rep = RegressReport::default();
-    let got: BTreeMap<&str, &super::run::Measurement> =
-        results.measurements.iter().map(|m| (m.key.as_str(), m)).collect();
+    let got: BTreeMap<&str, &super::run::Measurement> = results
+        .measurements
+        .iter()
+        .map(|m| (m.key.as_str(), m))
+        .collect();
     for (key, base) in &baseline.cases {
         let mut parts = key.split('/');
         let suite = parts.next().unwrap_or("");
@@ -290,7 +315,11 @@ pub fn compare(baseline: &Baseline, results: &RunResults, tol: &Tolerances, suit
             }
             _ => {}
         }
-        if let (Some(f), Some(t0), Some(t)) = (tol.time_factor, base.solve_time_s, m.solve_time.map(|t| t.median)) {
+        if let (Some(f), Some(t0), Some(t)) = (
+            tol.time_factor,
+            base.solve_time_s,
+            m.solve_time.map(|t| t.median),
+        ) {
             if t > f * t0 {
                 rep.regressions.push(Regression {
                     key: key.clone(),
@@ -317,7 +346,11 @@ pub fn regress(
 ) -> Result<(RunResults, RegressReport), BenchError> {
     let mut config = baseline.config(suites, data);
     // Times only matter with a time factor: one repeat otherwise.
-    config.repeats = if tol.time_factor.is_some() { baseline.run.repeats.max(1) } else { 1 };
+    config.repeats = if tol.time_factor.is_some() {
+        baseline.run.repeats.max(1)
+    } else {
+        1
+    };
     config.progress = progress;
     let results = super::run::run(&config)?;
     let names: Option<Vec<String>> = suites.map(|s| s.iter().map(SuiteSpec::name).collect());

@@ -79,7 +79,10 @@ impl Versions {
         Self {
             engine: env!("CARGO_PKG_VERSION").to_string(),
             clarabel: locked_version("clarabel").unwrap_or_else(|| "unknown".into()),
-            osqp: Backend::Osqp.is_built().then(|| locked_version("osqp")).flatten(),
+            osqp: Backend::Osqp
+                .is_built()
+                .then(|| locked_version("osqp"))
+                .flatten(),
             backends: Backend::built(),
         }
     }
@@ -136,15 +139,25 @@ pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
     }
     let common: BTreeSet<String> = by_instance
         .iter()
-        .filter(|(_, ms)| ms.len() == backends.len() && ms.iter().all(|m| m.success && m.solve_time.is_some()))
+        .filter(|(_, ms)| {
+            ms.len() == backends.len() && ms.iter().all(|m| m.success && m.solve_time.is_some())
+        })
         .map(|(k, _)| k.clone())
         .collect();
     backends
         .into_iter()
         .map(|b| {
-            let ms: Vec<&Measurement> = results.measurements.iter().filter(|m| m.backend == b).collect();
+            let ms: Vec<&Measurement> = results
+                .measurements
+                .iter()
+                .filter(|m| m.backend == b)
+                .collect();
             let successes = ms.iter().filter(|m| m.success).count();
-            let ok_times: Vec<f64> = ms.iter().filter(|m| m.success).filter_map(|m| median_time(m)).collect();
+            let ok_times: Vec<f64> = ms
+                .iter()
+                .filter(|m| m.success)
+                .filter_map(|m| median_time(m))
+                .collect();
             let common_times: Vec<f64> = ms
                 .iter()
                 .filter(|m| common.contains(&instance_key(m)))
@@ -159,7 +172,11 @@ pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
                 backend: b,
                 cases: ms.len(),
                 successes,
-                success_rate: if ms.is_empty() { 0.0 } else { successes as f64 / ms.len() as f64 },
+                success_rate: if ms.is_empty() {
+                    0.0
+                } else {
+                    successes as f64 / ms.len() as f64
+                },
                 sgm_time_success_s: metrics::shifted_geometric_mean(&ok_times, TIME_SHIFT_S),
                 sgm_time_common_s: metrics::shifted_geometric_mean(&common_times, TIME_SHIFT_S),
                 common_instances: common_times.len(),
@@ -233,12 +250,22 @@ pub fn table(header: &[&str], right: &[bool], rows: &[Vec<String>]) -> String {
     };
     let mut out = String::new();
     out.push_str("| ");
-    out.push_str(&header.iter().enumerate().map(|(j, h)| pad(h, j)).collect::<Vec<_>>().join(" | "));
+    out.push_str(
+        &header
+            .iter()
+            .enumerate()
+            .map(|(j, h)| pad(h, j))
+            .collect::<Vec<_>>()
+            .join(" | "),
+    );
     out.push_str(" |\n|");
     for j in 0..ncol {
         let dashes = "-".repeat(w[j]);
         if right.get(j).copied().unwrap_or(false) {
-            out.push_str(&format!(" {}: |", &dashes[..dashes.len().saturating_sub(1)]));
+            out.push_str(&format!(
+                " {}: |",
+                &dashes[..dashes.len().saturating_sub(1)]
+            ));
         } else {
             out.push_str(&format!(" {dashes} |"));
         }
@@ -246,7 +273,9 @@ pub fn table(header: &[&str], right: &[bool], rows: &[Vec<String>]) -> String {
     out.push('\n');
     for r in rows {
         out.push_str("| ");
-        let cells: Vec<String> = (0..ncol).map(|j| pad(r.get(j).map_or("", |s| s.as_str()), j)).collect();
+        let cells: Vec<String> = (0..ncol)
+            .map(|j| pad(r.get(j).map_or("", |s| s.as_str()), j))
+            .collect();
         out.push_str(&cells.join(" | "));
         out.push_str(" |\n");
     }
@@ -294,7 +323,8 @@ pub fn summary_table(summary: &[BackendSummary]) -> String {
                 ms(s.sgm_time_success_s),
                 format!("{} ({})", ms(s.sgm_time_common_s), s.common_instances),
                 sci(s.worst_gap),
-                s.median_iterations.map_or("-".into(), |m| format!("{m:.0}")),
+                s.median_iterations
+                    .map_or("-".into(), |m| format!("{m:.0}")),
             ]
         })
         .collect();
@@ -315,7 +345,12 @@ pub fn summary_table(summary: &[BackendSummary]) -> String {
 }
 
 /// Writes `report.md` and returns its text.
-pub fn markdown(results: &RunResults, info: &RunInfo, machine: &Machine, versions: &Versions) -> String {
+pub fn markdown(
+    results: &RunResults,
+    info: &RunInfo,
+    machine: &Machine,
+    versions: &Versions,
+) -> String {
     let summary = summarize(results);
     let mut md = String::from("# mpc-bench report\n\n");
     md.push_str(&format!(
@@ -325,8 +360,16 @@ pub fn markdown(results: &RunResults, info: &RunInfo, machine: &Machine, version
         machine.os,
         versions.engine,
         versions.clarabel,
-        versions.osqp.as_ref().map_or(String::new(), |v| format!(", osqp {v}")),
-        versions.backends.iter().map(|b| b.name()).collect::<Vec<_>>().join(", ")
+        versions
+            .osqp
+            .as_ref()
+            .map_or(String::new(), |v| format!(", osqp {v}")),
+        versions
+            .backends
+            .iter()
+            .map(|b| b.name())
+            .collect::<Vec<_>>()
+            .join(", ")
     ));
     md.push_str(&format!(
         "Run: {}, suites {}, {} measurements in {:.1} s{}.\n\n",
@@ -334,7 +377,8 @@ pub fn markdown(results: &RunResults, info: &RunInfo, machine: &Machine, version
         results.suites.join(", "),
         results.measurements.len(),
         results.wall_time_s,
-        info.time_limit_s.map_or(String::new(), |t| format!(", time limit {t} s per solve"))
+        info.time_limit_s
+            .map_or(String::new(), |t| format!(", time limit {t} s per solve"))
     ));
     md.push_str(&format!(
         "Times are medians of up to {} repeats (fewer once a case has spent 0.3 s solving) \
@@ -360,7 +404,10 @@ pub fn markdown(results: &RunResults, info: &RunInfo, machine: &Machine, version
     ));
     let fits = scaling_fits(results);
     if !fits.is_empty() {
-        let ns: BTreeSet<usize> = fits.iter().flat_map(|f| f.points.iter().map(|p| p.0)).collect();
+        let ns: BTreeSet<usize> = fits
+            .iter()
+            .flat_map(|f| f.points.iter().map(|p| p.0))
+            .collect();
         let mut header: Vec<String> = vec!["backend".into(), "formulation".into()];
         header.extend(ns.iter().map(|n| format!("N={n} ms")));
         header.push("exponent p".into());
@@ -385,7 +432,9 @@ pub fn markdown(results: &RunResults, info: &RunInfo, machine: &Machine, version
             fits[0].family
         ));
         md.push_str(&table(&hdr, &right, &rows));
-        md.push_str("\nExponent p of t ≈ c·N^p, least squares on (ln N, ln t) over the cold solves.\n\n");
+        md.push_str(
+            "\nExponent p of t ≈ c·N^p, least squares on (ln N, ln t) over the cold solves.\n\n",
+        );
     }
     let suites: Vec<String> = {
         let mut seen = Vec::new();
@@ -419,7 +468,12 @@ pub fn markdown(results: &RunResults, info: &RunInfo, machine: &Machine, version
                     m.iterations.to_string(),
                     ms(m.setup_time.map(|t| t.median)),
                     m.solve_time.map_or("-".into(), |t| {
-                        format!("{} [{}–{}]", ms(Some(t.median)), ms(Some(t.min)), ms(Some(t.max)))
+                        format!(
+                            "{} [{}–{}]",
+                            ms(Some(t.median)),
+                            ms(Some(t.min)),
+                            ms(Some(t.max))
+                        )
                     }),
                 ]
             })
@@ -443,7 +497,8 @@ pub fn markdown(results: &RunResults, info: &RunInfo, machine: &Machine, version
                 "solve ms med [min–max]",
             ],
             &[
-                false, false, false, false, false, false, true, true, false, true, true, true, true, true, true,
+                false, false, false, false, false, false, true, true, false, true, true, true,
+                true, true, true,
             ],
             &rows,
         ));
@@ -468,11 +523,41 @@ fn csv_field(s: &str) -> String {
 /// `results.csv`: one row per measurement, with the machine and versions.
 pub fn csv(results: &RunResults, machine: &Machine, versions: &Versions) -> String {
     let header = [
-        "key", "suite", "problem", "backend", "formulation", "warm", "n_variables", "n_constraints", "horizon",
-        "status", "value", "ref_status", "ref_value", "ref_source", "gap", "gap_bound", "primal_residual",
-        "dual_residual", "violation", "iterations", "setup_median_s", "setup_min_s", "setup_max_s",
-        "solve_median_s", "solve_min_s", "solve_max_s", "solve_p95_s", "repeats", "success", "time_limited",
-        "error", "cpu", "cores", "engine_version", "clarabel_version",
+        "key",
+        "suite",
+        "problem",
+        "backend",
+        "formulation",
+        "warm",
+        "n_variables",
+        "n_constraints",
+        "horizon",
+        "status",
+        "value",
+        "ref_status",
+        "ref_value",
+        "ref_source",
+        "gap",
+        "gap_bound",
+        "primal_residual",
+        "dual_residual",
+        "violation",
+        "iterations",
+        "setup_median_s",
+        "setup_min_s",
+        "setup_max_s",
+        "solve_median_s",
+        "solve_min_s",
+        "solve_max_s",
+        "solve_p95_s",
+        "repeats",
+        "success",
+        "time_limited",
+        "error",
+        "cpu",
+        "cores",
+        "engine_version",
+        "clarabel_version",
     ];
     let mut out = header.join(",");
     out.push('\n');
@@ -515,14 +600,24 @@ pub fn csv(results: &RunResults, machine: &Machine, versions: &Versions) -> Stri
             versions.engine.clone(),
             versions.clarabel.clone(),
         ];
-        out.push_str(&row.iter().map(|s| csv_field(s)).collect::<Vec<_>>().join(","));
+        out.push_str(
+            &row.iter()
+                .map(|s| csv_field(s))
+                .collect::<Vec<_>>()
+                .join(","),
+        );
         out.push('\n');
     }
     out
 }
 
 /// `results.json`: the machine, versions, run, summary, scaling fits and every measurement.
-pub fn json(results: &RunResults, info: &RunInfo, machine: &Machine, versions: &Versions) -> serde_json::Value {
+pub fn json(
+    results: &RunResults,
+    info: &RunInfo,
+    machine: &Machine,
+    versions: &Versions,
+) -> serde_json::Value {
     serde_json::json!({
         "format": "mpc-bench-results/1",
         "machine": machine,

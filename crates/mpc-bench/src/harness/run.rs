@@ -35,7 +35,9 @@ use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, Status};
 use serde::Serialize;
 
 use super::metrics::{self, TimeStats};
-use super::suites::{self, BenchProblem, ProblemData, RefSource, Reference, SuiteOptions, SuiteSpec};
+use super::suites::{
+    self, BenchProblem, ProblemData, RefSource, Reference, SuiteOptions, SuiteSpec,
+};
 use crate::error::BenchError;
 
 /// Tolerance of the reference solves.
@@ -171,7 +173,9 @@ fn numerical() -> SolveSummary {
 /// Whether the returned point is evaluated: a solution, or a finite
 /// iterate of a budget-limited solve.
 fn evaluable(status: Status, z: &[f64]) -> bool {
-    status.has_solution() || (matches!(status, Status::MaxIterations | Status::TimeLimit) && z.iter().all(|v| v.is_finite()))
+    status.has_solution()
+        || (matches!(status, Status::MaxIterations | Status::TimeLimit)
+            && z.iter().all(|v| v.is_finite()))
 }
 
 /// Largest violation of the hard bounds of `pb` by inputs `u` and their rolled-out states.
@@ -191,7 +195,11 @@ pub fn mpc_violation(pb: &MpcProblem, u: &[DVector<f64>]) -> f64 {
     };
     for (k, uk) in u.iter().enumerate() {
         check(uk, &c.u_min, &c.u_max);
-        let prev = if k == 0 { pb.u_prev.clone() } else { u[k - 1].clone() };
+        let prev = if k == 0 {
+            pb.u_prev.clone()
+        } else {
+            u[k - 1].clone()
+        };
         check(&(uk - prev), &c.du_min, &c.du_max);
     }
     let nh = u.len();
@@ -200,7 +208,11 @@ pub fn mpc_violation(pb: &MpcProblem, u: &[DVector<f64>]) -> f64 {
             check(&x[k], &c.x_min, &c.x_max);
         }
         if c.soft_y.is_none() && (c.y_min.is_some() || c.y_max.is_some()) && pb.model.c.is_some() {
-            let y = if k < nh { pb.output(&x[k], Some(&u[k])) } else { pb.output(&x[k], None) };
+            let y = if k < nh {
+                pb.output(&x[k], Some(&u[k]))
+            } else {
+                pb.output(&x[k], None)
+            };
             check(&y, &c.y_min, &c.y_max);
         }
     }
@@ -275,7 +287,9 @@ struct Prepared {
 }
 
 fn prepare(problem: BenchProblem, warm: bool) -> Prepared {
-    let cold_ref = problem.reference.unwrap_or_else(|| clarabel_reference(&problem.data));
+    let cold_ref = problem
+        .reference
+        .unwrap_or_else(|| clarabel_reference(&problem.data));
     let warm = match (&problem.data, warm) {
         (ProblemData::Mpc(pb), true) => {
             let mut p2 = (**pb).clone();
@@ -285,7 +299,11 @@ fn prepare(problem: BenchProblem, warm: bool) -> Prepared {
         }
         _ => None,
     };
-    Prepared { problem, cold_ref, warm }
+    Prepared {
+        problem,
+        cold_ref,
+        warm,
+    }
 }
 
 /// Loads every suite of the configuration.
@@ -307,7 +325,9 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
         time_limit: config.time_limit,
         ..CommonSettings::default()
     };
-    settings.validate().map_err(|e| BenchError::Input(e.to_string()))?;
+    settings
+        .validate()
+        .map_err(|e| BenchError::Input(e.to_string()))?;
     let problems = load_problems(config)?;
     let total: u64 = problems
         .iter()
@@ -322,7 +342,9 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
     } else {
         ProgressBar::hidden()
     };
-    if let Ok(style) = ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}") {
+    if let Ok(style) =
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} {msg}")
+    {
         bar.set_style(style.progress_chars("=> "));
     }
     let mut out = Vec::new();
@@ -355,6 +377,9 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
         wall_time_s: start.elapsed().as_secs_f64(),
     })
 }
+
+/// A copied primal–dual pair (z, y).
+type PrimalDual = (Vec<f64>, Vec<f64>);
 
 /// The outcome of the timed solves of one case.
 struct Solved {
@@ -429,7 +454,7 @@ fn warm_solves(
     y0: &[f64],
     repeats: usize,
     budget: f64,
-) -> (Solved, Option<(Vec<f64>, Vec<f64>)>) {
+) -> (Solved, Option<PrimalDual>) {
     let mut solve = Vec::new();
     let mut first: Option<(SolveSummary, Vec<f64>, Vec<f64>)> = None;
     let mut error = None;
@@ -521,7 +546,11 @@ fn measure(
         }
     }
     let ref_has = reference.status.has_solution() || reference.source == RefSource::None;
-    let ref_value = if reference.status.has_solution() { reference.value } else { None };
+    let ref_value = if reference.status.has_solution() {
+        reference.value
+    } else {
+        None
+    };
     let gap = metrics::gap(value, ref_value);
     let success = metrics::success(status, status == reference.status, ref_has, gap, violation);
     let form_name = form.map_or("qp", |f| f.name()).to_string();
@@ -574,7 +603,8 @@ fn run_case(
     let limited = config.time_limit.is_some();
     match (&prepared.problem.data, form) {
         (ProblemData::Qp(qp), _) => {
-            let (solved, solver) = cold_solves(qp, backend, settings, config.repeats, config.case_budget_s);
+            let (solved, solver) =
+                cold_solves(qp, backend, settings, config.repeats, config.case_budget_s);
             let zy = solver.as_ref().map(|s| {
                 let v = s.solution();
                 (v.z.to_vec(), v.y.to_vec())
@@ -629,7 +659,13 @@ fn run_case(
                     return;
                 }
             };
-            let (solved, solver) = cold_solves(formulated.qp(), backend, settings, config.repeats, config.case_budget_s);
+            let (solved, solver) = cold_solves(
+                formulated.qp(),
+                backend,
+                settings,
+                config.repeats,
+                config.case_budget_s,
+            );
             let zy = solver.as_ref().map(|s| {
                 let v = s.solution();
                 (v.z.to_vec(), v.y.to_vec())
@@ -647,7 +683,9 @@ fn run_case(
                 &prepared.cold_ref,
                 limited,
             ));
-            let (Some((pb2, warm_ref)), Some(mut solver), Some((z0, y0))) = (&prepared.warm, solver, zy) else {
+            let (Some((pb2, warm_ref)), Some(mut solver), Some((z0, y0))) =
+                (&prepared.warm, solver, zy)
+            else {
                 return;
             };
             if !solver.capabilities().warm_start || !z0.iter().chain(&y0).all(|v| v.is_finite()) {
@@ -659,10 +697,18 @@ fn run_case(
                 .and_then(|_| {
                     let qp = formulated.qp();
                     solver.update_q(qp.q()).map_err(|e| e.to_string())?;
-                    solver.update_bounds(qp.l(), qp.u()).map_err(|e| e.to_string())
+                    solver
+                        .update_bounds(qp.l(), qp.u())
+                        .map_err(|e| e.to_string())
                 });
             let (warm_solved, warm_zy) = match pushed {
-                Ok(()) => warm_solves(solver.as_mut(), &z0, &y0, config.repeats, config.case_budget_s),
+                Ok(()) => warm_solves(
+                    solver.as_mut(),
+                    &z0,
+                    &y0,
+                    config.repeats,
+                    config.case_budget_s,
+                ),
                 Err(e) => (
                     Solved {
                         summary: numerical(),

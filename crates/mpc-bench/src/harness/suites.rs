@@ -281,7 +281,11 @@ pub fn load(spec: &SuiteSpec, opts: &SuiteOptions) -> Result<Vec<BenchProblem>, 
                     b.name()
                 ))
             })?;
-            let sub = if *b == BuiltinSuite::MarosMeszaros { "qp" } else { "qp-mpc" };
+            let sub = if *b == BuiltinSuite::MarosMeszaros {
+                "qp"
+            } else {
+                "qp-mpc"
+            };
             manifest_suite(b.name(), &data.join(sub), opts.full)
         }
         SuiteSpec::Path(p) => folder(&spec.name(), p),
@@ -450,7 +454,8 @@ pub fn oscillating_masses(suite: &str, horizon: usize) -> Result<BenchProblem, B
         .find(|s| s.0 == "oscillating_masses_N15")
         .map(|s| s.1)
         .ok_or_else(|| input("the oscillating masses sample is missing from the binary"))?;
-    let mut doc: Value = serde_json::from_str(text).map_err(|e| input(format!("oscillating_masses_N15: {e}")))?;
+    let mut doc: Value =
+        serde_json::from_str(text).map_err(|e| input(format!("oscillating_masses_N15: {e}")))?;
     doc["horizon"] = json!(horizon);
     doc["name"] = json!(format!("oscillating_masses_N{horizon}"));
     mpc(suite, doc)
@@ -506,7 +511,9 @@ fn randn(rng: &mut ChaCha8Rng) -> f64 {
 /// [x_min/2, x_max/2], horizon 10.
 pub fn random_control(n: usize, seed: u64) -> Result<BenchProblem, BenchError> {
     if !(2..=512).contains(&n) {
-        return Err(input(format!("--sizes: {n} is out of range (2 to 512 states)")));
+        return Err(input(format!(
+            "--sizes: {n} is out of range (2 to 512 states)"
+        )));
     }
     let m = n / 2;
     let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(1_000_003).wrapping_add(n as u64));
@@ -516,12 +523,18 @@ pub fn random_control(n: usize, seed: u64) -> Result<BenchProblem, BenchError> {
             a[(i, j)] += 0.1 * randn(&mut rng);
         }
     }
-    let rho = a.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max);
+    let rho = a
+        .complex_eigenvalues()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max);
     let target = 1.0 - 1e-5;
     if rho >= target {
         a *= target / rho;
     }
-    let b: Vec<Vec<f64>> = (0..n).map(|_| (0..m).map(|_| randn(&mut rng)).collect()).collect();
+    let b: Vec<Vec<f64>> = (0..n)
+        .map(|_| (0..m).map(|_| randn(&mut rng)).collect())
+        .collect();
     let q: Vec<f64> = (0..n)
         .map(|_| {
             let w = 10.0 * rng.random::<f64>();
@@ -539,7 +552,9 @@ pub fn random_control(n: usize, seed: u64) -> Result<BenchProblem, BenchError> {
     let x0: Vec<f64> = (0..n)
         .map(|i| 0.5 * x_min[i] + rng.random::<f64>() * 0.5 * (x_max[i] - x_min[i]))
         .collect();
-    let a_rows: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| a[(i, j)]).collect()).collect();
+    let a_rows: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| a[(i, j)]).collect())
+        .collect();
     let mut p = mpc(
         "random",
         json!({
@@ -557,7 +572,12 @@ pub fn random_control(n: usize, seed: u64) -> Result<BenchProblem, BenchError> {
 }
 
 /// A problem document (either format) with its optional reference document.
-fn from_documents(suite: &str, name: &str, doc: &Value, reference: Option<&Value>) -> Result<BenchProblem, BenchError> {
+fn from_documents(
+    suite: &str,
+    name: &str,
+    doc: &Value,
+    reference: Option<&Value>,
+) -> Result<BenchProblem, BenchError> {
     let format = doc.get("format").and_then(Value::as_str).unwrap_or("");
     let (data, value_key) = match format {
         qp_backends::io::QP_FORMAT => {
@@ -581,7 +601,11 @@ fn from_documents(suite: &str, name: &str, doc: &Value, reference: Option<&Value
                 .get("status")
                 .and_then(Value::as_str)
                 .and_then(Status::parse)
-                .ok_or_else(|| input(format!("{suite}/{name}.ref.json: status: expected a status name")))?;
+                .ok_or_else(|| {
+                    input(format!(
+                        "{suite}/{name}.ref.json: status: expected a status name"
+                    ))
+                })?;
             Some(Reference {
                 status,
                 value: r.get(value_key).and_then(Value::as_f64),
@@ -603,8 +627,10 @@ pub fn samples() -> Result<Vec<BenchProblem>, BenchError> {
     SAMPLES
         .iter()
         .map(|&(name, text, ref_text)| {
-            let doc: Value = serde_json::from_str(text).map_err(|e| input(format!("samples/{name}: {e}")))?;
-            let r: Value = serde_json::from_str(ref_text).map_err(|e| input(format!("samples/{name}.ref.json: {e}")))?;
+            let doc: Value =
+                serde_json::from_str(text).map_err(|e| input(format!("samples/{name}: {e}")))?;
+            let r: Value = serde_json::from_str(ref_text)
+                .map_err(|e| input(format!("samples/{name}.ref.json: {e}")))?;
             from_documents("samples", name, &doc, Some(&r))
         })
         .collect()
@@ -615,24 +641,31 @@ fn read_json(path: &Path) -> Result<Value, BenchError> {
         path: path.display().to_string(),
         source,
     })?;
-    serde_json::from_str(&text).map_err(|e| input(format!("{}: not valid JSON: {e}", path.display())))
+    serde_json::from_str(&text)
+        .map_err(|e| input(format!("{}: not valid JSON: {e}", path.display())))
 }
 
-fn manifest_values(dir: &Path) -> Result<Vec<(String, String, usize, Option<f64>)>, BenchError> {
+/// A manifest entry: name, file, n + m, reference objective.
+type ManifestEntry = (String, String, usize, Option<f64>);
+
+fn manifest_values(dir: &Path) -> Result<Vec<ManifestEntry>, BenchError> {
     let path = dir.join("manifest.json");
     let v = read_json(&path)?;
-    let arr = v
-        .as_array()
-        .ok_or_else(|| input(format!("{}: expected a JSON array of problems", path.display())))?;
+    let arr = v.as_array().ok_or_else(|| {
+        input(format!(
+            "{}: expected a JSON array of problems",
+            path.display()
+        ))
+    })?;
     arr.iter()
         .enumerate()
         .map(|(i, e)| {
-            let name = e
-                .get("name")
-                .and_then(Value::as_str)
-                .ok_or_else(|| input(format!("{}: [{i}].name: expected a string", path.display())))?;
+            let name = e.get("name").and_then(Value::as_str).ok_or_else(|| {
+                input(format!("{}: [{i}].name: expected a string", path.display()))
+            })?;
             let file = e.get("file").and_then(Value::as_str).unwrap_or(name);
-            let size = e.get("n").and_then(Value::as_u64).unwrap_or(0) + e.get("m").and_then(Value::as_u64).unwrap_or(0);
+            let size = e.get("n").and_then(Value::as_u64).unwrap_or(0)
+                + e.get("m").and_then(Value::as_u64).unwrap_or(0);
             Ok((
                 name.to_string(),
                 file.to_string(),
@@ -646,9 +679,16 @@ fn manifest_values(dir: &Path) -> Result<Vec<(String, String, usize, Option<f64>
 /// A data set with a `manifest.json` (`[{name, file, n, m, objective_ref}]`).
 /// Quick: at most 8 problems with n + m ≤ 1000, evenly spread through the
 /// manifest; full: every problem with n + m ≤ 20000.
-pub fn manifest_suite(suite: &str, dir: &Path, full: bool) -> Result<Vec<BenchProblem>, BenchError> {
+pub fn manifest_suite(
+    suite: &str,
+    dir: &Path,
+    full: bool,
+) -> Result<Vec<BenchProblem>, BenchError> {
     if !dir.is_dir() {
-        return Err(input(format!("suite {suite}: no data folder at {}", dir.display())));
+        return Err(input(format!(
+            "suite {suite}: no data folder at {}",
+            dir.display()
+        )));
     }
     let mut entries = manifest_values(dir)?;
     entries.sort_by(|a, b| a.0.cmp(&b.0));
@@ -697,7 +737,10 @@ pub fn folder(suite: &str, dir: &Path) -> Result<Vec<BenchProblem>, BenchError> 
     let mut files: Vec<PathBuf> = read
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
-            let n = p.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+            let n = p
+                .file_name()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
             n.ends_with(".json") && !n.ends_with(".ref.json") && n != "manifest.json"
         })
         .collect();
@@ -710,10 +753,18 @@ pub fn folder(suite: &str, dir: &Path) -> Result<Vec<BenchProblem>, BenchError> 
             .unwrap_or_default();
         let doc = read_json(&f)?;
         let ref_path = dir.join(format!("{stem}.ref.json"));
-        let r = if ref_path.is_file() { Some(read_json(&ref_path)?) } else { None };
+        let r = if ref_path.is_file() {
+            Some(read_json(&ref_path)?)
+        } else {
+            None
+        };
         let mut p = from_documents(suite, &stem, &doc, r.as_ref())?;
         if p.reference.is_none() {
-            if let Some(v) = manifest.iter().find(|e| e.0 == stem || e.1 == format!("{stem}.json")).and_then(|e| e.3) {
+            if let Some(v) = manifest
+                .iter()
+                .find(|e| e.0 == stem || e.1 == format!("{stem}.json"))
+                .and_then(|e| e.3)
+            {
                 p.reference = Some(Reference {
                     status: Status::Solved,
                     value: Some(v),
@@ -724,7 +775,10 @@ pub fn folder(suite: &str, dir: &Path) -> Result<Vec<BenchProblem>, BenchError> 
         out.push(p);
     }
     if out.is_empty() {
-        return Err(input(format!("--suite {}: the folder holds no problem files (*.json)", dir.display())));
+        return Err(input(format!(
+            "--suite {}: the folder holds no problem files (*.json)",
+            dir.display()
+        )));
     }
     Ok(out)
 }

@@ -200,12 +200,11 @@ impl ClarabelBackend {
         if m_hat > n_eq {
             cones.push(SupportedConeT::NonnegativeConeT(m_hat - n_eq));
         }
-        let solver = DefaultSolver::new(&p_cl, qp.q(), &a_hat, &b_hat, &cones, cl_settings).map_err(|e| {
-            SolverError::Backend {
+        let solver = DefaultSolver::new(&p_cl, qp.q(), &a_hat, &b_hat, &cones, cl_settings)
+            .map_err(|e| SolverError::Backend {
                 backend: "clarabel",
                 message: e.to_string(),
-            }
-        })?;
+            })?;
         Ok(Self {
             qp: qp.clone(),
             solver,
@@ -260,7 +259,9 @@ fn map_status(s: SolverStatus) -> Status {
     match s {
         SolverStatus::Solved => Status::Solved,
         SolverStatus::AlmostSolved => Status::SolvedInaccurate,
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Status::PrimalInfeasible,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            Status::PrimalInfeasible
+        }
         SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => Status::DualInfeasible,
         SolverStatus::MaxIterations => Status::MaxIterations,
         SolverStatus::MaxTime => Status::TimeLimit,
@@ -295,7 +296,11 @@ impl QpSolver for ClarabelBackend {
             return Err(SolverError::DimensionMismatch {
                 what: "bounds",
                 expected: self.qp.m(),
-                got: if l.len() != self.qp.m() { l.len() } else { u.len() },
+                got: if l.len() != self.qp.m() {
+                    l.len()
+                } else {
+                    u.len()
+                },
             });
         }
         for i in 0..l.len() {
@@ -317,7 +322,15 @@ impl QpSolver for ClarabelBackend {
             }
         }
         self.qp.set_bounds(l, u)?;
-        fill_b(&self.kinds, &self.eq_row, &self.up_row, &self.lo_row, l, u, &mut self.b_hat);
+        fill_b(
+            &self.kinds,
+            &self.eq_row,
+            &self.up_row,
+            &self.lo_row,
+            l,
+            u,
+            &mut self.b_hat,
+        );
         self.solver.update_b(&self.b_hat).map_err(update_error)
     }
 
@@ -366,7 +379,8 @@ impl QpSolver for ClarabelBackend {
         let (objective, res) = if status.has_solution() {
             (
                 self.qp.objective_with(&self.z, &mut self.work_n),
-                self.qp.residuals_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m),
+                self.qp
+                    .residuals_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m),
             )
         } else {
             (

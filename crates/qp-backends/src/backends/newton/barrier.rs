@@ -166,7 +166,7 @@ impl NewtonBackend {
                         prox = prox.max((c.sl[i] * c.ll[i] / mu - 1.0).abs());
                     }
                 }
-                if self.settings.common.verbose {
+                if self.settings.common.verbose || std::env::var_os("NEWTON_TRACE").is_some() {
                     eprintln!(
                         "{NAME} {steps:4} mu {mu:9.2e} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} prox {prox:9.2e} fp {:14.7e}",
                         meas.pres, meas.pnorm, meas.dres, meas.dnorm, meas.comp, meas.fp
@@ -209,6 +209,9 @@ impl NewtonBackend {
             let mut alpha = (0.99 * c.max_step_primal(f64::INFINITY)).min(1.0);
             while alpha > 1e-12 && Self::merit(c, mu, alpha) > (1.0 - 0.01 * alpha).powi(2) * phi0 {
                 alpha *= beta;
+            }
+            if std::env::var_os("NEWTON_TRACE").is_some() {
+                eprintln!("   alpha {alpha:9.2e} phi0 {:9.2e} amax {:9.2e}", phi0.sqrt(), c.max_step_primal(f64::INFINITY));
             }
             if alpha > 1e-12 {
                 c.take_step(alpha);
