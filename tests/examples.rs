@@ -4,14 +4,17 @@
 
 #[path = "../examples/aircraft.rs"]
 mod aircraft;
+#[path = "../examples/data_driven.rs"]
+mod data_driven;
 #[path = "../examples/embed_controller.rs"]
 mod embed_controller;
 #[path = "../examples/quadrotor_tracking.rs"]
 mod quadrotor_tracking;
 
 /// The examples this file runs; a new example must be added here.
-const COVERED: [&str; 3] = [
+const COVERED: [&str; 4] = [
     "aircraft.rs",
+    "data_driven.rs",
     "embed_controller.rs",
     "quadrotor_tracking.rs",
 ];
@@ -27,6 +30,12 @@ fn every_example_is_covered() {
         .collect();
     found.sort();
     assert_eq!(found, COVERED, "tests/examples.rs must run every example");
+}
+
+#[test]
+fn data_driven_settles_at_the_reference() {
+    let y = data_driven::run().expect("runs");
+    assert!((y - 1.0).abs() < 1e-2, "y = {y}");
 }
 
 #[test]

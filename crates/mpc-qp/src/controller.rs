@@ -7,7 +7,8 @@
 //!
 //! # What a step does
 //! At sample k (the step counter, starting at 0), [`Controller::step`] with
-//! the measured state x:
+//! the measured state x (for the data-driven controller, the measured output
+//! instead: see [below](#data-driven-control)):
 //!
 //! 1. checks x (length n, every entry finite; otherwise an `Err`, and
 //!    nothing changes);
@@ -58,6 +59,38 @@
 //! budget for `subgradient` and `subgradient-pd` and refuses it for the
 //! others (an interior-point iterate cut short is not a plan).
 //!
+//! # Data-driven control
+//! The same controller drives the data-driven QP ([`DataDrivenMpc`], the
+//! predictor of [`crate::data_driven`] in place of the model): build it with
+//! [`Controller::data_driven`] (the type is [`DataDrivenController`]). Its
+//! per-step measurement is not a state but the latest measured **output**:
+//! at sample k, `step(y)` takes y = y_{k−1}, the output of the last sample,
+//! i.e. the response to u_{k−1} = u_prev (the input the previous step
+//! returned, or the problem's `u_prev` at k = 0), in the data's own
+//! convention y_j = C x_j + D u_j. The step then
+//!
+//! 1. checks y (length p, finite; otherwise an `Err`, and nothing changes);
+//! 2. appends the completed sample (u_prev, y) to the past window
+//!    (u_p, y_p) of the last L samples, which the controller keeps itself
+//!    (a shift buffer made at construction), dropping the oldest, and
+//!    recomputes the QP vectors in place (the free response
+//!    f = Φ_up u_p + Φ_yp y_p, q, the rate rows of step 0, the output rows);
+//!    the reference windows are set by absolute time exactly as above;
+//! 3. to 5. as above: push q, l, u; warm start from the shifted plan
+//!    ([`DataDrivenMpc::shift`]) and its multipliers (input, rate and output
+//!    rows each shifted a step); solve; the same failure policy and clip.
+//!
+//! The window starts at zeros (a plant at rest at the origin) or is set by
+//! [`Controller::set_past`]: the L samples *before* the pending one, i.e.
+//! u_{k−L−1..k−2}, y_{k−L−1..k−2} for the next step k, whose `step(y_{k−1})`
+//! completes the pending sample with u_prev = u_{k−1}
+//! ([`Controller::set_u_prev`], or the problem's `u_prev`). Handing over
+//! from a log that ends with the complete sample (u_{t−1}, y_{t−1}):
+//! `set_past` with the L samples ending at t−2, `set_u_prev(u_{t−1})`, then
+//! `step(y_{t−1})` returns u_t. For noise-free data of a linear system (see
+//! [`crate::data_driven::mpc`] for the conditions) the inputs equal those of
+//! the model-based controller started at the state x_t the data reached.
+//!
 //! # Allocation
 //! [`Controller::step`] and [`Controller::step_into`] allocate nothing on
 //! the normal path (every buffer is made by the constructor), given a
@@ -69,11 +102,112 @@ use std::time::Instant;
 use nalgebra::DVector;
 use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, SolverError, Status};
 
+use crate::data_driven::{DataDrivenMpc, Predictor};
 use crate::error::MpcError;
 use crate::formulation::{
     check_len, check_vec, shift_blocks, FamilyBounds, Formulation, MpcFormulation, MpcQp,
 };
 use crate::problem::{MpcProblem, SoftWeights};
+
+mod sealed {
+    /// Only this crate's QPs drive a [`super::Controller`].
+    pub trait Sealed {}
+    impl Sealed for crate::formulation::MpcQp {}
+    impl Sealed for crate::data_driven::DataDrivenMpc {}
+}
+
+/// The QP a [`Controller`] drives: built once, then at every sample
+/// updated in place from a measurement, warm-started and re-solved.
+///
+/// Implemented by the model-based formulations ([`MpcQp`]: the measurement
+/// is the state x) and by the data-driven QP ([`DataDrivenMpc`]: the
+/// measurement is the output of the last sample). The controller's step,
+/// failure policy and clip are written once against this trait. Sealed:
+/// the policy relies on the in-place semantics of exactly these QPs.
+pub trait ControlledQp: sealed::Sealed {
+    /// What the QP is: `sparse`, `condensed` or `data-driven`.
+    fn kind(&self) -> &'static str;
+
+    /// The QP with the vectors of the last update.
+    fn current_qp(&self) -> &Qp;
+
+    /// Loads the sample's checked measurement (finite, of the right length)
+    /// and u_prev, the input applied over the last sample, in place.
+    fn load_measurement(&mut self, measurement: &[f64], u_prev: &[f64]) -> Result<(), MpcError>;
+
+    /// Sets the reference window in place: `fill(j, r)` overwrites r_{k+j}.
+    fn load_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError>;
+
+    /// Sets the input-reference window in place: `fill(j, u)` overwrites ū_{k+j}.
+    fn load_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError>;
+
+    /// The solution z moved one step earlier (the warm start and the
+    /// fallback plan), into `out` of the same length; allocation-free.
+    fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError>;
+}
+
+impl ControlledQp for MpcQp {
+    fn kind(&self) -> &'static str {
+        self.formulation().name()
+    }
+    fn current_qp(&self) -> &Qp {
+        self.qp()
+    }
+    fn load_measurement(&mut self, x: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
+        self.update_u_prev(u_prev)?;
+        self.update_x0(x)
+    }
+    fn load_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.set_references_with(fill)
+    }
+    fn load_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.set_u_references_with(fill)
+    }
+    fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.shift(z, out)
+    }
+}
+
+impl ControlledQp for DataDrivenMpc {
+    fn kind(&self) -> &'static str {
+        "data-driven"
+    }
+    fn current_qp(&self) -> &Qp {
+        self.qp()
+    }
+    /// Appends the sample (u_prev, y) to the past window (see
+    /// [`DataDrivenMpc::push_sample`]).
+    fn load_measurement(&mut self, y: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
+        self.push_sample(u_prev, y)
+    }
+    fn load_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.set_references_with(fill)
+    }
+    fn load_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.set_u_references_with(fill)
+    }
+    fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.shift(z, out)
+    }
+}
 
 /// How the controller treats a solve that ran out of its budget, and
 /// whether it warm-starts.
@@ -158,10 +292,16 @@ pub struct StepReport {
 
 /// The receding-horizon controller (see the [module docs](self) for the
 /// step, the failure policy and the allocation guarantee).
-pub struct Controller {
-    qp: MpcQp,
+///
+/// `Controller` (= `Controller<MpcQp>`) drives a model-based formulation and
+/// steps on the measured state; [`DataDrivenController`]
+/// (= `Controller<DataDrivenMpc>`) drives the data-driven QP and steps on
+/// the measured output. Both share the step and the failure policy.
+pub struct Controller<F: ControlledQp = MpcQp> {
+    qp: F,
     solver: Box<dyn QpSolver>,
     options: ControllerOptions,
+    measurement: &'static str,
     n: usize,
     m: usize,
     rl: usize,
@@ -189,11 +329,15 @@ pub struct Controller {
     last_error: Option<SolverError>,
 }
 
-impl std::fmt::Debug for Controller {
+/// The receding-horizon controller on the data-driven QP (see the
+/// [module docs](self#data-driven-control)).
+pub type DataDrivenController = Controller<DataDrivenMpc>;
+
+impl<F: ControlledQp> std::fmt::Debug for Controller<F> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Controller")
             .field("backend", &self.solver.backend())
-            .field("formulation", &self.qp.formulation())
+            .field("formulation", &self.qp.kind())
             .field("options", &self.options)
             .field("k", &self.k)
             .field("u_prev", &self.u_prev)
@@ -202,7 +346,7 @@ impl std::fmt::Debug for Controller {
     }
 }
 
-impl Controller {
+impl Controller<MpcQp> {
     /// Builds the QP of `problem` in `formulation` and sets `backend` up on
     /// it with `settings`; the policy is [`ControllerOptions::for_backend`].
     ///
@@ -251,8 +395,114 @@ impl Controller {
         F: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
     {
         let qp = MpcQp::build(problem, formulation)?;
-        let solver = factory(qp.qp())?;
-        let (nz, nc) = (qp.qp().n(), qp.qp().m());
+        let y_blocks = multiplier_blocks(problem, formulation, qp.qp().m());
+        Self::from_parts(qp, factory, options, problem, "x", problem.n(), y_blocks)
+    }
+
+    /// Number of states n (the length of the measurement).
+    pub fn n_states(&self) -> usize {
+        self.n
+    }
+}
+
+impl Controller<DataDrivenMpc> {
+    /// The data-driven controller: builds [`DataDrivenMpc::new`]`(predictor,
+    /// problem)` and sets `backend` up on it with `settings`; the policy is
+    /// [`ControllerOptions::for_backend`]. The past window starts at zeros
+    /// (see [`Controller::set_past`]).
+    ///
+    /// `problem` supplies the horizon, the weights, the bounds on u, Δu and
+    /// y, u_prev and the reference schedules; its model and x0 are not used.
+    /// Errors: the problem does not fit the predictor (see
+    /// [`DataDrivenMpc::new`]), or the backend cannot be set up.
+    pub fn data_driven(
+        predictor: &Predictor,
+        problem: &MpcProblem,
+        backend: Backend,
+        settings: &CommonSettings,
+    ) -> Result<Self, MpcError> {
+        Self::data_driven_with_options(
+            predictor,
+            problem,
+            backend,
+            settings,
+            ControllerOptions::for_backend(backend),
+        )
+    }
+
+    /// As [`Controller::data_driven`] with an explicit policy.
+    pub fn data_driven_with_options(
+        predictor: &Predictor,
+        problem: &MpcProblem,
+        backend: Backend,
+        settings: &CommonSettings,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError> {
+        Self::data_driven_with_solver(
+            predictor,
+            problem,
+            |qp| backend.setup(qp, settings),
+            options,
+        )
+    }
+
+    /// Builds the data-driven QP and hands it to `factory`, which sets up
+    /// any [`QpSolver`] on it.
+    pub fn data_driven_with_solver<G>(
+        predictor: &Predictor,
+        problem: &MpcProblem,
+        factory: G,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError>
+    where
+        G: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
+    {
+        let qp = DataDrivenMpc::new(predictor, problem)?;
+        let blocks = qp.row_blocks();
+        let p = predictor.p();
+        Self::from_parts(qp, factory, options, problem, "y", p, Some(blocks))
+    }
+
+    /// Sets the past window: u_p = (u_{k−L−1}, …, u_{k−2}) (m·L) and
+    /// y_p = (y_{k−L−1}, …, y_{k−2}) (p·L), oldest first, the L samples before
+    /// the pending one (u_prev, y_{k−1}) that the next `step(y_{k−1})`
+    /// completes (see the [module docs](self#data-driven-control)). Errors
+    /// on a wrong length or a non-finite entry; then nothing changes.
+    pub fn set_past(&mut self, u_p: &[f64], y_p: &[f64]) -> Result<(), MpcError> {
+        let (m, p, l) = (self.m, self.n, self.qp.past());
+        check_vec("u_p", u_p, m * l)?;
+        check_vec("y_p", y_p, p * l)?;
+        self.qp.set_past(u_p, y_p)
+    }
+
+    /// The past window as the QP holds it after the last step or
+    /// [`Controller::set_past`]: (u_p, y_p), oldest first.
+    pub fn past(&self) -> (&[f64], &[f64]) {
+        (self.qp.past_inputs(), self.qp.past_outputs())
+    }
+
+    /// Number of outputs p (the length of the measurement).
+    pub fn n_outputs(&self) -> usize {
+        self.n
+    }
+}
+
+impl<F: ControlledQp> Controller<F> {
+    /// Sets `factory`'s solver up on the QP of `qp` and makes every buffer.
+    fn from_parts<G>(
+        qp: F,
+        factory: G,
+        options: ControllerOptions,
+        problem: &MpcProblem,
+        measurement: &'static str,
+        n: usize,
+        y_blocks: Option<Vec<(usize, usize, usize)>>,
+    ) -> Result<Self, MpcError>
+    where
+        G: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
+    {
+        let solver = factory(qp.current_qp())?;
+        let (nz, nc) = (qp.current_qp().n(), qp.current_qp().m());
         if solver.qp().n() != nz || solver.qp().m() != nc {
             return Err(MpcError::DimensionMismatch {
                 what: "solver QP (variables + constraints)",
@@ -260,21 +510,16 @@ impl Controller {
                 got: solver.qp().n() + solver.qp().m(),
             });
         }
-        let (n, m, rl, horizon) = (
-            problem.n(),
-            problem.m(),
-            problem.reference_len(),
-            problem.horizon,
-        );
+        let (m, rl, horizon) = (problem.m(), problem.reference_len(), problem.horizon);
         let c = &problem.constraints;
         let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
         let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
-        let y_blocks = multiplier_blocks(problem, formulation, nc);
         let u_prev = problem.u_prev.as_slice().to_vec();
         Ok(Self {
             qp,
             solver,
             options,
+            measurement,
             n,
             m,
             rl,
@@ -303,11 +548,15 @@ impl Controller {
         })
     }
 
-    /// One sample: update the QP with the measured state `x`, solve, and
-    /// return the input to apply (length m; see the module docs).
+    /// One sample: update the QP with the measurement `x` (the measured
+    /// state, or for a [`DataDrivenController`] the output y of the last
+    /// sample), solve, and return the input to apply (length m; see the
+    /// module docs).
     ///
-    /// Errors only for a bad `x` (wrong length, a non-finite entry), in
-    /// which case nothing changes; every solver outcome is an `Ok` input.
+    /// Errors only for a bad measurement (wrong length, a non-finite entry;
+    /// for a data-driven controller also an output so large that the QP
+    /// vectors overflow), in which case nothing changes; every solver
+    /// outcome is an `Ok` input.
     pub fn step(&mut self, x: &[f64]) -> Result<&[f64], MpcError> {
         self.run_step(x)?;
         Ok(&self.u_out)
@@ -324,20 +573,19 @@ impl Controller {
 
     fn run_step(&mut self, x: &[f64]) -> Result<StepReport, MpcError> {
         let start = Instant::now();
-        check_vec("x", x, self.n)?;
+        check_vec(self.measurement, x, self.n)?;
         let k = self.k;
         if !self.manual_reference {
             let (list, rl) = (&self.reference, self.rl);
             self.qp
-                .set_references_with(&mut |j, r| held_into(list, k + j, rl, r))?;
+                .load_references_with(&mut |j, r| held_into(list, k + j, rl, r))?;
         }
         if !self.manual_u_reference {
             let (list, m) = (&self.u_reference, self.m);
             self.qp
-                .set_u_references_with(&mut |j, u| held_into(list, k + j, m, u))?;
+                .load_u_references_with(&mut |j, u| held_into(list, k + j, m, u))?;
         }
-        self.qp.update_u_prev(&self.u_prev)?;
-        self.qp.update_x0(x)?;
+        self.qp.load_measurement(x, &self.u_prev)?;
 
         let (status, iterations, solve_time_s, accepted) = match self.push_and_solve() {
             Ok(summary) => {
@@ -409,7 +657,7 @@ impl Controller {
     }
 
     fn push_and_solve(&mut self) -> Result<SolveSummary, SolverError> {
-        let qp = self.qp.qp();
+        let qp = self.qp.current_qp();
         self.solver.update_q(qp.q())?;
         self.solver.update_bounds(qp.l(), qp.u())?;
         if self.options.warm_start
@@ -425,7 +673,7 @@ impl Controller {
 
     /// Shifted plan into `z_ws`, shifted multipliers into `y_ws`.
     fn shift_plan(&mut self) -> Result<(), MpcError> {
-        self.qp.shift(&self.plan, &mut self.z_ws)?;
+        self.qp.shift_solution(&self.plan, &mut self.z_ws)?;
         match &self.y_blocks {
             Some(blocks) => shift_blocks(&self.plan_y, &mut self.y_ws, blocks)?,
             None => self.y_ws.copy_from_slice(&self.plan_y),
@@ -471,7 +719,7 @@ impl Controller {
         check_window("reference window", window, self.rl)?;
         let rl = self.rl;
         self.qp
-            .set_references_with(&mut |j, r| held_into(window, j, rl, r))?;
+            .load_references_with(&mut |j, r| held_into(window, j, rl, r))?;
         self.manual_reference = true;
         Ok(())
     }
@@ -483,7 +731,7 @@ impl Controller {
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.qp.set_references_with(fill)?;
+        self.qp.load_references_with(fill)?;
         self.manual_reference = true;
         Ok(())
     }
@@ -494,7 +742,7 @@ impl Controller {
         check_window("u_reference window", window, self.m)?;
         let m = self.m;
         self.qp
-            .set_u_references_with(&mut |j, u| held_into(window, j, m, u))?;
+            .load_u_references_with(&mut |j, u| held_into(window, j, m, u))?;
         self.manual_u_reference = true;
         Ok(())
     }
@@ -505,7 +753,7 @@ impl Controller {
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.qp.set_u_references_with(fill)?;
+        self.qp.load_u_references_with(fill)?;
         self.manual_u_reference = true;
         Ok(())
     }
@@ -541,7 +789,9 @@ impl Controller {
     }
 
     /// Back to sample 0: the problem's u_prev, no plan, no last step; the
-    /// schedules and the hand-set windows are kept.
+    /// schedules and the hand-set windows are kept, and so is a data-driven
+    /// controller's past window (the plant's history; replace it with
+    /// [`Controller::set_past`]).
     pub fn reset(&mut self) {
         self.u_prev.copy_from_slice(&self.u_prev_initial);
         self.have_plan = false;
@@ -554,7 +804,8 @@ impl Controller {
     }
 
     /// Sets the input taken as applied at the previous sample (for the rate
-    /// bounds and the fallback before any plan exists).
+    /// bounds and the fallback before any plan exists; for a data-driven
+    /// controller also the input the next measured output is paired with).
     pub fn set_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         check_vec("u_prev", u_prev, self.m)?;
         self.u_prev.copy_from_slice(u_prev);
@@ -618,7 +869,7 @@ impl Controller {
     }
 
     /// The formulated QP (with the parameters of the last step).
-    pub fn formulation(&self) -> &MpcQp {
+    pub fn formulation(&self) -> &F {
         &self.qp
     }
 
@@ -632,8 +883,9 @@ impl Controller {
         self.options
     }
 
-    /// Number of states n.
-    pub fn n_states(&self) -> usize {
+    /// Length of the per-step measurement: n states, or p outputs for a
+    /// [`DataDrivenController`].
+    pub fn measurement_len(&self) -> usize {
         self.n
     }
 

@@ -15,7 +15,9 @@ pub mod sparse;
 pub mod stability;
 
 pub use condensed::CondensedQp;
-pub use controller::{Controller, ControllerOptions, StepOutcome, StepReport};
+pub use controller::{
+    ControlledQp, Controller, ControllerOptions, DataDrivenController, StepOutcome, StepReport,
+};
 pub use error::MpcError;
 pub use formulation::{build, Formulation, MpcFormulation, MpcQp};
 pub use model::Model;

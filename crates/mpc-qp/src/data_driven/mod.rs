@@ -56,6 +56,10 @@
 //! u_f = (u_0, …, u_{N−1}) and the future window starting at the current
 //! sample, so `y_f[0]` = y_0 is the current output. See its docs for the exact
 //! alignment with the model-based output-tracking problem.
+//! [`Controller::data_driven`](crate::Controller::data_driven) runs it in
+//! closed loop: it steps on the measured output, keeps the past window
+//! itself and applies the controller's failure policy (see
+//! [`crate::controller`]).
 //!
 //! ```
 //! use mpc_qp::data_driven::{validate, Dataset, FitOptions, Predictor, SimulationOptions};

@@ -97,12 +97,26 @@ pub struct DataDrivenMpc {
     qe: DVector<f64>,
     qv: DVector<f64>,
     rub: DVector<f64>,
+    r_next: DVector<f64>,
+    ubar_next: DVector<f64>,
+    undo: DVector<f64>,
     qp: Qp,
 }
 
 fn bound(v: &Option<DVector<f64>>, len: usize, fill: f64) -> DVector<f64> {
     v.clone()
         .unwrap_or_else(|| DVector::from_element(len, fill))
+}
+
+fn check_len_only(what: &'static str, got: usize, len: usize) -> Result<(), MpcError> {
+    if got != len {
+        return Err(MpcError::DimensionMismatch {
+            what,
+            expected: len,
+            got,
+        });
+    }
+    Ok(())
 }
 
 fn check(what: &'static str, v: &[f64], len: usize) -> Result<(), MpcError> {
@@ -316,6 +330,9 @@ impl DataDrivenMpc {
             qe: DVector::zeros(pk),
             qv: DVector::zeros(mn),
             rub: DVector::zeros(mn),
+            r_next: DVector::zeros(pk),
+            ubar_next: DVector::zeros(mn),
+            undo: DVector::zeros(2 * m + p),
             qp,
         };
         me.refresh()?;
@@ -355,10 +372,18 @@ impl DataDrivenMpc {
 
     /// Appends the sample (u, y) just applied and measured to the past window
     /// (dropping the oldest) and sets u_prev = u; updates in place.
+    ///
+    /// On an error nothing changes (also when the new data make the cost
+    /// overflow: the window is shifted back).
     pub fn push_sample(&mut self, u: &[f64], y: &[f64]) -> Result<(), MpcError> {
         let (m, p, l) = (self.m, self.p, self.past);
         check("u", u, m)?;
         check("y", y, p)?;
+        // Keep the dropped oldest sample and u_prev to undo the push.
+        let undo = self.undo.as_mut_slice();
+        undo[..m].copy_from_slice(&self.u_p.as_slice()[..m]);
+        undo[m..m + p].copy_from_slice(&self.y_p.as_slice()[..p]);
+        undo[m + p..].copy_from_slice(self.u_prev.as_slice());
         let up = self.u_p.as_mut_slice();
         up.copy_within(m.., 0);
         up[m * (l - 1)..].copy_from_slice(u);
@@ -366,7 +391,122 @@ impl DataDrivenMpc {
         yp.copy_within(p.., 0);
         yp[p * (l - 1)..].copy_from_slice(y);
         self.u_prev.as_mut_slice().copy_from_slice(u);
-        self.refresh()
+        let Err(e) = self.refresh() else {
+            return Ok(());
+        };
+        let undo = self.undo.as_slice();
+        let up = self.u_p.as_mut_slice();
+        up.copy_within(..m * (l - 1), m);
+        up[..m].copy_from_slice(&undo[..m]);
+        let yp = self.y_p.as_mut_slice();
+        yp.copy_within(..p * (l - 1), p);
+        yp[..p].copy_from_slice(&undo[m..m + p]);
+        self.u_prev.as_mut_slice().copy_from_slice(&undo[m + p..]);
+        // The restored data refreshed before: this recomputes f and succeeds.
+        let _ = self.refresh();
+        Err(e)
+    }
+
+    /// Sets the output-reference window in place: `fill(k, r_k)` is called
+    /// for k = 0..K−1 with the current r_k, to be overwritten; then q, c and
+    /// the bounds are recomputed once. When an entry comes back non-finite
+    /// nothing changes and an error is returned. Allocation-free.
+    pub fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        let p = self.p;
+        self.r_next.copy_from(&self.r);
+        for (k, rk) in self.r_next.as_mut_slice().chunks_mut(p).enumerate() {
+            fill(k, rk);
+        }
+        check("reference", self.r_next.as_slice(), self.p * self.outputs)?;
+        std::mem::swap(&mut self.r, &mut self.r_next);
+        self.refresh_or_restore(|me| std::mem::swap(&mut me.r, &mut me.r_next))
+    }
+
+    /// Sets the input-reference window in place (k = 0..N−1), like
+    /// [`DataDrivenMpc::set_references_with`].
+    pub fn set_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        let m = self.m;
+        self.ubar_next.copy_from(&self.ubar);
+        for (k, uk) in self.ubar_next.as_mut_slice().chunks_mut(m).enumerate() {
+            fill(k, uk);
+        }
+        check(
+            "u_reference",
+            self.ubar_next.as_slice(),
+            self.m * self.horizon,
+        )?;
+        std::mem::swap(&mut self.ubar, &mut self.ubar_next);
+        self.refresh_or_restore(|me| std::mem::swap(&mut me.ubar, &mut me.ubar_next))
+    }
+
+    /// Refreshes; on an error undoes the change with `restore` and refreshes back.
+    fn refresh_or_restore(&mut self, restore: fn(&mut Self)) -> Result<(), MpcError> {
+        let Err(e) = self.refresh() else {
+            return Ok(());
+        };
+        restore(self);
+        let _ = self.refresh();
+        Err(e)
+    }
+
+    /// A warm start for the next sample: z = (u_0, …, u_{N−1}) moved one
+    /// step earlier, u_{N−1} repeated, into `out` (length m·N); allocation-free.
+    pub fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        check_len_only("z", z.len(), self.m * self.horizon)?;
+        check_len_only("shift output", out.len(), self.m * self.horizon)?;
+        let (m, mn) = (self.m, self.m * self.horizon);
+        out[..mn - m].copy_from_slice(&z[m..]);
+        out[mn - m..].copy_from_slice(&z[mn - m..]);
+        Ok(())
+    }
+
+    /// The constraint-row blocks `(offset, rows per step, N)` that move
+    /// with the time step: input rows, rate rows, output rows (those present).
+    pub(crate) fn row_blocks(&self) -> Vec<(usize, usize, usize)> {
+        let (m, p, nh) = (self.m, self.p, self.horizon);
+        [(self.rows.u, m), (self.rows.du, m), (self.rows.y, p)]
+            .into_iter()
+            .filter_map(|(off, size)| off.map(|o| (o, size, nh)))
+            .collect()
+    }
+
+    /// The past inputs u_p = (u_{−L}, …, u_{−1}) (m·L, oldest first).
+    pub fn past_inputs(&self) -> &[f64] {
+        self.u_p.as_slice()
+    }
+    /// The past outputs y_p = (y_{−L}, …, y_{−1}) (p·L, oldest first).
+    pub fn past_outputs(&self) -> &[f64] {
+        self.y_p.as_slice()
+    }
+    /// The previous input u_{−1} of the rate bounds.
+    pub fn u_prev(&self) -> &[f64] {
+        self.u_prev.as_slice()
+    }
+    /// The output references (r_0, …, r_{K−1}) stacked (p·K).
+    pub fn reference(&self) -> &[f64] {
+        self.r.as_slice()
+    }
+    /// The input references (ū_0, …, ū_{N−1}) stacked (m·N).
+    pub fn u_reference(&self) -> &[f64] {
+        self.ubar.as_slice()
+    }
+    /// Number of inputs m.
+    pub fn n_inputs(&self) -> usize {
+        self.m
+    }
+    /// Number of outputs p.
+    pub fn n_outputs(&self) -> usize {
+        self.p
+    }
+    /// Past window L.
+    pub fn past(&self) -> usize {
+        self.past
     }
 
     /// Sets the output references (r_0, …, r_{K−1}) stacked (p·K); updates in place.

@@ -1,0 +1,168 @@
+//! The data-driven controller's step allocates nothing: a counting global
+//! allocator over a few hundred closed-loop steps (push of the measured
+//! output into the past window, in-place refresh of the QP vectors, a
+//! reference window set in place, warm start, solve, policy) for the native
+//! backends newton-pd and subgradient. Clarabel is measured and reported,
+//! not asserted.
+//!
+//! One `#[test]` only, and the counter is per thread.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use mpc_qp::data_driven::{Dataset, FitOptions, InputSignal, Predictor, SimulationOptions};
+use mpc_qp::{Controller, DataDrivenController, MpcProblem, StepOutcome};
+use qp_backends::{Backend, CommonSettings};
+use serde_json::json;
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    let _ = COUNTING.try_with(|on| {
+        if on.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        }
+    });
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by `f` on this thread.
+fn count_allocations(f: impl FnOnce()) -> u64 {
+    COUNT.with(|c| c.set(0));
+    COUNTING.with(|on| on.set(true));
+    f();
+    COUNTING.with(|on| on.set(false));
+    COUNT.with(|c| c.get())
+}
+
+/// A stable second-order system with input, rate and output bounds (the
+/// output bound is active on the upper level of the square wave).
+fn problem() -> MpcProblem {
+    let doc = json!({
+        "format": "mpc-problem/1",
+        "name": "alloc-data-driven",
+        "model": { "A": [[0.9, 0.2], [-0.1, 0.7]], "B": [[0.0], [1.0]], "C": [[1.0, 0.0]] },
+        "horizon": 10,
+        "cost": { "track": "output", "Q": [[10]], "R": [[0.1]], "P": [[10]] },
+        "constraints": { "u_min": [-1.0], "u_max": [1.0], "du_min": [-0.3], "du_max": [0.3], "y_max": [0.9] },
+        "x0": [0, 0],
+        "reference": [[1.0]]
+    });
+    MpcProblem::from_json(&doc).expect("valid problem")
+}
+
+/// `steps` closed-loop steps on the nominal plant, the output reference a
+/// square wave set in place every 40 steps; returns allocations and fallbacks.
+fn closed_loop(
+    ctrl: &mut DataDrivenController,
+    pb: &MpcProblem,
+    x: &mut [f64; 2],
+    y: &mut [f64; 1],
+    steps: usize,
+) -> (u64, usize) {
+    let (a, b) = (&pb.model.a, &pb.model.b);
+    let c = pb.model.c.as_ref().expect("the problem has C");
+    let mut u = [0.0; 1];
+    let mut fallbacks = 0;
+    let count = count_allocations(|| {
+        for k in 0..steps {
+            let level = if (k / 40) % 2 == 0 { 1.0 } else { -0.5 };
+            ctrl.set_references_with(&mut |_, r| r[0] = level)
+                .expect("window");
+            let report = ctrl.step_into(&y[..], &mut u).expect("step");
+            if report.outcome == StepOutcome::Fallback {
+                fallbacks += 1;
+            }
+            // y_k = C x_k (D = 0), then x_{k+1} = A x_k + B u_k.
+            y[0] = c[(0, 0)] * x[0] + c[(0, 1)] * x[1];
+            let next = [
+                a[(0, 0)] * x[0] + a[(0, 1)] * x[1] + b[(0, 0)] * u[0],
+                a[(1, 0)] * x[0] + a[(1, 1)] * x[1] + b[(1, 0)] * u[0],
+            ];
+            *x = next;
+        }
+    });
+    (count, fallbacks)
+}
+
+#[test]
+fn data_driven_step_allocates_nothing_for_the_native_backends() {
+    let pb = problem();
+    let sim = SimulationOptions {
+        samples: 300,
+        input: InputSignal::Prbs {
+            amplitude: 1.0,
+            hold: 1,
+        },
+        seed: 7,
+        ..SimulationOptions::default()
+    };
+    let data = Dataset::simulate(&pb.model, &sim).unwrap();
+    let opts = FitOptions {
+        past: 4,
+        future: pb.horizon + 1,
+        lambda: 0.0,
+    };
+    let pred = Predictor::fit(&data, &opts).unwrap();
+    const STEPS: usize = 400;
+    let mut failures = Vec::new();
+    for backend in [Backend::NewtonPd, Backend::Subgradient, Backend::Clarabel] {
+        if !backend.is_built() {
+            eprintln!("{backend}: not built, skipped");
+            continue;
+        }
+        let settings = CommonSettings {
+            max_iter: matches!(backend, Backend::Subgradient).then_some(50),
+            ..CommonSettings::default()
+        };
+        let mut ctrl = Controller::data_driven(&pred, &pb, backend, &settings).expect("controller");
+        // The plant starts at rest at the origin, as the zero past window says.
+        let (mut x, mut y) = ([0.0; 2], [0.0; 1]);
+        // Warm-up outside the count.
+        closed_loop(&mut ctrl, &pb, &mut x, &mut y, 5);
+        let start = std::time::Instant::now();
+        let (count, fallbacks) = closed_loop(&mut ctrl, &pb, &mut x, &mut y, STEPS);
+        eprintln!(
+            "{backend}: {count} allocations over {STEPS} steps ({fallbacks} fallbacks, {:.2} s), final y {:.4}",
+            start.elapsed().as_secs_f64(),
+            y[0]
+        );
+        assert!(y[0].is_finite() && ctrl.u_prev()[0].abs() <= 1.0);
+        if backend != Backend::Clarabel {
+            assert_eq!(
+                ctrl.solver().capabilities().warm_start,
+                backend == Backend::Subgradient,
+                "{backend}: the warm start path is exercised where it exists"
+            );
+            if count != 0 {
+                failures.push(format!("{backend}: {count} allocations over {STEPS} steps"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
