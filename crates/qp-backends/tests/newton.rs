@@ -90,14 +90,11 @@ fn newton_pd_reaches_every_maros_meszaros_optimum_with_n_plus_m_up_to_2000() {
 }
 
 /// Problems of the small subset (n + m ≤ 300) the classical barrier method
-/// misses at 1e-5, with the reason; each is asserted to still fail.
-const BARRIER_KNOWN_FAILURES: &[(&str, &str)] = &[
-    (
-        "QADLITTL",
-        "degenerate LP-like QP with loose bounds: from the far start the slack boundary blocks the \
-         infeasible-start Newton steps of the first centering problem (α ≈ 0.01–0.1), 500 steps run out",
-    ),
-];
+/// misses at 1e-5, with the reason; each is asserted to still fail. Empty:
+/// since the barrier-merit line search and the decrement-based centering it
+/// reaches every one (QADLITTL included, which the residual-norm line search
+/// stalled on).
+const BARRIER_KNOWN_FAILURES: &[(&str, &str)] = &[];
 
 #[test]
 fn newton_reaches_the_small_maros_meszaros_optima() {

@@ -7,27 +7,64 @@
 //! centering problem is
 //!
 //! ```text
-//! minimize ½zᵀPz + qᵀz − μ Σ_k log s_k   s.t.  Gz + s = h,  A_eq z = b
+//! minimize ψ_μ(z, s) = ½zᵀPz + qᵀz − μ Σ_k log s_k   s.t.  Gz + s = h,  A_eq z = b
 //! ```
 //!
 //! — a smooth problem with linear equality constraints only, which the
 //! slacks make trivially satisfiable by an interior point. It is solved by
-//! the **infeasible-start Newton method** (Boyd & Vandenberghe, §10.3): no
-//! phase I and no strictly feasible start are needed. With multipliers ν of
-//! `Gz + s = h` and y of the equality rows, the residual is
+//! the **infeasible-start Newton method** (Boyd & Vandenberghe, §10.3 and
+//! §11.3): no phase I and no strictly feasible start are needed. With
+//! multipliers ν of `Gz + s = h` and y of the equality rows, the residual is
 //! `r = (Pz + q + Gᵀν + A_eqᵀy, ν − μ/s, Gz + s − h, A_eq z − b)`; the Newton
-//! step solves its linearization (the barrier Hessian `μ/s²` is the only
-//! iterate-dependent term, so the reduced KKT matrix has weights
-//! `w = μ/s²`), and a backtracking line search starts from the largest step
-//! `≤ 1` that keeps `s` strictly positive (0.99 of the way to the boundary)
-//! and halves it until `‖r‖₂` decreases by the factor `1 − 0.01α`. Once a
-//! full step is taken the linear constraints hold exactly.
+//! step solves its linearization. The barrier Hessian `μ/s²` is the only
+//! iterate-dependent term (the reduced KKT matrix has weights `w = μ/s²`),
+//! and the primal step `(Δz, Δs)` does not depend on ν: ν is only the
+//! multiplier estimate `ν + Δν` of the Newton system. This is what keeps the
+//! method classical: the weights come from the primal barrier alone, never
+//! from the multipliers (`newton-pd` uses `λ/s` and a predictor–corrector).
 //!
-//! A centering problem is solved when the point is feasible to `tol` and
-//! every side has `|s_k ν_k/μ − 1| ≤ centering_tol`; then μ shrinks
-//! geometrically by `mu_factor` (default 0.1). The starting point and the
-//! first μ (its mean complementarity `sᵀν/n_s`) are those of the
-//! primal–dual method, so the two methods are compared from one start.
+//! # Line search
+//! The step starts from the largest `α ≤ 1` that keeps `s` strictly
+//! positive, `step_fraction` (0.9) of the way to the boundary, and
+//! backtracks by `backtrack` (0.5) until the Armijo condition
+//! `φ(α) ≤ φ(0) + 0.01 α φ'(0)` holds for the merit
+//! `φ = ψ_μ + ρ‖r_p‖₁` (an exact ℓ₁ penalty on the linear residuals,
+//! `ρ ≥ 2 max|ν + Δν|`, never decreasing, so that the Newton step is a
+//! descent direction). Once the point is primal feasible to `tol` the merit
+//! is the barrier objective ψ_μ alone, as in the feasible barrier method.
+//! Should the direction not be a descent direction of φ (an inaccurate KKT
+//! solve), or φ fail to decrease, the search falls back on the residual
+//! norm `‖r‖₂` of the infeasible-start method (sufficient decrease
+//! `1 − 0.01α`). A full step makes the linear constraints hold exactly (up to
+//! round-off) and they stay so.
+//!
+//! Why these choices: backtracking on `‖r‖₂` alone stalls on the hyperbolic
+//! term `ν − μ/s` when slacks approach the boundary (hundreds of steps of
+//! `α ≈ 0.01` on the condensed oscillating masses); the barrier merit does
+//! not. Going 0.99 of the way to the boundary right after a μ reduction
+//! leaves the active slacks at 1% of their value, far inside the wrong side
+//! of the new centre `s ≈ μ/ν` (10% for `mu_factor = 0.1`), and costs
+//! several recentering steps; 0.9 (at most down to the next centre) saves
+//! about a third of the steps on the MPC samples.
+//!
+//! # Centering and μ
+//! The Newton decrement `λ² = Δxᵀ∇²ψ_μΔx / μ = (ΔzᵀPΔz + μ Σ (Δs/s)²) / μ`
+//! (the decrement of `ψ_μ/μ`, dimensionless) measures centrality. A centering
+//! problem is solved when `λ²/2 ≤ centering_tol` (0.25) and the point is
+//! feasible to `tol` or the step just taken was a full one; that step is
+//! still taken and μ is then multiplied by `mu_factor` (0.1, i.e. Boyd &
+//! Vandenberghe's t-multiplier 10). Requiring feasibility only up to a full
+//! step (not to `tol`) matters on LP-like problems, where the KKT solve
+//! cannot reduce the linear residuals below ~1e-6 at a large μ.
+//!
+//! # Start
+//! z₀ and the equality multipliers are the regularized least-squares point
+//! shared with `newton-pd` (see `ipm.rs`). The slacks are the residuals of
+//! the bounds at z₀ where they are at least 1 (scaled units) and 1
+//! elsewhere, so the rows z₀ satisfies start feasible. μ₀ is the value that
+//! best centres this point (B&V §11.3.1): `argmin_μ ‖Pz₀ + q + A_eqᵀy₀ +
+//! μGᵀ(1/s₀)‖₂`, at least 1e-2 (1 if that fit is not positive), and
+//! `ν₀ = μ₀/s₀` so that the centering residual `ν − μ/s` starts at zero.
 //!
 //! # Stopping test
 //! The same as `newton-pd` (see [`super::pdip`]), with ν in the role of λ:
@@ -58,11 +95,35 @@ use super::settings::NewtonSettings;
 
 const NAME: &str = "newton";
 
+/// Armijo constant of the line search.
+const ARMIJO: f64 = 0.01;
+/// The penalty weight ρ is at least this multiple of the largest multiplier.
+const RHO_MARGIN: f64 = 2.0;
+/// Smallest step the line search tries.
+const ALPHA_MIN: f64 = 1e-12;
+/// Floor of the starting slacks (scaled units).
+const SLACK_FLOOR: f64 = 1.0;
+/// Floor of μ₀, and μ₀ when the centering fit is not positive.
+const MU0_MIN: f64 = 1e-2;
+const MU0_FALLBACK: f64 = 1.0;
+
+/// `a < b`, false when either is NaN.
+fn below(a: f64, b: f64) -> bool {
+    a.partial_cmp(&b) == Some(std::cmp::Ordering::Less)
+}
+
+/// `a ≤ b`, false when either is NaN.
+fn at_most(a: f64, b: f64) -> bool {
+    matches!(
+        a.partial_cmp(&b),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    )
+}
+
 /// The log-barrier backend set up on one QP.
 pub struct NewtonBackend {
     core: Core,
     settings: NewtonSettings,
-    x: Exp,
     setup_time_s: f64,
 }
 
@@ -76,7 +137,6 @@ impl NewtonBackend {
         Ok(Self {
             core,
             settings,
-            x: Exp::read(),
             setup_time_s: start.elapsed().as_secs_f64(),
         })
     }
@@ -117,19 +177,113 @@ impl NewtonBackend {
         acc
     }
 
+    /// `φ(α) − φ(0)` for `φ = ½zᵀPz + qᵀz − μ Σ log s + ρ‖r_p‖₁` along the
+    /// direction, evaluated as differences (no cancellation of large terms).
+    fn merit_barrier(c: &Core, mu: f64, rho: f64, alpha: f64) -> f64 {
+        let (mut dpd, mut gz) = (0.0, 0.0);
+        for j in 0..c.n {
+            dpd += c.dz[j] * c.pdz[j];
+            gz += (c.pz[j] + c.q[j]) * c.dz[j];
+        }
+        let mut acc = alpha * gz + 0.5 * alpha * alpha * dpd;
+        let mut pen = 0.0;
+        for i in 0..c.m {
+            match c.kind[i] {
+                RowKind::Free => {}
+                RowKind::Equality => {
+                    pen += (c.rpu[i] + alpha * c.adz[i]).abs() - c.rpu[i].abs();
+                }
+                RowKind::Inequality => {
+                    if c.has_u[i] {
+                        acc -= mu * (alpha * c.dsu[i] / c.su[i]).ln_1p();
+                        pen += (c.rpu[i] + alpha * (c.adz[i] + c.dsu[i])).abs() - c.rpu[i].abs();
+                    }
+                    if c.has_l[i] {
+                        acc -= mu * (alpha * c.dsl[i] / c.sl[i]).ln_1p();
+                        pen += (c.rpl[i] + alpha * (-c.adz[i] + c.dsl[i])).abs() - c.rpl[i].abs();
+                    }
+                }
+            }
+        }
+        if rho > 0.0 {
+            acc += rho * pen;
+        }
+        acc
+    }
+
+    /// The starting slacks and multipliers at the least-squares point z₀
+    /// (already in `c.z`, `c.az`) and μ₀; see the module docs.
+    fn start(c: &mut Core) -> f64 {
+        if c.ns == 0 {
+            return 0.0;
+        }
+        for i in 0..c.m {
+            if c.has_u[i] {
+                c.su[i] = (c.u[i] - c.az[i]).max(SLACK_FLOOR);
+            }
+            if c.has_l[i] {
+                c.sl[i] = (c.az[i] - c.l[i]).max(SLACK_FLOOR);
+            }
+            if c.kind[i] == RowKind::Inequality {
+                c.y[i] = 0.0;
+            }
+        }
+        // μ₀ = argmin ‖g₀ + μ d‖₂ with g₀ = Pz₀ + q + A_eqᵀy₀ (r_d with the
+        // inequality multipliers at zero) and d = Gᵀ(1/s₀).
+        c.residuals();
+        for i in 0..c.m {
+            let mut v = 0.0;
+            if c.has_u[i] {
+                v += 1.0 / c.su[i];
+            }
+            if c.has_l[i] {
+                v -= 1.0 / c.sl[i];
+            }
+            c.work_m[i] = v;
+        }
+        c.work_n.iter_mut().for_each(|v| *v = 0.0);
+        c.a.tr_mul_add(&c.work_m, &mut c.work_n);
+        let (mut num, mut den) = (0.0, 0.0);
+        for j in 0..c.n {
+            num -= c.rd[j] * c.work_n[j];
+            den += c.work_n[j] * c.work_n[j];
+        }
+        let fit = if den > 0.0 { num / den } else { 0.0 };
+        let mu0 = if fit.is_finite() && fit > 0.0 {
+            fit.max(MU0_MIN)
+        } else {
+            MU0_FALLBACK
+        };
+        for i in 0..c.m {
+            if c.has_u[i] {
+                c.lu[i] = mu0 / c.su[i];
+            }
+            if c.has_l[i] {
+                c.ll[i] = mu0 / c.sl[i];
+            }
+        }
+        c.sync_y();
+        mu0
+    }
+
     fn run(&mut self, start: &Instant) -> Result<(Status, usize), SolverError> {
         let tol = self.settings.common.tol;
         let inacc_tol = tol.sqrt().max(tol);
-        let max_iter = self.settings.common.max_iter_or(1000);
+        let max_iter = self.settings.common.max_iter_or(500);
         let time_limit = self.settings.common.time_limit;
-        let (mu_factor, beta) = (self.settings.mu_factor, self.settings.backtrack);
-        let x = self.x;
-        let mu_factor = if x.muf > 0.0 { x.muf } else { mu_factor };
-        let trace = self.settings.common.verbose || x.trace;
+        let verbose = self.settings.common.verbose;
+        let (mu_factor, cent_tol, beta, tau) = (
+            self.settings.mu_factor,
+            self.settings.centering_tol,
+            self.settings.backtrack,
+            self.settings.step_fraction,
+        );
         let c = &mut self.core;
         c.initial_point()?;
-        let mut mu = Self::start(c, &x);
+        let mut mu = Self::start(c);
         let mut rho: f64 = 0.0;
+        // Whether a full step (or primal feasibility to tol) has been reached.
+        let mut reached = false;
         let mut steps = 0;
         let mut idle = 0;
         loop {
@@ -157,8 +311,10 @@ impl NewtonBackend {
                 };
                 return Ok((status, steps));
             }
-            let feasible = meas.pres <= tol * meas.pnorm && meas.dres <= tol * meas.dnorm;
-            // One damped Newton step on the centering problem for μ.
+            let primal_feasible = meas.pres <= tol * meas.pnorm;
+            let feasible = primal_feasible && meas.dres <= tol * meas.dnorm;
+            // One damped Newton step on the centering problem for μ:
+            // Δν = −(ν − μ/s) − w Δs with w = μ/s², Δs = −r_p − gΔz.
             for i in 0..c.m {
                 if c.has_u[i] {
                     let w = mu / (c.su[i] * c.su[i]);
@@ -184,17 +340,15 @@ impl NewtonBackend {
                 }
                 return Err(e);
             }
-            // Newton decrement λ² = Δxᵀ∇²ψΔx / μ, slope of the merit, and
-            // the penalty weight.
-            let mut dpd = 0.0;
-            let mut gz = 0.0;
+            // Newton decrement, slope of the merit and penalty weight.
+            let (mut dpd, mut gz) = (0.0, 0.0);
             for j in 0..c.n {
                 dpd += c.dz[j] * c.pdz[j];
                 gz += (c.pz[j] + c.q[j]) * c.dz[j];
             }
-            // hs = Σ (Δs/s)², gs = Σ Δs/s, dpen = d/dα ‖r_p(α)‖₁ at 0⁺
-            // along the computed direction.
-            let (mut hs, mut gs, mut dpen, mut mult): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+            // hs = Σ (Δs/s)², gs = Σ Δs/s, dpen = d/dα ‖r_p(α)‖₁ at 0⁺ along
+            // the computed direction, mult = largest |multiplier + step|.
+            let (mut hs, mut gs, mut dpen, mut mult) = (0.0, 0.0, 0.0, 0.0f64);
             let dabs = |r: f64, d: f64| if r == 0.0 { d.abs() } else { d * r.signum() };
             for i in 0..c.m {
                 match c.kind[i] {
@@ -221,184 +375,80 @@ impl NewtonBackend {
                     }
                 }
             }
-            let dec = (dpd + mu * hs) / mu.max(f64::MIN_POSITIVE);
-            rho = rho.max(x.rho_margin * mult + 1e-12);
-            // Once feasible, the linear constraints hold up to round-off and
-            // the merit is the barrier objective alone.
-            let pen = if meas.pres <= tol * meas.pnorm { 0.0 } else { rho };
-            let slope = gz - mu * gs + pen * dpen;
-            let amax = c.max_step_primal(f64::INFINITY);
-            let mut alpha = (x.frac * amax).min(1.0);
-            let mut used_r = false;
-            let a0 = alpha;
-            if x.ls == 1 && slope < 0.0 {
-                while alpha > 1e-12 && Self::merit_psi(c, mu, pen, alpha) > x.armijo * alpha * slope {
+            let dec = if c.ns > 0 && mu > 0.0 {
+                (dpd + mu * hs) / mu
+            } else {
+                0.0
+            };
+            if mult.is_finite() {
+                rho = rho.max(RHO_MARGIN * mult);
+            }
+            // After the first full step (or once primal feasible) the linear
+            // constraints hold up to round-off and the error of the KKT
+            // solve, which every later step corrects: the merit is the
+            // barrier objective alone, as in the feasible method.
+            reached |= primal_feasible;
+            // Armijo on φ with the penalty weight `pen`; None when the
+            // direction is not a descent direction of φ or φ does not decrease.
+            let a0 = (tau * c.max_step_primal(f64::INFINITY)).min(1.0);
+            let search = |c: &Core, pen: f64| -> Option<f64> {
+                let slope = gz - mu * gs + pen * dpen;
+                if !below(slope, 0.0) {
+                    return None;
+                }
+                let mut alpha = a0;
+                while alpha > ALPHA_MIN
+                    && !at_most(
+                        Self::merit_barrier(c, mu, pen, alpha),
+                        ARMIJO * alpha * slope,
+                    )
+                {
                     alpha *= beta;
                 }
+                (alpha > ALPHA_MIN).then_some(alpha)
+            };
+            // The barrier objective alone once feasible; the penalty merit
+            // when that fails (the residual of an inaccurate KKT solve).
+            let mut found = if reached { search(c, 0.0) } else { None };
+            if found.is_none() && rho > 0.0 {
+                found = search(c, rho);
             }
-            if x.ls != 1 || slope >= 0.0 || alpha <= 1e-12 {
+            let fallback = found.is_none();
+            let mut alpha = found.unwrap_or(a0);
+            if fallback {
+                // The infeasible-start residual-norm search.
                 alpha = a0;
-                used_r = true;
                 let phi0 = Self::merit(c, mu, 0.0);
-                while alpha > 1e-12 && Self::merit(c, mu, alpha) > (1.0 - 0.01 * alpha).powi(2) * phi0 {
+                while alpha > ALPHA_MIN
+                    && !at_most(
+                        Self::merit(c, mu, alpha),
+                        (1.0 - ARMIJO * alpha).powi(2) * phi0,
+                    )
+                {
                     alpha *= beta;
                 }
             }
             // Centred: small decrement, and the point is feasible or this
-            // (full) step makes it so up to round-off.
-            let centered = 0.5 * dec <= x.eps_inner && (feasible || alpha == 1.0);
-            if trace {
+            // full step makes it so (up to round-off).
+            let centered = c.ns > 0 && 0.5 * dec <= cent_tol && (feasible || alpha == 1.0);
+            if verbose {
                 eprintln!(
-                    "{NAME} {steps:4} mu {mu:9.2e} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} fp {:14.7e} dec {dec:9.2e} amax {amax:9.2e} alpha {alpha:9.2e} rho {rho:9.2e} slope {slope:9.2e} kkt {:8.1e} {}{}",
+                    "{NAME} {steps:4} mu {mu:9.2e} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} fp {:14.7e} dec {dec:9.2e} alpha {alpha:9.2e} kkt {:8.1e}{}{}",
                     meas.pres, meas.pnorm, meas.dres, meas.dnorm, meas.comp, meas.fp, c.last_kkt_residual,
-                    if centered { "C" } else { "" }, if used_r { "R" } else { "" }
+                    if fallback { " r" } else { "" },
+                    if centered { " centred" } else { "" }
                 );
             }
-            if alpha > 1e-12 {
+            reached |= alpha == 1.0;
+            if alpha > ALPHA_MIN {
                 c.take_step(alpha);
                 idle = 0;
             } else {
                 idle += 20;
             }
-            if centered && c.ns > 0 {
+            if centered {
                 mu *= mu_factor;
             }
-        }
-    }
-
-    /// φ(α) − φ(0) for φ = ½zᵀPz + qᵀz − μ Σ log s + ρ‖r_p‖₁ along the direction.
-    fn merit_psi(c: &Core, mu: f64, rho: f64, alpha: f64) -> f64 {
-        let mut dpd = 0.0;
-        let mut gz = 0.0;
-        for j in 0..c.n {
-            dpd += c.dz[j] * c.pdz[j];
-            gz += (c.pz[j] + c.q[j]) * c.dz[j];
-        }
-        let mut acc = alpha * gz + 0.5 * alpha * alpha * dpd;
-        let mut pen = 0.0;
-        for i in 0..c.m {
-            match c.kind[i] {
-                RowKind::Free => {}
-                RowKind::Equality => {
-                    pen += (c.rpu[i] + alpha * c.adz[i]).abs() - c.rpu[i].abs();
-                }
-                RowKind::Inequality => {
-                    if c.has_u[i] {
-                        acc -= mu * (alpha * c.dsu[i] / c.su[i]).ln_1p();
-                        pen += (c.rpu[i] + alpha * (c.adz[i] + c.dsu[i])).abs() - c.rpu[i].abs();
-                    }
-                    if c.has_l[i] {
-                        acc -= mu * (alpha * c.dsl[i] / c.sl[i]).ln_1p();
-                        pen += (c.rpl[i] + alpha * (-c.adz[i] + c.dsl[i])).abs() - c.rpl[i].abs();
-                    }
-                }
-            }
-        }
-        acc + rho * pen
-    }
-
-    /// The starting slacks, multipliers and barrier parameter.
-    fn start(c: &mut Core, x: &Exp) -> f64 {
-        if c.ns == 0 {
-            return 0.0;
-        }
-        if x.start == 1 {
-            for i in 0..c.m {
-                if c.has_u[i] {
-                    c.su[i] = (c.u[i] - c.az[i]).max(x.delta);
-                }
-                if c.has_l[i] {
-                    c.sl[i] = (c.az[i] - c.l[i]).max(x.delta);
-                }
-            }
-        }
-        let mu0 = match x.mu0 {
-            0 => c.mu(),
-            1 => {
-                // B&V §11.3.1: the μ that best centres z₀, min ‖Pz+q+A_eqᵀy + μGᵀ(1/s)‖.
-                for i in 0..c.m {
-                    if c.kind[i] == RowKind::Inequality {
-                        c.y[i] = 0.0;
-                    }
-                }
-                c.residuals();
-                for i in 0..c.m {
-                    let mut v = 0.0;
-                    if c.has_u[i] {
-                        v += 1.0 / c.su[i];
-                    }
-                    if c.has_l[i] {
-                        v -= 1.0 / c.sl[i];
-                    }
-                    c.work_m[i] = v;
-                }
-                c.work_n.iter_mut().for_each(|v| *v = 0.0);
-                c.a.tr_mul_add(&c.work_m, &mut c.work_n);
-                let (mut num, mut den) = (0.0, 0.0);
-                for j in 0..c.n {
-                    num -= c.rd[j] * c.work_n[j];
-                    den += c.work_n[j] * c.work_n[j];
-                }
-                let m = if den > 0.0 { num / den } else { 0.0 };
-                if x.trace {
-                    eprintln!("mu fit {m:e} dm {:e}", c.mu());
-                }
-                if m.is_finite() && m > 0.0 { m.max(x.mu_min) } else { x.mu_min.max(1.0) }
-            }
-            _ => x.mu_fixed,
-        };
-        if x.nu0 == 1 {
-            for i in 0..c.m {
-                if c.has_u[i] {
-                    c.lu[i] = mu0 / c.su[i];
-                }
-                if c.has_l[i] {
-                    c.ll[i] = mu0 / c.sl[i];
-                }
-            }
-        }
-        c.sync_y();
-        mu0
-    }
-}
-
-#[derive(Clone, Copy)]
-struct Exp {
-    trace: bool,
-    start: u32,
-    delta: f64,
-    mu0: u32,
-    mu_min: f64,
-    mu_fixed: f64,
-    nu0: u32,
-    ls: u32,
-    frac: f64,
-    armijo: f64,
-    eps_inner: f64,
-    rho_margin: f64,
-    muf: f64,
-}
-
-fn envf(k: &str, d: f64) -> f64 {
-    std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d)
-}
-
-impl Exp {
-    fn read() -> Self {
-        Self {
-            trace: std::env::var_os("NEWTON_TRACE").is_some(),
-            start: envf("NB_START", 1.0) as u32,
-            delta: envf("NB_DELTA", 1.0),
-            mu0: envf("NB_MU0", 1.0) as u32,
-            mu_min: envf("NB_MUMIN", 1e-2),
-            mu_fixed: envf("NB_MUFIX", 1.0),
-            nu0: envf("NB_NU0", 1.0) as u32,
-            ls: envf("NB_LS", 1.0) as u32,
-            frac: envf("NB_FRAC", 0.99),
-            armijo: envf("NB_ARMIJO", 0.01),
-            eps_inner: envf("NB_EPS", 0.25),
-            rho_margin: envf("NB_RHO", 2.0),
-            muf: envf("NB_MUF", 0.0),
         }
     }
 }

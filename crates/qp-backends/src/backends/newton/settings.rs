@@ -5,24 +5,33 @@ use crate::settings::CommonSettings;
 
 use super::kkt::KktMethod;
 
-/// Settings of the classical Newton (log-barrier) backend.
+/// Settings of the classical Newton (log-barrier) backend (see
+/// [`super::barrier`] for the method and the reasons behind the defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonSettings {
     /// The shared block: `tol` is the relative tolerance of the primal and
     /// dual residuals, of the complementarity `sᵀν` and of the primal–dual
-    /// objective gap; `max_iter` counts Newton steps (default 1000: the barrier method takes several hundred on ill-conditioned condensed MPC QPs, e.g. 627 on the oscillating masses).
+    /// objective gap; `max_iter` counts Newton steps (default 500; the MPC
+    /// samples take 20–65 at `tol = 1e-9`, the small Maros–Meszaros problems
+    /// up to ~150).
     pub common: CommonSettings,
     /// Ruiz equilibration of the data (default on).
     pub equilibrate: bool,
     /// Factor by which the barrier parameter μ shrinks after each centering,
-    /// in (0, 1) (default 0.1).
+    /// in (0, 1) (default 0.1: Boyd & Vandenberghe's t-multiplier 10; smaller
+    /// factors take fewer centerings but more Newton steps each).
     pub mu_factor: f64,
-    /// A centering problem is solved when every side has
-    /// `|s_k ν_k / μ − 1| ≤ centering_tol` and the point is feasible to
-    /// `tol`, in (0, 1) (default 0.05).
+    /// A centering problem is solved when the Newton decrement of `ψ_μ/μ`
+    /// has `λ²/2 ≤ centering_tol` and the point is feasible (to `tol`, or by
+    /// the full step just taken); positive (default 0.25, i.e. λ ≤ 1/√2).
     pub centering_tol: f64,
     /// Backtracking factor of the line search, in (0, 1) (default 0.5).
     pub backtrack: f64,
+    /// Fraction-to-boundary factor: a step goes at most this fraction of the
+    /// way to the boundary of `s ≥ 0`, in (0, 1) (default 0.9, so an active
+    /// slack shrinks at most to the next centre; 0.99 leaves the active
+    /// slacks far below it and costs ~50% more steps).
+    pub step_fraction: f64,
     /// Force the dense or sparse KKT factorization (`None`: automatic).
     pub kkt: Option<KktMethod>,
 }
@@ -33,8 +42,9 @@ impl Default for NewtonSettings {
             common: CommonSettings::default(),
             equilibrate: true,
             mu_factor: 0.1,
-            centering_tol: 0.05,
+            centering_tol: 0.25,
             backtrack: 0.5,
+            step_fraction: 0.9,
             kkt: None,
         }
     }
@@ -56,8 +66,17 @@ impl NewtonSettings {
     pub fn validate(&self) -> Result<(), SolverError> {
         self.common.validate()?;
         open_unit("mu_factor", self.mu_factor)?;
-        open_unit("centering_tol", self.centering_tol)?;
-        open_unit("backtrack", self.backtrack)
+        if !(self.centering_tol > 0.0 && self.centering_tol.is_finite()) {
+            return Err(SolverError::InvalidSettings {
+                what: "centering_tol",
+                reason: format!(
+                    "must be a positive finite number, got {}",
+                    self.centering_tol
+                ),
+            });
+        }
+        open_unit("backtrack", self.backtrack)?;
+        open_unit("step_fraction", self.step_fraction)
     }
 }
 
