@@ -19,6 +19,17 @@
 //!   `(z, y)`, never copied from a solver, so backends are compared on one
 //!   measure.
 //!
+//! The backends ([`backends`], one module each):
+//!
+//! | backend | method | warm start | certifies infeasibility |
+//! | --- | --- | --- | --- |
+//! | `clarabel` | interior point on the zero and nonnegative cones | no | yes |
+//! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes |
+//! | `newton` | classical log-barrier Newton, infeasible start | no | no |
+//! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes |
+//! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no |
+//! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no |
+//!
 //! This crate knows nothing about MPC.
 //!
 //! ```

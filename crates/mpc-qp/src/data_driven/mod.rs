@@ -50,6 +50,19 @@
 //! 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) and the NRMSE, over all windows and all N
 //! steps of each window (see [`Validation`]).
 //!
+//! ## Fit against output noise (the §6.1 aircraft, 4 outputs)
+//! Computed by `fit_degrades_gracefully_with_noise` in `crates/mpc-qp/tests/data_driven.rs`
+//! (it writes `target/data_driven_noise_table.md`):
+//!
+//! | σ (relative to each output's std) | fit % vs measured y0 / y1 / y2 / y3 | mean | fit % vs noise-free y (mean) |
+//! | --- | --- | --- | --- |
+//! | 0 | 100.00 / 100.00 / 100.00 / 100.00 | 100.00 | 100.00 |
+//! | 0.01 | 98.61 / 98.92 / 98.77 / 98.86 | 98.79 | 99.36 |
+//! | 0.1 | 86.35 / 89.21 / 87.77 / 88.72 | 88.01 | 93.74 |
+//! | 1 | 18.34 / 23.55 / 19.68 / 24.54 | 21.53 | 54.41 |
+//!
+//! 1000 identification samples (PRBS ±0.1, seed 1), validation on 1000 fresh samples (seed 2) with the same noise level; L = 10, N = 20, λ = 0; fit vs measured y: aggregated over all 971 overlapping windows and all N steps of each (as `validate`); fit vs noise-free y: the same predictor and noisy validation data, scored on 49 consecutive non-overlapping windows against the noise-free outputs.
+//!
 //! # Data-driven MPC
 //! [`DataDrivenMpc`] replaces the model by the predictor:
 //! y_f = Φ_up u_p + Φ_yp y_p + Φ_uf u_f, with the decision variables
