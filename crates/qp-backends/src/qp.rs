@@ -38,6 +38,15 @@ pub struct Residuals {
     pub complementarity: f64,
 }
 
+impl Residuals {
+    /// Residuals of a solve that returned no point.
+    pub const NAN: Residuals = Residuals {
+        primal: f64::NAN,
+        dual: f64::NAN,
+        complementarity: f64::NAN,
+    };
+}
+
 impl Qp {
     /// Builds and validates a QP.
     ///
@@ -243,6 +252,27 @@ impl Qp {
         self.residuals_with(z, y, &mut wn, &mut wm)
     }
 
+    /// The objective and the residuals of `(z, y)` together, computing `Pz`
+    /// once (what a backend reports after each solve): allocation-free with
+    /// scratch `work_n` (length n) and `work_m` (length m). Equal to
+    /// [`Qp::objective_with`] and [`Qp::residuals_with`] called one after the other.
+    pub fn evaluate_with(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        work_n: &mut [f64],
+        work_m: &mut [f64],
+    ) -> (f64, Residuals) {
+        work_n.iter_mut().for_each(|w| *w = 0.0);
+        self.p.sym_upper_mul_add(z, work_n);
+        let mut f = self.c;
+        for i in 0..self.n() {
+            f += z[i] * (0.5 * work_n[i] + self.q[i]);
+            work_n[i] += self.q[i];
+        }
+        (f, self.residuals_from_gradient(z, y, work_n, work_m))
+    }
+
     /// Residuals of `(z, y)` with caller scratch `work_n` (length n) and
     /// `work_m` (length m): allocation-free, for the per-step path.
     pub fn residuals_with(
@@ -252,7 +282,15 @@ impl Qp {
         work_n: &mut [f64],
         work_m: &mut [f64],
     ) -> Residuals {
-        // Az
+        work_n.copy_from_slice(&self.q);
+        self.p.sym_upper_mul_add(z, work_n);
+        self.residuals_from_gradient(z, y, work_n, work_m)
+    }
+
+    /// The bound part of the residuals: primal violation, the dual
+    /// contribution of multipliers pushing on infinite sides, and
+    /// complementarity (`work_m` receives Az).
+    fn bound_residuals(&self, z: &[f64], y: &[f64], work_m: &mut [f64]) -> (f64, f64, f64) {
         work_m.iter_mut().for_each(|w| *w = 0.0);
         self.a.mul_add(z, work_m);
         let mut primal: f64 = 0.0;
@@ -276,15 +314,24 @@ impl Qp {
                 }
             }
         }
-        // Pz + q + Aᵀy
-        work_n.copy_from_slice(&self.q);
-        self.p.sym_upper_mul_add(z, work_n);
+        (primal.max(0.0), dual, comp)
+    }
+
+    /// The residuals given `grad = Pz + q` in `work_n` (overwritten).
+    fn residuals_from_gradient(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        work_n: &mut [f64],
+        work_m: &mut [f64],
+    ) -> Residuals {
+        let (primal, mut dual, comp) = self.bound_residuals(z, y, work_m);
         self.a.tr_mul_add(y, work_n);
         for w in work_n.iter() {
             dual = dual.max(w.abs());
         }
         Residuals {
-            primal: primal.max(0.0),
+            primal,
             dual,
             complementarity: comp,
         }

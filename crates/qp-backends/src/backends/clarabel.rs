@@ -377,20 +377,10 @@ impl QpSolver for ClarabelBackend {
         }
         let iterations = sol.iterations as usize;
         let (objective, res) = if status.has_solution() {
-            (
-                self.qp.objective_with(&self.z, &mut self.work_n),
-                self.qp
-                    .residuals_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m),
-            )
+            self.qp
+                .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
         } else {
-            (
-                f64::NAN,
-                crate::qp::Residuals {
-                    primal: f64::NAN,
-                    dual: f64::NAN,
-                    complementarity: f64::NAN,
-                },
-            )
+            (f64::NAN, crate::qp::Residuals::NAN)
         };
         Ok(SolveSummary {
             status,

@@ -670,20 +670,10 @@ impl QpSolver for OsqpBackend {
             status = Status::NumericalError;
         }
         let (objective, res) = if has_point {
-            (
-                self.qp.objective_with(&self.z, &mut self.work_n),
-                self.qp
-                    .residuals_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m),
-            )
+            self.qp
+                .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
         } else {
-            (
-                f64::NAN,
-                Residuals {
-                    primal: f64::NAN,
-                    dual: f64::NAN,
-                    complementarity: f64::NAN,
-                },
-            )
+            (f64::NAN, Residuals::NAN)
         };
         Ok(SolveSummary {
             status,

@@ -21,7 +21,7 @@
 
 use crate::csc::CscMatrix;
 use crate::error::SolverError;
-use crate::qp::{Qp, Residuals};
+use crate::qp::Qp;
 use crate::solution::{SolveSummary, Status};
 
 use super::kkt::{Kkt, KktMethod, NONE};
@@ -866,24 +866,10 @@ impl Core {
         solve_time_s: f64,
     ) -> SolveSummary {
         let (objective, res) = if status.has_solution() {
-            (
-                self.qp.objective_with(&self.z_out, &mut self.work_n),
-                self.qp.residuals_with(
-                    &self.z_out,
-                    &self.y_out,
-                    &mut self.work_n,
-                    &mut self.work_m,
-                ),
-            )
+            self.qp
+                .evaluate_with(&self.z_out, &self.y_out, &mut self.work_n, &mut self.work_m)
         } else {
-            (
-                f64::NAN,
-                Residuals {
-                    primal: f64::NAN,
-                    dual: f64::NAN,
-                    complementarity: f64::NAN,
-                },
-            )
+            (f64::NAN, crate::qp::Residuals::NAN)
         };
         SolveSummary {
             status,
