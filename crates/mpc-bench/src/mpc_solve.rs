@@ -2,7 +2,7 @@
 
 use mpc_qp::{MpcFormulation, MpcProblem};
 use nalgebra::DVector;
-use qp_backends::{SolveSummary, SolverError, Status};
+use qp_backends::Status;
 use serde::Serialize;
 use serde_json::Value;
 
@@ -67,28 +67,10 @@ pub fn solve_problem(
         .backend
         .setup(formulated.qp(), &opts.settings)
         .map_err(BenchError::from_setup)?;
-    let summary = match solver.solve() {
-        Ok(s) => s,
-        Err(SolverError::Numerical(msg)) => {
-            eprintln!("warning: {}: numerical breakdown: {msg}", opts.backend);
-            SolveSummary {
-                status: Status::NumericalError,
-                objective: f64::NAN,
-                iterations: 0,
-                setup_time_s: 0.0,
-                solve_time_s: 0.0,
-                primal_residual: f64::NAN,
-                dual_residual: f64::NAN,
-                gap_bound: None,
-            }
-        }
-        Err(e) => return Err(BenchError::Solver(e)),
-    };
+    let summary = crate::solve::solve_once(solver.as_mut())?;
     // A budget-limited solve still returns its best iterate (the subgradient
     // methods run a fixed budget by design): report it, with its status.
-    let has = summary.status.has_solution()
-        || (matches!(summary.status, Status::MaxIterations | Status::TimeLimit)
-            && solver.solution().z.iter().all(|v| v.is_finite()));
+    let has = summary.status.has_usable_point(solver.solution().z);
     let (cost, u, x) = if has {
         let u = formulated.inputs(solver.solution().z)?;
         let x = problem.rollout(&u);

@@ -5,7 +5,7 @@
 //! solved, and mapped back to trajectories and the cost J of formats.md.
 
 use qp_backends::io::{qp_from_json, QpSolutionDoc};
-use qp_backends::{Backend, CommonSettings, SolverError, Status};
+use qp_backends::{Backend, CommonSettings, QpSolver, SolveSummary, SolverError};
 use serde_json::Value;
 
 use crate::error::BenchError;
@@ -63,27 +63,25 @@ fn solve_qp(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> {
         .backend
         .setup(&qp, &opts.settings)
         .map_err(BenchError::from_setup)?;
-    let summary = match solver.solve() {
-        Ok(s) => s,
-        Err(SolverError::Numerical(msg)) => {
-            eprintln!("warning: {}: numerical breakdown: {msg}", opts.backend);
-            qp_backends::SolveSummary {
-                status: Status::NumericalError,
-                objective: f64::NAN,
-                iterations: 0,
-                setup_time_s: 0.0,
-                solve_time_s: 0.0,
-                primal_residual: f64::NAN,
-                dual_residual: f64::NAN,
-                gap_bound: None,
-            }
-        }
-        Err(e) => return Err(BenchError::Solver(e)),
-    };
+    let summary = solve_once(solver.as_mut())?;
     let sol = solver.solution();
     let gap = gap_bound_key(opts.backend, summary.gap_bound);
     let out = QpSolutionDoc::new(&qp, opts.backend.name(), &summary, sol.z, sol.y, gap);
     serde_json::to_value(out).map_err(|e| BenchError::Input(e.to_string()))
+}
+
+/// Solves once; a numerical breakdown (`Err(SolverError::Numerical)`) is
+/// reported as the status `numerical_error` with a warning on stderr, so a
+/// document is still written; any other error stops the command.
+pub fn solve_once(solver: &mut dyn QpSolver) -> Result<SolveSummary, BenchError> {
+    match solver.solve() {
+        Ok(s) => Ok(s),
+        Err(SolverError::Numerical(msg)) => {
+            eprintln!("warning: {}: numerical breakdown: {msg}", solver.backend());
+            Ok(SolveSummary::breakdown())
+        }
+        Err(e) => Err(BenchError::Solver(e)),
+    }
 }
 
 /// The `gap_bound` key: present (possibly `null`) for the subgradient

@@ -352,68 +352,7 @@ impl MpcFormulation for CondensedQp {
     fn formulation(&self) -> Formulation {
         Formulation::Condensed
     }
-    fn qp(&self) -> &Qp {
-        &self.qp
-    }
-    fn horizon(&self) -> usize {
-        self.params.horizon
-    }
-    fn n_states(&self) -> usize {
-        self.params.n
-    }
-    fn n_inputs(&self) -> usize {
-        self.params.m
-    }
-    fn x0(&self) -> &[f64] {
-        &self.params.x0
-    }
-    fn u_prev(&self) -> &[f64] {
-        &self.params.u_prev
-    }
-    fn reference(&self, k: usize) -> Option<&[f64]> {
-        self.params.reference(k)
-    }
-    fn u_reference(&self, k: usize) -> Option<&[f64]> {
-        self.params.u_reference(k)
-    }
-    fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError> {
-        self.params.set_x0(x0)?;
-        self.refresh_free();
-        self.refresh_bounds();
-        self.refresh_cost();
-        Ok(())
-    }
-    fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
-        self.params.set_u_prev(u_prev)?;
-        self.refresh_bounds();
-        Ok(())
-    }
-    fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
-        self.params.set_reference(k, r)?;
-        self.refresh_cost();
-        Ok(())
-    }
-    fn set_u_reference(&mut self, k: usize, u: &[f64]) -> Result<(), MpcError> {
-        self.params.set_u_reference(k, u)?;
-        self.refresh_cost();
-        Ok(())
-    }
-    fn set_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.params.set_references_with(fill)?;
-        self.refresh_cost();
-        Ok(())
-    }
-    fn set_u_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.params.set_u_references_with(fill)?;
-        self.refresh_cost();
-        Ok(())
-    }
+    crate::formulation::parameter_methods!();
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
         let u = self.inputs(z)?;
         Ok(rollout(&self.a, &self.b, &self.params.x0, &u))

@@ -290,9 +290,7 @@ impl QpSolutionDoc {
         gap_bound: Option<Option<f64>>,
     ) -> Self {
         // Budget-limited solves keep their best iterate (reported with its status).
-        let has = summary.status.has_solution()
-            || (matches!(summary.status, Status::MaxIterations | Status::TimeLimit)
-                && z.iter().all(|v| v.is_finite()));
+        let has = summary.status.has_usable_point(z);
         let finite = |x: f64| if x.is_finite() { Some(x) } else { None };
         Self {
             format: QP_SOLUTION_FORMAT,

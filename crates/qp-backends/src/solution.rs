@@ -57,6 +57,16 @@ impl Status {
     pub fn has_solution(self) -> bool {
         matches!(self, Status::Solved | Status::SolvedInaccurate)
     }
+
+    /// Whether the point `z` a solve returned with this status is worth
+    /// reporting: a solution, or the finite best iterate of a budget-limited
+    /// solve (`max_iterations`, `time_limit`: the normal end of the
+    /// fixed-budget subgradient methods).
+    pub fn has_usable_point(self, z: &[f64]) -> bool {
+        self.has_solution()
+            || (matches!(self, Status::MaxIterations | Status::TimeLimit)
+                && z.iter().all(|v| v.is_finite()))
+    }
 }
 
 impl std::fmt::Display for Status {
@@ -86,6 +96,23 @@ pub struct SolveSummary {
     /// An a-posteriori bound on the optimality gap, when the method provides
     /// one (the subgradient certificate (54)); `None` otherwise.
     pub gap_bound: Option<f64>,
+}
+
+impl SolveSummary {
+    /// The summary of a solve that broke down without a point (a backend's
+    /// `Err(SolverError::Numerical)` reported as the status `numerical_error`).
+    pub fn breakdown() -> Self {
+        Self {
+            status: Status::NumericalError,
+            objective: f64::NAN,
+            iterations: 0,
+            setup_time_s: 0.0,
+            solve_time_s: 0.0,
+            primal_residual: f64::NAN,
+            dual_residual: f64::NAN,
+            gap_bound: None,
+        }
+    }
 }
 
 /// A borrowed view of the current primal–dual solution.

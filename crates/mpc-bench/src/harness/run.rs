@@ -157,27 +157,6 @@ pub struct RunResults {
     pub wall_time_s: f64,
 }
 
-fn numerical() -> SolveSummary {
-    SolveSummary {
-        status: Status::NumericalError,
-        objective: f64::NAN,
-        iterations: 0,
-        setup_time_s: 0.0,
-        solve_time_s: 0.0,
-        primal_residual: f64::NAN,
-        dual_residual: f64::NAN,
-        gap_bound: None,
-    }
-}
-
-/// Whether the returned point is evaluated: a solution, or a finite
-/// iterate of a budget-limited solve.
-fn evaluable(status: Status, z: &[f64]) -> bool {
-    status.has_solution()
-        || (matches!(status, Status::MaxIterations | Status::TimeLimit)
-            && z.iter().all(|v| v.is_finite()))
-}
-
 /// Largest violation of the hard bounds of `pb` by inputs `u` and their rolled-out states.
 pub fn mpc_violation(pb: &MpcProblem, u: &[DVector<f64>]) -> f64 {
     let x = pb.rollout(u);
@@ -399,7 +378,7 @@ fn cold_solves(
     let mut setup = Vec::new();
     let mut solve = Vec::new();
     let mut last = None;
-    let mut summary = numerical();
+    let mut summary = SolveSummary::breakdown();
     let mut error = None;
     for _ in 0..repeats {
         let t = Instant::now();
@@ -425,7 +404,7 @@ fn cold_solves(
             }
             Err(e) => {
                 error = Some(format!("solve: {e}"));
-                summary = numerical();
+                summary = SolveSummary::breakdown();
                 last = None;
                 break;
             }
@@ -495,7 +474,7 @@ fn warm_solves(
         ),
         None => (
             Solved {
-                summary: numerical(),
+                summary: SolveSummary::breakdown(),
                 setup: Vec::new(),
                 solve,
                 error,
@@ -527,7 +506,7 @@ fn measure(
     let mut primal = None;
     let mut dual = None;
     if let Some((z, y)) = zy {
-        if evaluable(status, z) {
+        if status.has_usable_point(z) {
             let r = qp.residuals(z, y);
             primal = r.primal.is_finite().then_some(r.primal);
             dual = r.dual.is_finite().then_some(r.dual);
@@ -628,7 +607,7 @@ fn run_case(
                 Ok(x) => x,
                 Err(e) => {
                     let solved = Solved {
-                        summary: numerical(),
+                        summary: SolveSummary::breakdown(),
                         setup: Vec::new(),
                         solve: Vec::new(),
                         error: Some(format!("formulation: {e}")),
@@ -711,7 +690,7 @@ fn run_case(
                 ),
                 Err(e) => (
                     Solved {
-                        summary: numerical(),
+                        summary: SolveSummary::breakdown(),
                         setup: Vec::new(),
                         solve: Vec::new(),
                         error: Some(format!("update: {e}")),
