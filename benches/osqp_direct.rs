@@ -273,8 +273,11 @@ fn bench(c: &mut Criterion) {
                 s.update_bounds(l, u).expect("bounds");
                 s.warm_start(&z, &y).expect("warm start");
                 let sum = s.solve().expect("solve");
-                z.copy_from_slice(s.solution().z);
-                y.copy_from_slice(s.solution().y);
+                // Like the direct path: only a solved point seeds the next step.
+                if sum.status == qp_backends::Status::Solved {
+                    z.copy_from_slice(s.solution().z);
+                    y.copy_from_slice(s.solution().y);
+                }
                 black_box(sum)
             })
         });
