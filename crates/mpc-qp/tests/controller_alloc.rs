@@ -1,6 +1,6 @@
 //! `Controller::step` allocates nothing: a counting global allocator over
-//! 10 000 closed-loop steps (condensed form; 1 000 in the sparse form and
-//! for the slower barrier method) for every native backend that is built.
+//! 10 000 closed-loop steps in both formulations for every native backend
+//! that is built.
 //! Clarabel is measured and reported, not asserted (it makes one
 //! allocation per solve).
 //!
@@ -146,11 +146,12 @@ fn step_allocates_nothing_for_the_native_backends() {
                 Controller::new(&pb, formulation, backend, &settings).expect("controller");
             // Warm-up outside the count (first-touch of lazily sized buffers, if any).
             closed_loop(&mut ctrl, &pb, 5);
-            // 10 000 steps in the condensed form; fewer where a step is slow
-            // (sparse form, the barrier method, Clarabel, which is only measured).
-            let steps = match (backend, formulation) {
-                (Backend::Newton | Backend::Clarabel, _) | (_, Formulation::Sparse) => STEPS / 10,
-                _ => STEPS,
+            // 10 000 steps for the native backends; 1 000 for Clarabel,
+            // which is only measured.
+            let steps = if backend == Backend::Clarabel {
+                STEPS / 10
+            } else {
+                STEPS
             };
             let start = std::time::Instant::now();
             let (count, fallbacks) = closed_loop(&mut ctrl, &pb, steps);
