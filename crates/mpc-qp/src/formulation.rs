@@ -991,6 +991,29 @@ pub(crate) struct Rows {
 }
 
 impl Rows {
+    /// The builder's QP: P, these rows as A over `nz` variables, and the
+    /// vectors (q, c, l, u) left at placeholders for the builder's refreshes.
+    pub fn assemble(
+        &self,
+        p_mat: qp_backends::CscMatrix,
+        nz: usize,
+        name: &str,
+    ) -> Result<Qp, MpcError> {
+        let nrows = self.bounds.len();
+        let a_mat = qp_backends::CscMatrix::from_triplets(
+            "A", nrows, nz, &self.rows, &self.cols, &self.vals,
+        )?;
+        Ok(Qp::new(
+            p_mat,
+            vec![0.0; nz],
+            0.0,
+            a_mat,
+            vec![f64::NEG_INFINITY; nrows],
+            vec![f64::INFINITY; nrows],
+        )?
+        .with_name(name))
+    }
+
     /// Appends a row with the given entries (exact zeros dropped).
     pub fn push(&mut self, entries: &[(usize, f64)], lo: f64, hi: f64, shift: Shift) {
         let row = self.bounds.len();

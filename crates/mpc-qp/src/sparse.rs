@@ -179,17 +179,7 @@ impl SparseQp {
             },
             |_, _, _| Shift::None,
         );
-        let nrows = rows.bounds.len();
-        let a_mat = CscMatrix::from_triplets("A", nrows, nz, &rows.rows, &rows.cols, &rows.vals)?;
-        let qp = Qp::new(
-            p_mat,
-            vec![0.0; nz],
-            0.0,
-            a_mat,
-            vec![f64::NEG_INFINITY; nrows],
-            vec![f64::INFINITY; nrows],
-        )?
-        .with_name(pb.name.clone());
+        let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
         let mut out = Self {
             qp,
