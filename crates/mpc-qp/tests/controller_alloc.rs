@@ -7,58 +7,12 @@
 //! One `#[test]` only, and the counter is per thread, so the harness's own
 //! threads do not disturb the count.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::count_allocations;
 use mpc_qp::{Controller, Formulation, MpcProblem};
 use qp_backends::{Backend, CommonSettings};
 use serde_json::json;
-
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    // `try_with`: the thread-locals may be gone while a thread shuts down.
-    let _ = COUNTING.try_with(|on| {
-        if on.get() {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations made by `f` on this thread.
-fn count_allocations(f: impl FnOnce()) -> u64 {
-    COUNT.with(|c| c.set(0));
-    COUNTING.with(|on| on.set(true));
-    f();
-    COUNTING.with(|on| on.set(false));
-    COUNT.with(|c| c.get())
-}
 
 /// The quadrotor tracking a square wave, with input, rate and output bounds
 /// (the output bound is active on the upper level).
@@ -84,14 +38,14 @@ fn problem() -> MpcProblem {
 /// Runs `steps` closed-loop steps (plant: the nominal model, a square-wave
 /// reference set in place every 50 steps) and returns the allocation count
 /// and the fallback count.
-fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (u64, usize) {
+fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (usize, usize) {
     let (n, m) = (pb.n(), pb.m());
     let (a, b) = (&pb.model.a, &pb.model.b);
     let mut x = [0.0; 3];
     let mut next = [0.0; 3];
     let mut u = [0.0; 1];
     let mut fallbacks = 0;
-    let count = count_allocations(|| {
+    let (_, count) = count_allocations(|| {
         for k in 0..steps {
             let level = if (k / 50) % 2 == 0 { 1.0 } else { -0.5 };
             ctrl.set_references_with(&mut |_, r| r[0] = level)

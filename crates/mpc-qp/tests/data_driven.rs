@@ -2,9 +2,9 @@
 //! aircraft model, its degradation with noise, the refusal of data that do
 //! not excite, and data-driven MPC against the model-based MPC.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations;
 use mpc_qp::data_driven::{
     predict_stretch, validate, ColumnSelection, DataDrivenMpc, Dataset, FitOptions, InputSignal,
     Predictor, SimulationOptions,
@@ -12,39 +12,6 @@ use mpc_qp::data_driven::{
 use mpc_qp::{Constraints, Formulation, Model, MpcFormulation, MpcProblem, Terminal, Tracking};
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{Backend, CommonSettings, Status};
-
-// ---- allocation counting (per thread, so parallel tests do not interfere) ----
-
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCS.with(|c| c.get())
-}
 
 // ---- the §6.1 aircraft ----
 

@@ -7,58 +7,13 @@
 //!
 //! One `#[test]` only, and the counter is per thread.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::count_allocations;
 use mpc_qp::data_driven::{Dataset, FitOptions, InputSignal, Predictor, SimulationOptions};
 use mpc_qp::{Controller, DataDrivenController, MpcProblem, StepOutcome};
 use qp_backends::{Backend, CommonSettings};
 use serde_json::json;
-
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    let _ = COUNTING.try_with(|on| {
-        if on.get() {
-            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-        }
-    });
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations made by `f` on this thread.
-fn count_allocations(f: impl FnOnce()) -> u64 {
-    COUNT.with(|c| c.set(0));
-    COUNTING.with(|on| on.set(true));
-    f();
-    COUNTING.with(|on| on.set(false));
-    COUNT.with(|c| c.get())
-}
 
 /// A stable second-order system with input, rate and output bounds (the
 /// output bound is active on the upper level of the square wave).
@@ -84,12 +39,12 @@ fn closed_loop(
     x: &mut [f64; 2],
     y: &mut [f64; 1],
     steps: usize,
-) -> (u64, usize) {
+) -> (usize, usize) {
     let (a, b) = (&pb.model.a, &pb.model.b);
     let c = pb.model.c.as_ref().expect("the problem has C");
     let mut u = [0.0; 1];
     let mut fallbacks = 0;
-    let count = count_allocations(|| {
+    let (_, count) = count_allocations(|| {
         for k in 0..steps {
             let level = if (k / 40) % 2 == 0 { 1.0 } else { -0.5 };
             ctrl.set_references_with(&mut |_, r| r[0] = level)

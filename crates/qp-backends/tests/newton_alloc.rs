@@ -3,62 +3,16 @@
 //! dense and on the sparse KKT path. One test in this file, since the
 //! allocator is global.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::count_allocations;
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use qp_backends::backends::newton::{
     KktMethod, NewtonBackend, NewtonPdBackend, NewtonPdSettings, NewtonSettings,
 };
 use qp_backends::io::qp_from_json_str;
 use qp_backends::{QpSolver, Status};
-
-struct Counting;
-
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    /// Counting is per thread: the test harness's own threads may allocate
-    /// at any time.
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(|c| c.get()).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::SeqCst);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::SeqCst);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn counted<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
-    let out = f();
-    COUNTING.with(|c| c.set(false));
-    (out, ALLOCS.load(Ordering::SeqCst))
-}
 
 #[test]
 fn solve_allocates_nothing_after_setup() {
@@ -91,7 +45,7 @@ fn solve_allocates_nothing_after_setup() {
         for (label, s) in solvers.iter_mut() {
             for step in 0..3 {
                 q[0] = qp.q()[0] + 0.01 * step as f64;
-                let (r, allocs) = counted(|| {
+                let (r, allocs) = count_allocations(|| {
                     s.update_q(&q).expect("update");
                     s.update_bounds(qp.l(), qp.u()).expect("bounds");
                     s.solve().expect("solve")

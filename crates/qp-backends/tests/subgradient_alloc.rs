@@ -2,49 +2,13 @@
 //! setup, `update_q`, `update_bounds`, `warm_start` and `solve` are counted
 //! by a global allocator that counts on this test's thread only.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::count_allocations;
 use qp_backends::backends::subgradient::{
     SubgradientBackend, SubgradientPdBackend, SubgradientSettings,
 };
 use qp_backends::{CommonSettings, CscMatrix, Qp, QpSolver};
-
-struct Counting;
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.with(|c| c.get()) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn count<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    COUNT.with(|c| c.set(0));
-    COUNTING.with(|c| c.set(true));
-    let out = f();
-    COUNTING.with(|c| c.set(false));
-    (out, COUNT.with(|c| c.get()))
-}
 
 /// n variables boxed in [−1, 1], P tridiagonal ≻ 0, and `k` general rows.
 fn problem(n: usize, k: usize) -> Qp {
@@ -105,7 +69,7 @@ fn updates_warm_starts_and_solves_allocate_nothing() {
         let mut y = vec![0.0; qp.m()];
         for s in solvers.iter_mut() {
             s.solve().unwrap();
-            let (iterations, allocations) = count(|| {
+            let (iterations, allocations) = count_allocations(|| {
                 let mut iterations = 0;
                 for step in 0..20 {
                     q.iter_mut().for_each(|v| *v *= 0.99);
