@@ -87,17 +87,20 @@ pub enum Backend {
     Newton,
     /// Improved Newton: primal–dual interior point, Mehrotra predictor–corrector.
     NewtonPd,
+    /// Dual active set on the least-distance form, hot-started across solves.
+    ActiveSet,
 }
 
 impl Backend {
     /// Every backend the engine names, built in or not.
-    pub const ALL: [Backend; 6] = [
+    pub const ALL: [Backend; 7] = [
         Backend::Clarabel,
         Backend::Osqp,
         Backend::Subgradient,
         Backend::SubgradientPd,
         Backend::Newton,
         Backend::NewtonPd,
+        Backend::ActiveSet,
     ];
 
     /// The name used on the command line and in documents.
@@ -109,6 +112,7 @@ impl Backend {
             Backend::SubgradientPd => "subgradient-pd",
             Backend::Newton => "newton",
             Backend::NewtonPd => "newton-pd",
+            Backend::ActiveSet => "active-set",
         }
     }
 

@@ -5,6 +5,7 @@ use crate::error::SolverError;
 use crate::qp::Qp;
 use crate::settings::CommonSettings;
 
+pub mod active_set;
 pub mod clarabel;
 pub mod newton;
 #[cfg(feature = "osqp")]
@@ -14,7 +15,7 @@ pub mod subgradient;
 /// Whether a backend's implementation exists in this build.
 pub(crate) fn is_implemented(backend: Backend) -> bool {
     match backend {
-        Backend::Clarabel => true,
+        Backend::Clarabel | Backend::ActiveSet => true,
         Backend::Osqp => cfg!(feature = "osqp"),
         Backend::Subgradient | Backend::SubgradientPd => true,
         Backend::Newton | Backend::NewtonPd => true,
@@ -28,6 +29,13 @@ pub(crate) fn setup(
     settings: &CommonSettings,
 ) -> Result<Box<dyn QpSolver>, SolverError> {
     match backend {
+        Backend::ActiveSet => Ok(Box::new(active_set::ActiveSetBackend::setup(
+            qp,
+            active_set::ActiveSetSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
         Backend::Clarabel => Ok(Box::new(clarabel::ClarabelBackend::setup(
             qp,
             clarabel::ClarabelSettings {

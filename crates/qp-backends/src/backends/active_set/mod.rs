@@ -1,0 +1,664 @@
+//! `active-set`: a dual active-set method on the least-distance form of the
+//! QP, hot-started across solves.
+//!
+//! # Method
+//! For `min ½zᵀPz + qᵀz + c  s.t.  l ≤ Az ≤ u` with P positive definite, the
+//! setup factors `P = RᵀR` and writes each constrained row as a unit row
+//! `m̂ᵢ = aᵢR⁻¹/‖aᵢR⁻¹‖` of the least-distance problem
+//! `min ½‖w‖²  s.t.  d̂l ≤ M̂w ≤ d̂u`, `w = Rz + R⁻ᵀq` (see `ldp.rs`). Rows
+//! with a single entry (simple bounds such as input bounds and slack
+//! signs) keep no row of their own: they are rows of `R⁻¹`. A two-sided
+//! row is one row with a side flag; a row with `l = u` is an equality,
+//! which enters the working set first and never leaves; a row with both
+//! sides infinite is dropped.
+//!
+//! The dual iteration (Goldfarb & Idnani 1983; Arnström, Bemporad &
+//! Axehill 2022: see `dual.rs`) adds the most violated row to the working
+//! set W or removes the member whose multiplier would turn negative,
+//! updating the LDLᵀ factor of the Gram matrix `M̂_W M̂_Wᵀ` by one row or a
+//! rank-one downdate (`working_set.rs`), never refactoring it during a
+//! solve. A linearly dependent row (duplicated outputs, a bound that
+//! coincides with a rate bound) is handled by stepping along the null
+//! direction of the Gram matrix; when nothing blocks that step, the step is
+//! a Farkas certificate of primal infeasibility.
+//!
+//! # The answer
+//! The returned point is the solution of the equality-constrained problem
+//! on the final working set, improved by one step of iterative refinement
+//! of its KKT system in the original variables (`refine`); so every member
+//! holds with equality to rounding and the others hold to `primal_tol`.
+//! Multipliers are mapped back to OSQP's convention (`y > 0` where the
+//! upper bound binds). The status is `solved` when the residuals, relative
+//! to the data, are below `tol`; `solved_inaccurate` otherwise;
+//! `primal_infeasible` only with a certificate checked in the original data
+//! (`Aᵀy ≈ 0`, `Σ uᵢyᵢ⁺ + lᵢyᵢ⁻ < 0`); `max_iterations` / `time_limit` with
+//! the last iterate (not a solution). It is never `solved` at a point that
+//! was not checked.
+//!
+//! # Singular P: proximal-point iterations
+//! When the Cholesky factorization of P finds a pivot below `pivot_tol`
+//! (an L1-only slack, a zero input weight, an LP), the setup factors
+//! `P + εI` instead, and each solve runs outer proximal-point iterations
+//! `z_{k+1} = argmin ½zᵀPz + qᵀz + ε/2‖z − z_k‖²` s.t. the constraints,
+//! each a least-distance problem with only q changed (so hot-started from
+//! the previous working set), until `ε‖z_{k+1} − z_k‖∞` (the stationarity
+//! error of the original problem) is below `prox_tol`. They run only in
+//! that case; on a positive definite P one solve is one iteration loop.
+//!
+//! # Hot and warm start
+//! The working set, its factor and the dual iterate survive a solve. After
+//! `update_q` / `update_bounds` (P and A unchanged) the next solve starts
+//! from them, which is a valid dual feasible start for any q, l, u: the
+//! usual MPC step changes 0–2 members. [`QpSolver::warm_start`] instead
+//! seeds the working set from the nonzero multipliers `y` (the shifted plan
+//! of a receding-horizon controller): equalities first, then the rows of
+//! nonzero `yᵢ` with their sides, skipping linearly dependent ones. When the
+//! iteration limit is hit from a hot or warm start, the solve restarts once
+//! from the equalities alone (a cold start); [`ActiveSetBackend::cold_restarts`]
+//! counts these.
+//!
+//! `update_p_values` / `update_a_values` rebuild the least-distance data
+//! (this allocates) and reset the working set.
+//!
+//! # Cost per solve
+//! `O(n²)` for the new linear term (`R⁻ᵀq`, `R⁻¹` products), `O(nnz(A))`
+//! for the scaled bounds, then per iteration one scan of the rows outside
+//! W (`O(m·n)` for dense rows) and `O(|W|·n + |W|²)` for the factor. Nothing
+//! allocates after setup, the first solve included; every buffer is owned
+//! by the backend (no thread-local scratch), so a backend set up on one
+//! thread solves allocation-free on another.
+
+mod dual;
+mod kernels;
+mod ldp;
+mod settings;
+mod working_set;
+
+use std::time::{Duration, Instant};
+
+pub use settings::ActiveSetSettings;
+
+use crate::backend::{Backend, Capabilities, QpSolver};
+use crate::error::SolverError;
+use crate::qp::Qp;
+use crate::solution::{SolutionView, SolveSummary, Status};
+
+use dual::{Engine, LdpEnd, Tolerances};
+use kernels::norm_inf;
+use ldp::{Curvature, Ldp, RowRef};
+
+/// A relative rounding level of the least-distance transform (≈ 500 ε):
+/// the violations of rows that the transform cannot resolve.
+const ROUNDING: f64 = 1e-13;
+
+/// The dual active-set backend set up on one QP.
+pub struct ActiveSetBackend {
+    qp: Qp,
+    settings: ActiveSetSettings,
+    engine: Engine,
+    prox: bool,
+    /// Linear term handed to the least-distance problem (q, or q − εz_k).
+    f: Vec<f64>,
+    /// v = R⁻ᵀf and the unconstrained minimizer z_u = −R⁻¹v.
+    v: Vec<f64>,
+    zu: Vec<f64>,
+    z: Vec<f64>,
+    z_center: Vec<f64>,
+    y: Vec<f64>,
+    work_n: Vec<f64>,
+    work_n2: Vec<f64>,
+    work_m: Vec<f64>,
+    delta: Vec<f64>,
+    /// Whether the classification of rows (equality, free) changed since
+    /// the working set was built, so that it must be rebuilt.
+    stale: bool,
+    have_point: bool,
+    cold_restarts: usize,
+    setup_time_s: f64,
+}
+
+impl ActiveSetBackend {
+    /// Factors P (or P + εI), builds the least-distance rows and every
+    /// buffer of the iteration.
+    ///
+    /// Errors: invalid settings or QP; [`SolverError::NonConvex`] when P has
+    /// a negative curvature beyond the proximal weight.
+    pub fn setup(qp: &Qp, settings: ActiveSetSettings) -> Result<Self, SolverError> {
+        let start = Instant::now();
+        settings.validate()?;
+        qp.validate()?;
+        let (ldp, curvature) = Ldp::build(qp, settings.pivot_tol, settings.prox_weight)?;
+        let (n, m) = (qp.n(), qp.m());
+        let mut engine = Engine::new(ldp);
+        for i in 0..m {
+            engine.is_eq[i] = qp.l()[i] == qp.u()[i];
+        }
+        let mut out = Self {
+            qp: qp.clone(),
+            settings,
+            engine,
+            prox: matches!(curvature, Curvature::Singular),
+            f: vec![0.0; n],
+            v: vec![0.0; n],
+            zu: vec![0.0; n],
+            z: vec![0.0; n],
+            z_center: vec![0.0; n],
+            y: vec![0.0; m],
+            work_n: vec![0.0; n],
+            work_n2: vec![0.0; n],
+            work_m: vec![0.0; m],
+            delta: vec![0.0; n],
+            stale: true,
+            have_point: false,
+            cold_restarts: 0,
+            setup_time_s: 0.0,
+        };
+        out.setup_time_s = start.elapsed().as_secs_f64();
+        Ok(out)
+    }
+
+    /// How many solves restarted cold after a hot or warm start hit the
+    /// iteration limit, since setup.
+    pub fn cold_restarts(&self) -> usize {
+        self.cold_restarts
+    }
+
+    /// Whether P was found singular, so that solves run proximal-point
+    /// outer iterations.
+    pub fn uses_proximal_iterations(&self) -> bool {
+        self.prox
+    }
+
+    /// The number of rows in the working set after the last solve.
+    pub fn working_set_size(&self) -> usize {
+        self.engine.ws.len()
+    }
+
+    fn tolerances(&self) -> Tolerances {
+        Tolerances {
+            dual: self.settings.dual_tol,
+            singular: self.settings.singular_tol,
+        }
+    }
+
+    /// Empties the working set and adds the equality rows (linearly
+    /// independent ones; a dependent equality is checked like any row).
+    fn cold_start(&mut self) {
+        let e = &mut self.engine;
+        e.ws.clear();
+        for i in 0..e.ldp.m {
+            if e.is_eq[i] && e.is_active_row(i) {
+                e.try_add(i, 1.0, 0.0, self.settings.singular_tol);
+            }
+        }
+        self.stale = false;
+    }
+
+    /// f → v = R⁻ᵀf, z_u = −R⁻¹v, and the scaled bounds of every row.
+    fn transform(&mut self) {
+        let e = &mut self.engine;
+        e.ldp.rinv_t_mul(&self.f, &mut self.v);
+        e.ldp.rinv_mul(&self.v, &mut self.zu);
+        self.zu.iter_mut().for_each(|x| *x = -*x);
+        let (l, u) = (self.qp.l(), self.qp.u());
+        for i in 0..e.ldp.m {
+            if e.is_active_row(i) {
+                let az = e.ldp.a_row_dot(i, &self.zu);
+                let s = e.ldp.scale[i];
+                e.dl[i] = (l[i] - az) / s;
+                e.du[i] = (u[i] - az) / s;
+                let mut size = 1.0f64;
+                if l[i].is_finite() {
+                    size = size.max(l[i].abs());
+                }
+                if u[i].is_finite() {
+                    size = size.max(u[i].abs());
+                }
+                // Never below the rounding level of the transform itself,
+                // which computes aᵢz as the difference of aᵢz_u and a term
+                // of that size.
+                e.ptol[i] = (self.settings.primal_tol * size).max(ROUNDING * az.abs()) / s;
+            }
+        }
+    }
+
+    /// z = R⁻¹w + z_u from the engine's w.
+    fn recover(&mut self) {
+        self.engine.ldp.rinv_mul(&self.engine.w, &mut self.z);
+        for j in 0..self.z.len() {
+            self.z[j] += self.zu[j];
+        }
+    }
+
+    /// One step of iterative refinement of the KKT system of the working
+    /// set, in the original variables (with P + εI and f in proximal mode).
+    fn refine(&mut self) {
+        let e = &mut self.engine;
+        let n = e.ldp.n;
+        let len = e.ws.len();
+        let (l, u) = (self.qp.l(), self.qp.u());
+        // r1 = −(Hz + f + Σ (λₖ/sₖ) σₖ aₖᵀ).
+        let r1 = &mut self.work_n;
+        r1.iter_mut().for_each(|x| *x = 0.0);
+        self.qp.p().sym_upper_mul_add(&self.z, r1);
+        for j in 0..n {
+            r1[j] += e.ldp.eps * self.z[j] + self.f[j];
+        }
+        for k in 0..len {
+            let i = e.ws.row[k];
+            let coef = e.ws.lam[k] * e.ws.sigma[k] / e.ldp.scale[i];
+            e.ldp.a_row_axpy(i, coef, r1);
+        }
+        r1.iter_mut().for_each(|x| *x = -*x);
+        // t = R⁻ᵀ r1; gₖ = nₖ·t − σₖ(bₖ − aₖz)/sₖ.
+        let t = &mut self.work_n2;
+        e.ldp.rinv_t_mul(r1, t);
+        let g = &mut self.delta;
+        for k in 0..len {
+            let i = e.ws.row[k];
+            let sigma = e.ws.sigma[k];
+            let b = if sigma > 0.0 { u[i] } else { l[i] };
+            let r2 = b - e.ldp.a_row_dot(i, &self.z);
+            g[k] = sigma * e.ldp.row_dot_vec(i, t) - sigma * r2 / e.ldp.scale[i];
+        }
+        e.ws.solve(&mut g[..len]);
+        // z += R⁻¹(t − Σ δₖ nₖ); λ += δ (inequality multipliers kept ≥ 0,
+        // the invariant of the dual iterate the next solve starts from).
+        for k in 0..len {
+            let i = e.ws.row[k];
+            e.ldp.row_axpy(i, -g[k] * e.ws.sigma[k], t);
+            let lam = e.ws.lam[k] + g[k];
+            e.ws.lam[k] = if e.ws.is_eq[k] { lam } else { lam.max(0.0) };
+        }
+        let dz = &mut self.work_n;
+        e.ldp.rinv_mul(t, dz);
+        for j in 0..n {
+            self.z[j] += dz[j];
+        }
+    }
+
+    /// y in OSQP's convention from the working set's multipliers.
+    fn fill_y(&mut self) {
+        let e = &self.engine;
+        self.y.iter_mut().for_each(|v| *v = 0.0);
+        for k in 0..e.ws.len() {
+            let i = e.ws.row[k];
+            self.y[i] = e.ws.sigma[k] * e.ws.lam[k] / e.ldp.scale[i];
+        }
+    }
+
+    /// Writes the engine's certificate into y (original units) and checks
+    /// it against the original data.
+    fn certificate_holds(&mut self) -> bool {
+        let e = &self.engine;
+        self.y.iter_mut().for_each(|v| *v = 0.0);
+        for &(i, p) in &e.cert[..e.cert_len] {
+            self.y[i] += p / e.ldp.scale[i];
+        }
+        let holds = primal_certificate_holds(&self.qp, &self.y, &mut self.work_n, 1e-8);
+        if self.settings.common.verbose {
+            let (support, aty) = certificate_measures(&self.qp, &self.y, &mut self.work_n);
+            eprintln!(
+                "active-set: infeasibility certificate over {} rows: support {support:.3e}, ‖Aᵀy‖∞ {aty:.3e}: {}",
+                e.cert_len,
+                if holds { "holds" } else { "fails" }
+            );
+        }
+        holds
+    }
+
+    /// A row whose entries are all zero, with `l ≤ 0 ≤ u` violated: the
+    /// certificate y = ±eᵢ.
+    fn zero_row_infeasibility(&mut self) -> bool {
+        let (l, u) = (self.qp.l(), self.qp.u());
+        let tol = self.settings.primal_tol;
+        for i in 0..self.qp.m() {
+            if self.engine.ldp.rows[i] == RowRef::Zero {
+                let sign = if l[i] > tol * l[i].abs().max(1.0) {
+                    -1.0
+                } else if u[i] < -tol * u[i].abs().max(1.0) {
+                    1.0
+                } else {
+                    continue;
+                };
+                self.y.iter_mut().for_each(|v| *v = 0.0);
+                self.y[i] = sign;
+                return true;
+            }
+        }
+        false
+    }
+
+    fn summary(&mut self, status: Status, iterations: usize, start: Instant) -> SolveSummary {
+        let has_point =
+            status.has_solution() || matches!(status, Status::MaxIterations | Status::TimeLimit);
+        let (objective, res) = if has_point {
+            self.qp
+                .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
+        } else {
+            (f64::NAN, crate::qp::Residuals::NAN)
+        };
+        SolveSummary {
+            status,
+            objective,
+            iterations,
+            setup_time_s: self.setup_time_s,
+            solve_time_s: start.elapsed().as_secs_f64(),
+            primal_residual: res.primal,
+            dual_residual: res.dual,
+            gap_bound: None,
+        }
+    }
+
+    /// Whether the residuals of (z, y), relative to the data, pass `tol`.
+    fn accurate(&mut self) -> bool {
+        let tol = self.settings.common.tol;
+        let (_, res) = self
+            .qp
+            .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m);
+        // work_m holds Az; scale of the dual residual from Pz, q and Aᵀy.
+        let az = norm_inf(&self.work_m);
+        self.work_n.iter_mut().for_each(|x| *x = 0.0);
+        self.qp.p().sym_upper_mul_add(&self.z, &mut self.work_n);
+        let pz = norm_inf(&self.work_n);
+        self.work_n.iter_mut().for_each(|x| *x = 0.0);
+        self.qp.a().tr_mul_add(&self.y, &mut self.work_n);
+        let aty = norm_inf(&self.work_n);
+        let q = norm_inf(self.qp.q());
+        res.primal <= tol * az.max(1.0)
+            && res.dual <= tol * pz.max(q).max(aty).max(1.0)
+            && res.primal.is_finite()
+            && res.dual.is_finite()
+    }
+
+    fn max_iter(&self) -> usize {
+        self.settings
+            .common
+            .max_iter_or(10 * (self.qp.n() + self.qp.m()) + 100)
+    }
+}
+
+/// The support value `Σ uᵢyᵢ⁺ + lᵢyᵢ⁻` (NaN when y pushes on an infinite
+/// side) and `‖Aᵀy‖∞` of a candidate certificate y.
+fn certificate_measures(qp: &Qp, y: &[f64], work: &mut [f64]) -> (f64, f64) {
+    let (l, u) = (qp.l(), qp.u());
+    let mut support = 0.0;
+    for i in 0..qp.m() {
+        let yi = y[i];
+        if yi > 0.0 {
+            support += if u[i].is_finite() {
+                u[i] * yi
+            } else {
+                f64::NAN
+            };
+        } else if yi < 0.0 {
+            support += if l[i].is_finite() {
+                l[i] * yi
+            } else {
+                f64::NAN
+            };
+        }
+    }
+    work.iter_mut().for_each(|x| *x = 0.0);
+    qp.a().tr_mul_add(y, work);
+    (support, norm_inf(work))
+}
+
+/// Whether y certifies primal infeasibility of `l ≤ Az ≤ u`: every nonzero
+/// yᵢ pushes on a finite side, `σ = Σ uᵢyᵢ⁺ + lᵢyᵢ⁻ < 0`, and
+/// `‖Aᵀy‖∞ ≤ eps·(−σ)`. `work` has length n.
+fn primal_certificate_holds(qp: &Qp, y: &[f64], work: &mut [f64], eps: f64) -> bool {
+    let (support, aty) = certificate_measures(qp, y, work);
+    support < 0.0 && aty <= eps * (-support)
+}
+
+impl QpSolver for ActiveSetBackend {
+    fn backend(&self) -> Backend {
+        Backend::ActiveSet
+    }
+
+    fn capabilities(&self) -> Capabilities {
+        Capabilities {
+            matrix_updates: true,
+            warm_start: true,
+            detects_infeasibility: true,
+        }
+    }
+
+    fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
+        self.qp.set_q(q)?;
+        Ok(())
+    }
+
+    fn update_bounds(&mut self, l: &[f64], u: &[f64]) -> Result<(), SolverError> {
+        self.qp.set_bounds(l, u)?;
+        let e = &mut self.engine;
+        let mut rebuild = false;
+        for i in 0..e.ldp.m {
+            let eq = l[i] == u[i];
+            if eq != e.is_eq[i] {
+                // Equalities enter the working set first: start cold.
+                self.stale = true;
+            }
+            e.is_eq[i] = eq;
+            let free = l[i] == f64::NEG_INFINITY && u[i] == f64::INFINITY;
+            rebuild |= !free && e.ldp.rows[i] == RowRef::Free;
+        }
+        if rebuild {
+            // A row dropped at setup (both sides infinite) got a finite
+            // side: the least-distance rows are rebuilt (this allocates;
+            // a bounded row that becomes free needs nothing).
+            let (ldp, curvature) =
+                Ldp::build(&self.qp, self.settings.pivot_tol, self.settings.prox_weight)?;
+            self.engine.ldp = ldp;
+            self.prox = matches!(curvature, Curvature::Singular);
+            self.stale = true;
+        }
+        Ok(())
+    }
+
+    fn update_p_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
+        self.qp.set_p_values(values)?;
+        let (ldp, curvature) =
+            Ldp::build(&self.qp, self.settings.pivot_tol, self.settings.prox_weight)?;
+        self.engine.ldp = ldp;
+        self.prox = matches!(curvature, Curvature::Singular);
+        self.stale = true;
+        Ok(())
+    }
+
+    fn update_a_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
+        self.qp.set_a_values(values)?;
+        let (ldp, curvature) =
+            Ldp::build(&self.qp, self.settings.pivot_tol, self.settings.prox_weight)?;
+        self.engine.ldp = ldp;
+        self.prox = matches!(curvature, Curvature::Singular);
+        self.stale = true;
+        Ok(())
+    }
+
+    fn warm_start(&mut self, z: &[f64], y: &[f64]) -> Result<(), SolverError> {
+        let (n, m) = (self.qp.n(), self.qp.m());
+        if z.len() != n {
+            return Err(SolverError::DimensionMismatch {
+                what: "warm start z",
+                expected: n,
+                got: z.len(),
+            });
+        }
+        if y.len() != m {
+            return Err(SolverError::DimensionMismatch {
+                what: "warm start y",
+                expected: m,
+                got: y.len(),
+            });
+        }
+        if z.iter().chain(y).any(|v| !v.is_finite()) {
+            return Err(SolverError::Numerical(
+                "active-set: warm start holds a non-finite value".into(),
+            ));
+        }
+        self.cold_start();
+        let tol = self.settings.singular_tol;
+        let ymax = norm_inf(y);
+        let (l, u) = (self.qp.l(), self.qp.u());
+        for i in 0..m {
+            let yi = y[i];
+            if !self.engine.is_active_row(i)
+                || self.engine.is_eq[i]
+                || yi.abs() <= 1e-12 * ymax.max(1e-300)
+            {
+                continue;
+            }
+            let sigma = if yi > 0.0 { 1.0 } else { -1.0 };
+            let side_finite = if sigma > 0.0 {
+                u[i].is_finite()
+            } else {
+                l[i].is_finite()
+            };
+            if side_finite {
+                let lam = yi.abs() * self.engine.ldp.scale[i];
+                self.engine.try_add(i, sigma, lam, tol);
+            }
+        }
+        // Equality multipliers from y as well.
+        for k in 0..self.engine.ws.len() {
+            let i = self.engine.ws.row[k];
+            if self.engine.is_eq[i] {
+                self.engine.ws.lam[k] = y[i] * self.engine.ldp.scale[i];
+            }
+        }
+        self.z_center.copy_from_slice(z);
+        self.have_point = true;
+        Ok(())
+    }
+
+    fn solve(&mut self) -> Result<SolveSummary, SolverError> {
+        let start = Instant::now();
+        let deadline = self
+            .settings
+            .common
+            .time_limit
+            .map(|t| start + Duration::from_secs_f64(t));
+        if self.stale {
+            self.cold_start();
+        }
+        if self.zero_row_infeasibility() {
+            return Ok(self.summary(Status::PrimalInfeasible, 0, start));
+        }
+        let tol = self.tolerances();
+        let max_iter = self.max_iter();
+        let mut iters = 0usize;
+        let mut restarted = false;
+        if !self.have_point {
+            self.z_center.iter_mut().for_each(|v| *v = 0.0);
+        }
+        let outer_limit = if self.prox {
+            self.settings.max_prox_iter
+        } else {
+            1
+        };
+        let qmax = norm_inf(self.qp.q()).max(1.0);
+        let mut status = Status::MaxIterations;
+        for _outer in 0..outer_limit {
+            self.f.copy_from_slice(self.qp.q());
+            if self.prox {
+                let eps = self.engine.ldp.eps;
+                for j in 0..self.f.len() {
+                    self.f[j] -= eps * self.z_center[j];
+                }
+            }
+            self.transform();
+            let bounds = (self.qp.l(), self.qp.u());
+            let mut end = self
+                .engine
+                .iterate(&tol, bounds, max_iter, &mut iters, deadline);
+            if end == LdpEnd::IterationLimit && !restarted {
+                // A hot or warm start that cycles or stalls: restart cold once.
+                restarted = true;
+                self.cold_restarts += 1;
+                self.cold_start();
+                iters = 0;
+                let bounds = (self.qp.l(), self.qp.u());
+                end = self
+                    .engine
+                    .iterate(&tol, bounds, max_iter, &mut iters, deadline);
+            }
+            if self.settings.common.verbose {
+                eprintln!(
+                    "active-set: {end:?} after {iters} working-set changes, |W| = {}",
+                    self.engine.ws.len()
+                );
+            }
+            match end {
+                LdpEnd::Optimal => {}
+                LdpEnd::Infeasible => {
+                    let holds = self.certificate_holds();
+                    // The working set left behind is no start for a
+                    // feasible problem: start the next solve cold.
+                    self.stale = true;
+                    self.have_point = false;
+                    return Ok(if holds {
+                        self.summary(Status::PrimalInfeasible, iters, start)
+                    } else {
+                        self.summary(Status::NumericalError, iters, start)
+                    });
+                }
+                LdpEnd::IterationLimit | LdpEnd::TimeLimit => {
+                    self.engine.primal_from_dual();
+                    self.recover();
+                    self.fill_y();
+                    let st = if end == LdpEnd::TimeLimit {
+                        Status::TimeLimit
+                    } else {
+                        Status::MaxIterations
+                    };
+                    self.stale = true;
+                    return Ok(self.summary(st, iters, start));
+                }
+            }
+            self.recover();
+            if self.settings.refine {
+                self.refine();
+            }
+            if !self.prox {
+                status = Status::Solved;
+                break;
+            }
+            // Proximal stopping test: ε‖z − z_center‖∞.
+            let eps = self.engine.ldp.eps;
+            let mut step = 0.0f64;
+            for j in 0..self.z.len() {
+                step = step.max((self.z[j] - self.z_center[j]).abs());
+            }
+            self.z_center.copy_from_slice(&self.z);
+            if eps * step <= self.settings.prox_tol * qmax {
+                status = Status::Solved;
+                break;
+            }
+            if let Some(t) = deadline {
+                if Instant::now() >= t {
+                    status = Status::TimeLimit;
+                    break;
+                }
+            }
+        }
+        self.fill_y();
+        self.have_point = true;
+        if status == Status::Solved && !self.accurate() {
+            status = Status::SolvedInaccurate;
+        }
+        Ok(self.summary(status, iters, start))
+    }
+
+    fn solution(&self) -> SolutionView<'_> {
+        SolutionView {
+            z: &self.z,
+            y: &self.y,
+        }
+    }
+
+    fn qp(&self) -> &Qp {
+        &self.qp
+    }
+}
