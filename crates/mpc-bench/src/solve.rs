@@ -5,7 +5,7 @@
 //! solved, and mapped back to trajectories and the cost J of formats.md.
 
 use qp_backends::io::{qp_from_json, QpSolutionDoc};
-use qp_backends::{Backend, CommonSettings, QpSolver, SolveSummary, SolverError};
+use qp_backends::{Backend, CommonSettings, QpSolver, SolveSummary};
 use serde_json::Value;
 
 use crate::error::BenchError;
@@ -70,25 +70,15 @@ fn solve_qp(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> {
     serde_json::to_value(out).map_err(|e| BenchError::Input(e.to_string()))
 }
 
-/// Solves once; a numerical breakdown (`Err(SolverError::Numerical)`) is
-/// reported as the status `numerical_error` with a warning on stderr, so a
-/// document is still written; any other error stops the command.
+/// Solves once; a numerical breakdown is the status `numerical_error` in
+/// the summary (a document is still written); an error stops the command.
 pub fn solve_once(solver: &mut dyn QpSolver) -> Result<SolveSummary, BenchError> {
-    match solver.solve() {
-        Ok(s) => Ok(s),
-        Err(SolverError::Numerical(msg)) => {
-            eprintln!("warning: {}: numerical breakdown: {msg}", solver.backend());
-            Ok(SolveSummary::breakdown())
-        }
-        Err(e) => Err(BenchError::Solver(e)),
-    }
+    solver.solve().map_err(BenchError::Solver)
 }
 
-/// The `gap_bound` key: present (possibly `null`) for the subgradient
-/// backends, which certify their gap; absent for the others.
+/// The `gap_bound` key: present (possibly `null`) for the backends whose
+/// gap bound is a certificate ([`qp_backends::Capabilities::gap_certificate`]);
+/// absent for the others.
 pub fn gap_bound_key(backend: Backend, bound: Option<f64>) -> Option<Option<f64>> {
-    match backend {
-        Backend::Subgradient | Backend::SubgradientPd => Some(bound),
-        _ => None,
-    }
+    backend.capabilities().gap_certificate.then_some(bound)
 }

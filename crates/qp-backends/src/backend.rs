@@ -7,7 +7,20 @@ use crate::qp::Qp;
 use crate::settings::CommonSettings;
 use crate::solution::{SolutionView, SolveSummary};
 
-/// What a backend can do beyond solving.
+/// The form of QP a backend is designed for (this crate knows no MPC: a
+/// caller maps it onto its own formulations).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ProblemForm {
+    /// Few variables with a dense Hessian and simple bounds (what eliminating
+    /// equality-coupled variables gives, e.g. a condensed MPC QP).
+    Dense,
+    /// The structured sparse form: more variables, equality rows, sparse P
+    /// and A (e.g. a sparse MPC QP).
+    Sparse,
+}
+
+/// What a backend can do beyond solving, and how its results are to be read.
+/// Code outside this crate asks these facts, never a backend's identity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Capabilities {
     /// `update_p_values` / `update_a_values` are supported without a new setup.
@@ -16,6 +29,15 @@ pub struct Capabilities {
     pub warm_start: bool,
     /// The solve certifies infeasibility (reports `primal_infeasible` soundly).
     pub detects_infeasibility: bool,
+    /// A budget-limited solve (`max_iterations`, `time_limit`) still returns
+    /// a usable point: the best iterate of a fixed-budget first-order method,
+    /// not an interior-point iterate cut short.
+    pub budget_iterate_usable: bool,
+    /// [`crate::SolveSummary::gap_bound`] is a certificate (an a-posteriori
+    /// bound on the optimality gap) when it is `Some`.
+    pub gap_certificate: bool,
+    /// The form of QP the method is designed for.
+    pub preferred_form: ProblemForm,
 }
 
 /// A QP solver set up once for one problem; the sparsity pattern is frozen at
@@ -60,19 +82,8 @@ pub trait QpSolver: Send {
 
 /// The backends the engine knows, by the names used on the command line and
 /// in documents. Code matches on this enum, never on strings.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Hash,
-    PartialOrd,
-    Ord,
-    Serialize,
-    Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Backend {
     /// Clarabel, the interior-point conic solver (pure Rust).
@@ -115,6 +126,12 @@ impl Backend {
     /// Parses a backend name; `None` for a name the engine does not know.
     pub fn parse(name: &str) -> Option<Backend> {
         Backend::ALL.into_iter().find(|b| b.name() == name)
+    }
+
+    /// What this backend can do: static facts, known without a setup (a
+    /// set-up solver's [`QpSolver::capabilities`] returns the same).
+    pub fn capabilities(self) -> Capabilities {
+        crate::backends::capabilities(self)
     }
 
     /// Whether this backend is compiled into this build.

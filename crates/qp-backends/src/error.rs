@@ -1,9 +1,11 @@
-//! Errors: misuse of the API, invalid data, numerical breakdown.
+//! Errors: misuse of the API, invalid data, numerical breakdown at setup.
 //!
-//! Solver *outcomes* (infeasible, iteration limit, ...) are not errors: they
-//! are [`crate::Status`] values inside `Ok`.
+//! Solver *outcomes* (infeasible, iteration limit, a breakdown during the
+//! solve, ...) are not errors: they are [`crate::Status`] values inside `Ok`.
 
 use thiserror::Error;
+
+use crate::backend::Backend;
 
 /// Everything that can go wrong when building a QP or reading a `qp/1` file.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -42,6 +44,20 @@ pub enum QpError {
         row: usize,
         /// Column of the entry.
         col: usize,
+    },
+    /// A finite bound that the infinity rule ([`crate::rows`]) puts at the
+    /// wrong infinity: a lower bound ≥ 10²⁰ or an upper bound ≤ −10²⁰.
+    #[error(
+        "{what}: row {row} is {value}; a bound with |b| ≥ 1e20 is infinite, and a lower bound \
+         cannot be +∞ nor an upper bound −∞"
+    )]
+    BoundAtInfinity {
+        /// `l` or `u`.
+        what: &'static str,
+        /// The row.
+        row: usize,
+        /// The bound.
+        value: f64,
     },
     /// `l_i > u_i`, or a bound is NaN.
     #[error("bounds: row {row} has l = {lower} > u = {upper}")]
@@ -97,30 +113,31 @@ pub enum SolverError {
     /// The backend cannot do this operation.
     #[error("backend {backend}: {operation} is not supported")]
     Unsupported {
-        /// The backend's name.
-        backend: &'static str,
+        /// The backend.
+        backend: Backend,
         /// The operation.
         operation: &'static str,
     },
     /// The backend is known but was not compiled in.
     #[error("backend {backend} is not built in: {hint}")]
     NotBuilt {
-        /// The backend's name.
-        backend: &'static str,
+        /// The backend.
+        backend: Backend,
         /// How to enable it.
         hint: &'static str,
     },
     /// The problem is not convex (P is not positive semidefinite).
     #[error("the problem is not convex: P is not positive semidefinite")]
     NonConvex,
-    /// Numerical breakdown during setup or a factorization.
+    /// Numerical breakdown during setup (a breakdown during a solve is the
+    /// status [`crate::Status::NumericalError`], never this error).
     #[error("numerical breakdown: {0}")]
     Numerical(String),
     /// An error reported by an underlying solver library.
     #[error("{backend}: {message}")]
     Backend {
-        /// The backend's name.
-        backend: &'static str,
+        /// The backend.
+        backend: Backend,
         /// The library's message.
         message: String,
     },

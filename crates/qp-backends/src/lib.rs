@@ -21,14 +21,20 @@
 //!
 //! The backends ([`backends`], one module each):
 //!
-//! | backend | method | warm start | certifies infeasibility |
-//! | --- | --- | --- | --- |
-//! | `clarabel` | interior point on the zero and nonnegative cones | no | yes |
-//! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes |
-//! | `newton` | classical log-barrier Newton, infeasible start | no | no |
-//! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes |
-//! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no |
-//! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no |
+//! | backend | method | warm start | certifies infeasibility | budget iterate usable, gap certificate | preferred form |
+//! | --- | --- | --- | --- | --- | --- |
+//! | `clarabel` | interior point on the zero and nonnegative cones | no | yes | no | sparse |
+//! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes | no | sparse |
+//! | `newton` | classical log-barrier Newton, infeasible start | no | no | no | sparse |
+//! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes | no | sparse |
+//! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no | yes | dense |
+//! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no | yes | dense |
+//!
+//! These facts are [`Capabilities`] ([`Backend::capabilities`], known
+//! before any setup): code outside this crate asks them, never a backend's
+//! identity. Every backend reads infinity by one rule, owned by [`Qp`]: a
+//! bound with `|b| ≥ 10²⁰` is absent ([`rows`]). The cargo feature `clap`
+//! derives `clap::ValueEnum` on [`Backend`].
 //!
 //! This crate knows nothing about MPC.
 //!
@@ -53,12 +59,14 @@ pub mod csc;
 pub mod error;
 pub mod io;
 pub mod qp;
+pub mod rows;
 pub mod settings;
 pub mod solution;
 
-pub use backend::{Backend, Capabilities, QpSolver};
+pub use backend::{Backend, Capabilities, ProblemForm, QpSolver};
 pub use csc::CscMatrix;
 pub use error::{QpError, SolverError};
 pub use qp::{Qp, Residuals};
+pub use rows::{is_finite_bound, RowClassification, RowKind, INFINITE_BOUND};
 pub use settings::CommonSettings;
 pub use solution::{SolutionView, SolveSummary, Status};

@@ -9,9 +9,16 @@
 //! form; `l`, `u` may hold `-∞` / `+∞` for an unbounded side; `l_i = u_i` is an
 //! equality row. A [`Qp`] is validated when it is built, so a backend never
 //! sees a malformed one.
+//!
+//! **Infinity.** A bound side is infinite (absent) iff `|b| ≥ 10²⁰`
+//! ([`crate::rows::INFINITE_BOUND`]; `±∞` is the usual way to write it):
+//! `−10²⁵` as a lower bound is no bound at all, and every backend and the
+//! residuals below read it so. A lower bound `≥ 10²⁰` or an upper bound
+//! `≤ −10²⁰` is refused ([`QpError::BoundAtInfinity`]); see [`crate::rows`].
 
 use crate::csc::CscMatrix;
 use crate::error::QpError;
+use crate::rows::{is_finite_bound, INFINITE_BOUND};
 
 /// A validated convex QP in the standard form.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,10 +36,12 @@ pub struct Qp {
 /// by this crate (never taken from a solver's own report).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Residuals {
-    /// Largest violation of `l ≤ Az ≤ u`: `max_i max(l_i − (Az)_i, (Az)_i − u_i, 0)`.
+    /// Largest violation of `l ≤ Az ≤ u`: `max_i max(l_i − (Az)_i, (Az)_i − u_i, 0)`
+    /// over the present (finite) sides.
     pub primal: f64,
     /// Stationarity `‖Pz + q + Aᵀy‖∞`, plus the size of any multiplier that
-    /// pushes against an infinite bound (`y_i > 0` with `u_i = ∞`, `y_i < 0` with `l_i = −∞`).
+    /// pushes against an infinite bound (`y_i > 0` with `u_i` infinite, `y_i < 0` with `l_i`
+    /// infinite).
     pub dual: f64,
     /// Complementarity `max_i max(y_i⁺·|u_i − (Az)_i|, y_i⁻·|(Az)_i − l_i|)` over finite sides.
     pub complementarity: f64,
@@ -52,7 +61,8 @@ impl Qp {
     ///
     /// Checks: P square n×n and upper triangular, A m×n, q of length n, l and u
     /// of length m, every value finite except the infinite sides of bounds
-    /// (`l_i = −∞` or `u_i = +∞`), and `l_i ≤ u_i`.
+    /// (`l_i = −∞` or `u_i = +∞`), no bound at the wrong infinity (`l_i ≥ 10²⁰`,
+    /// `u_i ≤ −10²⁰`), and `l_i ≤ u_i`.
     pub fn new(
         p: CscMatrix,
         q: Vec<f64>,
@@ -298,16 +308,22 @@ impl Qp {
         let mut comp: f64 = 0.0;
         for i in 0..self.m() {
             let az = work_m[i];
-            primal = primal.max(self.l[i] - az).max(az - self.u[i]);
+            let (has_l, has_u) = (is_finite_bound(self.l[i]), is_finite_bound(self.u[i]));
+            if has_l {
+                primal = primal.max(self.l[i] - az);
+            }
+            if has_u {
+                primal = primal.max(az - self.u[i]);
+            }
             let yi = y[i];
             if yi > 0.0 {
-                if self.u[i].is_finite() {
+                if has_u {
                     comp = comp.max(yi * (self.u[i] - az).abs());
                 } else {
                     dual = dual.max(yi);
                 }
             } else if yi < 0.0 {
-                if self.l[i].is_finite() {
+                if has_l {
                     comp = comp.max(-yi * (az - self.l[i]).abs());
                 } else {
                     dual = dual.max(-yi);
@@ -361,6 +377,20 @@ fn check_bounds(l: &[f64], u: &[f64]) -> Result<(), QpError> {
             return Err(QpError::NonFinite {
                 what: "u",
                 index: row,
+            });
+        }
+        if lo >= INFINITE_BOUND {
+            return Err(QpError::BoundAtInfinity {
+                what: "l",
+                row,
+                value: lo,
+            });
+        }
+        if hi <= -INFINITE_BOUND {
+            return Err(QpError::BoundAtInfinity {
+                what: "u",
+                row,
+                value: hi,
             });
         }
         if lo > hi {
@@ -441,13 +471,65 @@ mod tests {
         .is_err());
         assert!(Qp::new(p.clone(), vec![0.0; 3], 0.0, a, vec![], vec![]).is_err());
         assert!(Qp::new(
-            p,
+            p.clone(),
             vec![0.0; 2],
             0.0,
-            a1,
+            a1.clone(),
             vec![f64::INFINITY, 0.0],
             vec![f64::INFINITY, 0.0]
         )
         .is_err());
+        // The infinity rule: 1e20 is +∞, refused as a lower bound (and −1e25
+        // as an upper one), while 1e20 as an upper bound is merely absent.
+        assert!(matches!(
+            Qp::new(
+                p.clone(),
+                vec![0.0; 2],
+                0.0,
+                a1.clone(),
+                vec![1e20, 0.0],
+                vec![1e30, 0.0]
+            ),
+            Err(QpError::BoundAtInfinity {
+                what: "l",
+                row: 0,
+                ..
+            })
+        ));
+        assert!(matches!(
+            Qp::new(
+                p.clone(),
+                vec![0.0; 2],
+                0.0,
+                a1.clone(),
+                vec![0.0, -1e30],
+                vec![1.0, -1e25]
+            ),
+            Err(QpError::BoundAtInfinity {
+                what: "u",
+                row: 1,
+                ..
+            })
+        ));
+        assert!(Qp::new(p, vec![0.0; 2], 0.0, a1, vec![-1e20, 0.0], vec![1e20, 0.0]).is_ok());
+    }
+
+    #[test]
+    fn residuals_read_huge_bounds_as_absent() {
+        // One variable, z ≥ −1e25 (absent) and z ≤ 1e300 (absent): nothing binds.
+        let qp = Qp::new(
+            CscMatrix::identity(1),
+            vec![0.0],
+            0.0,
+            CscMatrix::identity(1),
+            vec![-1e25],
+            vec![1e300],
+        )
+        .unwrap();
+        let r = qp.residuals(&[0.0], &[0.5]);
+        // y pushes on an absent upper side: a dual residual, not complementarity.
+        assert_eq!(r.complementarity, 0.0);
+        assert_eq!(r.primal, 0.0);
+        assert!((r.dual - 0.5).abs() < 1e-15, "{r:?}");
     }
 }

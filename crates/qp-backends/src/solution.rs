@@ -19,7 +19,8 @@ pub enum Status {
     PrimalInfeasible,
     /// A certificate of dual infeasibility (unboundedness) was found.
     DualInfeasible,
-    /// The solver broke down numerically.
+    /// The solver broke down numerically during the solve (a failed
+    /// factorization, a non-finite iterate): always this status, never an `Err`.
     NumericalError,
 }
 
@@ -99,8 +100,9 @@ pub struct SolveSummary {
 }
 
 impl SolveSummary {
-    /// The summary of a solve that broke down without a point (a backend's
-    /// `Err(SolverError::Numerical)` reported as the status `numerical_error`).
+    /// The summary of a solve that produced no point: status
+    /// `numerical_error`, NaN objective and residuals, no times (what a
+    /// caller records when it could not set up or run a solver at all).
     pub fn breakdown() -> Self {
         Self {
             status: Status::NumericalError,

@@ -23,7 +23,7 @@ fn osqp_without_the_feature_is_not_built() {
     .expect("QP");
     match Backend::Osqp.setup(&qp, &CommonSettings::default()) {
         Err(err @ SolverError::NotBuilt { backend, hint }) => {
-            assert_eq!(backend, "osqp");
+            assert_eq!(backend, Backend::Osqp);
             assert!(hint.contains("--features osqp"), "{hint}");
             assert!(hint.contains("CMake"), "{hint}");
             let msg = err.to_string();

@@ -7,7 +7,8 @@
 //! * `l_i = u_i`: one zero-cone row `A_i z + s = u_i`, `s = 0`;
 //! * finite `u_i`: one nonnegative row `A_i z + s = u_i`, `s ≥ 0`;
 //! * finite `l_i`: one nonnegative row `−A_i z + s = −l_i`, `s ≥ 0`;
-//! * an infinite side contributes nothing (a free row is dropped).
+//! * an infinite side (`|b| ≥ 10²⁰`, the rule of [`crate::rows`])
+//!   contributes nothing (a free row is dropped).
 //!
 //! Duals come back as `y_i = z_eq` for an equality, `y_i = z_up − z_lo`
 //! otherwise: OSQP's convention of `qp-solution/1` (positive where the upper
@@ -34,6 +35,7 @@ use clarabel::solver::{
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::SolverError;
 use crate::qp::Qp;
+use crate::rows::{RowClassification, RowKind};
 use crate::settings::CommonSettings;
 use crate::solution::{SolutionView, SolveSummary, Status};
 
@@ -84,19 +86,12 @@ impl ClarabelSettings {
     }
 }
 
-/// Which Clarabel row a row of `A` feeds, frozen at setup.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum RowKind {
-    Free,
-    Equality,
-    Inequality,
-}
-
 /// The Clarabel backend set up on one QP.
 pub struct ClarabelBackend {
     qp: Qp,
     solver: DefaultSolver<f64>,
-    kinds: Vec<RowKind>,
+    /// The row kinds, frozen at setup.
+    kinds: RowClassification,
     /// Clarabel row of each equality / upper / lower side (`usize::MAX` for none).
     eq_row: Vec<usize>,
     up_row: Vec<usize>,
@@ -126,36 +121,25 @@ impl ClarabelBackend {
         let cl_settings = settings.to_clarabel()?;
         let (n, m) = (qp.n(), qp.m());
         let (l, u) = (qp.l(), qp.u());
-        let mut kinds = Vec::with_capacity(m);
-        for i in 0..m {
-            kinds.push(if l[i] == u[i] {
-                RowKind::Equality
-            } else if l[i].is_finite() || u[i].is_finite() {
-                RowKind::Inequality
-            } else {
-                RowKind::Free
-            });
-        }
+        let kinds = qp.row_kinds();
         // Clarabel rows: equalities first (zero cone), then inequality sides.
         let (mut eq_row, mut up_row, mut lo_row) = (vec![NONE; m], vec![NONE; m], vec![NONE; m]);
         let mut next = 0;
-        for i in 0..m {
-            if kinds[i] == RowKind::Equality {
+        for (i, kind) in kinds.kinds().iter().enumerate() {
+            if *kind == RowKind::Equality {
                 eq_row[i] = next;
                 next += 1;
             }
         }
         let n_eq = next;
-        for i in 0..m {
-            if kinds[i] == RowKind::Inequality {
-                if u[i].is_finite() {
-                    up_row[i] = next;
-                    next += 1;
-                }
-                if l[i].is_finite() {
-                    lo_row[i] = next;
-                    next += 1;
-                }
+        for (i, kind) in kinds.kinds().iter().enumerate() {
+            if kind.has_upper() {
+                up_row[i] = next;
+                next += 1;
+            }
+            if kind.has_lower() {
+                lo_row[i] = next;
+                next += 1;
             }
         }
         let m_hat = next;
@@ -192,7 +176,7 @@ impl ClarabelBackend {
         let p = qp.p();
         let p_cl = ClCsc::new(n, n, p.colptr.clone(), p.rowval.clone(), p.nzval.clone());
         let mut b_hat = vec![0.0; m_hat];
-        fill_b(&kinds, &eq_row, &up_row, &lo_row, l, u, &mut b_hat);
+        fill_b(&eq_row, &up_row, &lo_row, l, u, &mut b_hat);
         let mut cones = Vec::new();
         if n_eq > 0 {
             cones.push(SupportedConeT::ZeroConeT(n_eq));
@@ -202,7 +186,7 @@ impl ClarabelBackend {
         }
         let solver = DefaultSolver::new(&p_cl, qp.q(), &a_hat, &b_hat, &cones, cl_settings)
             .map_err(|e| SolverError::Backend {
-                backend: "clarabel",
+                backend: Backend::Clarabel,
                 message: e.to_string(),
             })?;
         Ok(Self {
@@ -227,7 +211,6 @@ impl ClarabelBackend {
 }
 
 fn fill_b(
-    kinds: &[RowKind],
     eq_row: &[usize],
     up_row: &[usize],
     lo_row: &[usize],
@@ -235,7 +218,7 @@ fn fill_b(
     u: &[f64],
     b: &mut [f64],
 ) {
-    for i in 0..kinds.len() {
+    for i in 0..eq_row.len() {
         if eq_row[i] != NONE {
             b[eq_row[i]] = u[i];
         }
@@ -250,7 +233,7 @@ fn fill_b(
 
 fn update_error(e: impl std::fmt::Display) -> SolverError {
     SolverError::Backend {
-        backend: "clarabel",
+        backend: Backend::Clarabel,
         message: format!("data update refused: {e}"),
     }
 }
@@ -278,11 +261,7 @@ impl QpSolver for ClarabelBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: false,
-            detects_infeasibility: true,
-        }
+        Backend::Clarabel.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
@@ -292,38 +271,9 @@ impl QpSolver for ClarabelBackend {
     }
 
     fn update_bounds(&mut self, l: &[f64], u: &[f64]) -> Result<(), SolverError> {
-        if l.len() != self.qp.m() || u.len() != self.qp.m() {
-            return Err(SolverError::DimensionMismatch {
-                what: "bounds",
-                expected: self.qp.m(),
-                got: if l.len() != self.qp.m() {
-                    l.len()
-                } else {
-                    u.len()
-                },
-            });
-        }
-        for i in 0..l.len() {
-            let same = match self.kinds[i] {
-                RowKind::Equality => l[i] == u[i],
-                RowKind::Free => !l[i].is_finite() && !u[i].is_finite(),
-                RowKind::Inequality => {
-                    l[i] != u[i]
-                        && l[i].is_finite() == (self.lo_row[i] != NONE)
-                        && u[i].is_finite() == (self.up_row[i] != NONE)
-                }
-            };
-            // Inverted bounds are left for `set_bounds` to report.
-            if !same && l[i] <= u[i] {
-                return Err(SolverError::Unsupported {
-                    backend: "clarabel",
-                    operation: "an update that changes which bounds are finite or which rows are equalities",
-                });
-            }
-        }
+        self.kinds.check_update(l, u, Backend::Clarabel)?;
         self.qp.set_bounds(l, u)?;
         fill_b(
-            &self.kinds,
             &self.eq_row,
             &self.up_row,
             &self.lo_row,
@@ -350,7 +300,7 @@ impl QpSolver for ClarabelBackend {
 
     fn warm_start(&mut self, _z: &[f64], _y: &[f64]) -> Result<(), SolverError> {
         Err(SolverError::Unsupported {
-            backend: "clarabel",
+            backend: Backend::Clarabel,
             operation: "warm start (an interior-point method takes no starting point)",
         })
     }

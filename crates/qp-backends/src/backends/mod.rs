@@ -1,6 +1,7 @@
-//! The backends, one file each, and the dispatch from [`Backend`] to a set-up solver.
+//! The backends, one module each, and the dispatch from [`Backend`] to its
+//! static facts ([`capabilities`]) and to a set-up solver ([`setup`]).
 
-use crate::backend::{Backend, QpSolver};
+use crate::backend::{Backend, Capabilities, ProblemForm, QpSolver};
 use crate::error::SolverError;
 use crate::qp::Qp;
 use crate::settings::CommonSettings;
@@ -18,6 +19,57 @@ pub(crate) fn is_implemented(backend: Backend) -> bool {
         Backend::Osqp => cfg!(feature = "osqp"),
         Backend::Subgradient | Backend::SubgradientPd => true,
         Backend::Newton | Backend::NewtonPd => true,
+    }
+}
+
+/// The static facts of each backend (what [`Backend::capabilities`] and
+/// every set-up solver's [`QpSolver::capabilities`] report).
+pub(crate) fn capabilities(backend: Backend) -> Capabilities {
+    match backend {
+        Backend::Clarabel => Capabilities {
+            matrix_updates: true,
+            warm_start: false,
+            detects_infeasibility: true,
+            budget_iterate_usable: false,
+            gap_certificate: false,
+            preferred_form: ProblemForm::Sparse,
+        },
+        Backend::Osqp => Capabilities {
+            matrix_updates: true,
+            warm_start: true,
+            detects_infeasibility: true,
+            budget_iterate_usable: false,
+            gap_certificate: false,
+            preferred_form: ProblemForm::Sparse,
+        },
+        Backend::Newton => Capabilities {
+            matrix_updates: true,
+            warm_start: false,
+            detects_infeasibility: false,
+            budget_iterate_usable: false,
+            gap_certificate: false,
+            preferred_form: ProblemForm::Sparse,
+        },
+        Backend::NewtonPd => Capabilities {
+            matrix_updates: true,
+            warm_start: false,
+            detects_infeasibility: true,
+            budget_iterate_usable: false,
+            gap_certificate: false,
+            preferred_form: ProblemForm::Sparse,
+        },
+        // Both subgradient methods are fixed-budget online methods whose best
+        // iterate is the answer, with the certificate (54); on the dense
+        // (condensed) form with input bounds only the box is the whole
+        // feasible set and the method is smooth (see `subgradient`).
+        Backend::Subgradient | Backend::SubgradientPd => Capabilities {
+            matrix_updates: true,
+            warm_start: true,
+            detects_infeasibility: false,
+            budget_iterate_usable: true,
+            gap_certificate: true,
+            preferred_form: ProblemForm::Dense,
+        },
     }
 }
 
@@ -45,7 +97,7 @@ pub(crate) fn setup(
         )?)),
         #[cfg(not(feature = "osqp"))]
         Backend::Osqp => Err(SolverError::NotBuilt {
-            backend: "osqp",
+            backend: Backend::Osqp,
             hint: "build with `--features osqp` (needs a CMake binary on PATH)",
         }),
         Backend::Newton => Ok(Box::new(newton::NewtonBackend::setup(

@@ -21,10 +21,12 @@
 //! the tolerances `eps_prim_inf` (`eps_dual_inf`).
 //!
 //! # Mapping
-//! * Bounds: `±∞` (and any `|bound| > 10³⁰`) become `±OSQP_INFTY = ±10³⁰`,
-//!   OSQP's own infinity (its infeasibility test would multiply a true `∞` by
-//!   zero). Note OSQP treats any bound beyond `±10²⁶` (`OSQP_INFTY ×
-//!   MIN_SCALING`) as infinite when it classifies rows.
+//! * Bounds: an infinite side by the rule of [`crate::rows`] (`|b| ≥ 10²⁰`,
+//!   `±∞` included) becomes `±OSQP_INFTY = ±10³⁰`, OSQP's own infinity (its
+//!   infeasibility test would multiply a true `∞` by zero); a finite side is
+//!   passed unchanged. OSQP treats any bound beyond `±10²⁶` (`OSQP_INFTY ×
+//!   MIN_SCALING`) as infinite when it classifies rows, so with every finite
+//!   side below 10²⁰ it classifies them as the rest of the engine does.
 //! * Settings: `tol` → `eps_abs = eps_rel = tol`; `max_iter` → OSQP's
 //!   `max_iter` (default 4000, OSQP's own); `time_limit` → OSQP's
 //!   `time_limit` (on the first solve OSQP counts its setup time against
@@ -36,7 +38,8 @@
 //!   "non convex" to [`SolverError::NonConvex`] (from `setup` when the KKT
 //!   factorization shows it, from `solve` when the iterates diverge); a
 //!   failure inside OSQP during a solve (a refactorization after a ρ
-//!   update) to [`Status::NumericalError`]. The raw OSQP status is kept in
+//!   update, or a solve after an update that failed there) to
+//!   [`Status::NumericalError`]. The raw OSQP status is kept in
 //!   [`OsqpInfo`].
 //! * Duals: `y` as OSQP gives it, which is the trait's convention
 //!   (`Pz + q + Aᵀy = 0`, positive where the upper bound binds).
@@ -77,6 +80,7 @@ use std::time::{Duration, Instant};
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::{QpError, SolverError};
 use crate::qp::{Qp, Residuals};
+use crate::rows::is_finite_bound;
 use crate::settings::CommonSettings;
 use crate::solution::{SolutionView, SolveSummary, Status};
 
@@ -84,8 +88,8 @@ use crate::solution::{SolutionView, SolveSummary, Status};
 /// cross-checks can call it directly with the same version.
 pub use ::osqp as osqp_crate;
 
-/// OSQP's infinity (`OSQP_INFTY` in its `constants.h`): bounds are clipped
-/// to `[−OSQP_INFTY, OSQP_INFTY]` before they reach the library.
+/// OSQP's infinity (`OSQP_INFTY` in its `constants.h`): an infinite side
+/// (the rule of [`crate::rows`]) reaches the library as `±OSQP_INFTY`.
 pub const OSQP_INFTY: f64 = 1e30;
 
 /// OSQP's default iteration limit (`MAX_ITER` in its `constants.h`).
@@ -335,7 +339,7 @@ pub struct OsqpBackend {
     qp: Qp,
     settings: OsqpSettings,
     problem: osqp::Problem,
-    /// Bounds clipped to `±OSQP_INFTY`, handed to OSQP.
+    /// Bounds with the infinite sides at `±OSQP_INFTY`, handed to OSQP.
     l_buf: Vec<f64>,
     u_buf: Vec<f64>,
     z: Vec<f64>,
@@ -350,12 +354,24 @@ pub struct OsqpBackend {
     info: OsqpInfo,
 }
 
+/// A bound as OSQP takes it: finite sides unchanged, infinite ones at
+/// `±OSQP_INFTY`.
+fn to_osqp(x: f64) -> f64 {
+    if is_finite_bound(x) {
+        x
+    } else if x > 0.0 {
+        OSQP_INFTY
+    } else {
+        -OSQP_INFTY
+    }
+}
+
 fn clip_bounds(l: &[f64], u: &[f64], l_buf: &mut [f64], u_buf: &mut [f64]) {
     for (dst, &x) in l_buf.iter_mut().zip(l) {
-        *dst = x.clamp(-OSQP_INFTY, OSQP_INFTY);
+        *dst = to_osqp(x);
     }
     for (dst, &x) in u_buf.iter_mut().zip(u) {
-        *dst = x.clamp(-OSQP_INFTY, OSQP_INFTY);
+        *dst = to_osqp(x);
     }
 }
 
@@ -421,7 +437,7 @@ impl OsqpBackend {
         let (n, m) = (qp.n(), qp.m());
         if n == 0 {
             return Err(SolverError::Backend {
-                backend: "osqp",
+                backend: Backend::Osqp,
                 message: "OSQP needs at least one variable (n = 0)".into(),
             });
         }
@@ -443,13 +459,13 @@ impl OsqpBackend {
             Ok(Err(osqp::SetupError::NonConvex)) => return Err(SolverError::NonConvex),
             Ok(Err(e)) => {
                 return Err(SolverError::Backend {
-                    backend: "osqp",
+                    backend: Backend::Osqp,
                     message: format!("setup failed: {e}"),
                 })
             }
             Err(p) => {
                 return Err(SolverError::Backend {
-                    backend: "osqp",
+                    backend: Backend::Osqp,
                     message: format!("setup failed: {}", panic_message(p.as_ref())),
                 })
             }
@@ -505,11 +521,7 @@ impl QpSolver for OsqpBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: true,
-            detects_infeasibility: true,
-        }
+        Backend::Osqp.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
@@ -557,9 +569,28 @@ impl QpSolver for OsqpBackend {
 
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         if let Some(why) = &self.broken {
-            return Err(SolverError::Numerical(format!(
-                "OSQP cannot solve after a failed update ({why}); update again or set up anew"
-            )));
+            // The factorization is not usable: a breakdown, reported as a status.
+            if self.settings.common.verbose {
+                eprintln!(
+                    "osqp: cannot solve after a failed update ({why}); update again or set up anew"
+                );
+            }
+            self.z.iter_mut().for_each(|v| *v = f64::NAN);
+            self.y.iter_mut().for_each(|v| *v = f64::NAN);
+            self.info = OsqpInfo {
+                status: OsqpStatus::Failed,
+                ..OsqpInfo::unsolved(self.info.setup_time_s)
+            };
+            return Ok(SolveSummary {
+                status: Status::NumericalError,
+                objective: f64::NAN,
+                iterations: 0,
+                setup_time_s: self.setup_time_s,
+                solve_time_s: 0.0,
+                primal_residual: f64::NAN,
+                dual_residual: f64::NAN,
+                gap_bound: None,
+            });
         }
         // With warm start off OSQP cold-starts by itself, but its
         // `osqp_warm_start` switches the setting on: put it back afterwards.

@@ -93,7 +93,7 @@ use super::ipm::{Core, RowKind};
 use super::kkt::KktMethod;
 use super::settings::NewtonSettings;
 
-const NAME: &str = "newton";
+const NAME: Backend = Backend::Newton;
 
 /// Armijo constant of the line search.
 const ARMIJO: f64 = 0.01;
@@ -160,7 +160,7 @@ impl NewtonBackend {
                     let r = c.rpu[i] + alpha * c.adz[i];
                     acc += r * r;
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     if c.has_u[i] {
                         let rp = c.rpu[i] + alpha * (c.adz[i] + c.dsu[i]);
                         let rs = c.lu[i] + alpha * c.dlu[i] - mu / (c.su[i] + alpha * c.dsu[i]);
@@ -193,7 +193,7 @@ impl NewtonBackend {
                 RowKind::Equality => {
                     pen += (c.rpu[i] + alpha * c.adz[i]).abs() - c.rpu[i].abs();
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     if c.has_u[i] {
                         acc -= mu * (alpha * c.dsu[i] / c.su[i]).ln_1p();
                         pen += (c.rpu[i] + alpha * (c.adz[i] + c.dsu[i])).abs() - c.rpu[i].abs();
@@ -224,7 +224,7 @@ impl NewtonBackend {
             if c.has_l[i] {
                 c.sl[i] = (c.az[i] - c.l[i]).max(SLACK_FLOOR);
             }
-            if c.kind[i] == RowKind::Inequality {
+            if c.kind[i].is_inequality() {
                 c.y[i] = 0.0;
             }
         }
@@ -266,7 +266,9 @@ impl NewtonBackend {
         mu0
     }
 
-    fn run(&mut self, start: &Instant) -> Result<(Status, usize), SolverError> {
+    /// The iterations; a breakdown (a failed factorization, a non-finite
+    /// direction) ends them with the status `numerical_error`.
+    fn run(&mut self, start: &Instant) -> (Status, usize) {
         let tol = self.settings.common.tol;
         let inacc_tol = tol.sqrt().max(tol);
         let max_iter = self.settings.common.max_iter_or(500);
@@ -279,7 +281,9 @@ impl NewtonBackend {
             self.settings.step_fraction,
         );
         let c = &mut self.core;
-        c.initial_point()?;
+        if let Err(e) = c.initial_point() {
+            return (c.breakdown(&e, NAME, verbose), 0);
+        }
         let mut mu = Self::start(c);
         let mut rho: f64 = 0.0;
         // Whether a full step (or primal feasibility to tol) has been reached.
@@ -291,7 +295,7 @@ impl NewtonBackend {
             let meas = c.measures();
             if meas.converged(tol) {
                 c.unscale();
-                return Ok((Status::Solved, steps));
+                return (Status::Solved, steps);
             }
             let limit = if steps >= max_iter {
                 Some(Status::MaxIterations)
@@ -309,7 +313,7 @@ impl NewtonBackend {
                 } else {
                     status
                 };
-                return Ok((status, steps));
+                return (status, steps);
             }
             let primal_feasible = meas.pres <= tol * meas.pnorm;
             let feasible = primal_feasible && meas.dres <= tol * meas.dnorm;
@@ -336,9 +340,9 @@ impl NewtonBackend {
                     } else {
                         Status::NumericalError
                     };
-                    return Ok((st, steps));
+                    return (st, steps);
                 }
-                return Err(e);
+                return (c.breakdown(&e, NAME, verbose), steps);
             }
             // Newton decrement, slope of the merit and penalty weight.
             let (mut dpd, mut gz) = (0.0, 0.0);
@@ -357,7 +361,7 @@ impl NewtonBackend {
                         dpen += dabs(c.rpu[i], c.adz[i]);
                         mult = mult.max((c.y[i] + c.dy[i]).abs());
                     }
-                    RowKind::Inequality => {
+                    RowKind::Lower | RowKind::Upper | RowKind::Range => {
                         if c.has_u[i] {
                             let r = c.dsu[i] / c.su[i];
                             hs += r * r;
@@ -459,11 +463,7 @@ impl QpSolver for NewtonBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: false,
-            detects_infeasibility: false,
-        }
+        NAME.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
@@ -491,7 +491,7 @@ impl QpSolver for NewtonBackend {
 
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         let start = Instant::now();
-        let (status, iterations) = self.run(&start)?;
+        let (status, iterations) = self.run(&start);
         let solve_time_s = start.elapsed().as_secs_f64();
         Ok(self
             .core

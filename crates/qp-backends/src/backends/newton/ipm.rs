@@ -7,8 +7,9 @@
 //! Each finite side of a non-equality row is one inequality `g_k z ≤ h_k`
 //! with a slack `s_k > 0` and a multiplier `λ_k` (`g = +A_i`, `h = u_i` for
 //! an upper side, `g = −A_i`, `h = −l_i` for a lower side). Equality rows
-//! (`l_i = u_i`) are linear constraints with a free multiplier. A bound of
-//! magnitude at least [`BIG`] counts as infinite. The multiplier reported for
+//! (`l_i = u_i`) are linear constraints with a free multiplier. A side is
+//! infinite by the rule of [`crate::rows`] (`|b| ≥ 10²⁰`), the row kinds
+//! are [`RowKind`]s frozen at setup. The multiplier reported for
 //! row `i` is `y_i = λ_up − λ_lo` (OSQP's convention), and `y_i` of an
 //! equality row is its own multiplier.
 //!
@@ -19,27 +20,16 @@
 //! system of [`super::kkt`] with `E_i = 1/(w_up + w_lo)` and right-hand side
 //! `[−r_d; −(β_up − β_lo)/W_i]` (`−r_eq,i` for an equality row).
 
+use crate::backend::Backend;
 use crate::csc::CscMatrix;
 use crate::error::SolverError;
 use crate::qp::Qp;
+use crate::rows::RowClassification;
+pub(crate) use crate::rows::RowKind;
 use crate::solution::{SolveSummary, Status};
 
 use super::kkt::{Kkt, KktMethod, NONE};
 use super::scaling::Scaling;
-
-/// Bounds at least this large in magnitude are treated as infinite.
-pub(crate) const BIG: f64 = 1e20;
-
-/// How a row of A enters the problem; frozen at setup.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum RowKind {
-    /// Both sides infinite: the row is dropped.
-    Free,
-    /// `l_i = u_i`.
-    Equality,
-    /// At least one finite side, `l_i < u_i`.
-    Inequality,
-}
 
 /// Stopping measures, in the units of the original (unscaled) problem.
 #[derive(Debug, Clone, Copy, Default)]
@@ -82,6 +72,8 @@ pub(crate) struct Core {
     pub qp: Qp,
     pub n: usize,
     pub m: usize,
+    /// The row kinds, frozen at setup (a free row is dropped).
+    classes: RowClassification,
     pub kind: Vec<RowKind>,
     pub has_u: Vec<bool>,
     pub has_l: Vec<bool>,
@@ -159,31 +151,18 @@ impl Core {
     ) -> Result<Self, SolverError> {
         qp.validate()?;
         let (n, m) = (qp.n(), qp.m());
-        let (l, u) = (qp.l(), qp.u());
-        let mut kind = Vec::with_capacity(m);
-        let mut has_u = vec![false; m];
-        let mut has_l = vec![false; m];
+        let classes = qp.row_kinds();
+        let kind = classes.kinds().to_vec();
+        let has_u: Vec<bool> = kind.iter().map(|k| k.has_upper()).collect();
+        let has_l: Vec<bool> = kind.iter().map(|k| k.has_lower()).collect();
+        let ns = has_u.iter().chain(&has_l).filter(|&&b| b).count();
         let mut krow = vec![NONE; m];
         let mut kept = Vec::new();
-        let mut ns = 0;
-        for i in 0..m {
-            let k = if l[i] == u[i] {
-                RowKind::Equality
-            } else {
-                has_u[i] = u[i] < BIG;
-                has_l[i] = l[i] > -BIG;
-                ns += has_u[i] as usize + has_l[i] as usize;
-                if has_u[i] || has_l[i] {
-                    RowKind::Inequality
-                } else {
-                    RowKind::Free
-                }
-            };
-            if k != RowKind::Free {
+        for (i, k) in kind.iter().enumerate() {
+            if *k != RowKind::Free {
                 krow[i] = kept.len();
                 kept.push(i);
             }
-            kind.push(k);
         }
         let nk = kept.len();
         let sc = if equilibrate {
@@ -197,6 +176,7 @@ impl Core {
             qp: qp.clone(),
             n,
             m,
+            classes,
             kind,
             has_u,
             has_l,
@@ -283,39 +263,6 @@ impl Core {
             .scale_bounds(self.qp.l(), self.qp.u(), &mut self.l, &mut self.u);
     }
 
-    /// Checks that new bounds keep the row classification frozen at setup.
-    pub fn check_bounds_shape(
-        &self,
-        l: &[f64],
-        u: &[f64],
-        backend: &'static str,
-    ) -> Result<(), SolverError> {
-        if l.len() != self.m || u.len() != self.m {
-            return Err(SolverError::DimensionMismatch {
-                what: "bounds",
-                expected: self.m,
-                got: if l.len() != self.m { l.len() } else { u.len() },
-            });
-        }
-        for i in 0..self.m {
-            let same = match self.kind[i] {
-                RowKind::Equality => l[i] == u[i],
-                RowKind::Free => l[i] <= -BIG && u[i] >= BIG,
-                RowKind::Inequality => {
-                    l[i] != u[i] && (l[i] > -BIG) == self.has_l[i] && (u[i] < BIG) == self.has_u[i]
-                }
-            };
-            // Inverted or NaN bounds are reported by the QP's own check.
-            if !same && l[i] <= u[i] {
-                return Err(SolverError::Unsupported {
-                    backend,
-                    operation: "an update that changes which bounds are finite or which rows are equalities",
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// Upper-side data of row i: (g sign, h).
     #[inline]
     fn sides(&self, i: usize) -> (bool, bool) {
@@ -343,7 +290,7 @@ impl Core {
                     self.rpu[i] = self.az[i] - self.u[i];
                     self.rpl[i] = 0.0;
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     let (hu, hl) = self.sides(i);
                     self.rpu[i] = if hu {
                         self.az[i] + self.su[i] - self.u[i]
@@ -442,7 +389,7 @@ impl Core {
                 RowKind::Equality => {
                     self.dy[i] = self.sol[n + r];
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     // The multiplier step of the row is the solved dy (the
                     // formula β + w·g amplifies the error of g = A_i dz by the
                     // weight, huge on an active side); only the side with the
@@ -632,7 +579,7 @@ impl Core {
     /// Sets `y_i = λ_up − λ_lo` on the inequality rows.
     pub fn sync_y(&mut self) {
         for i in 0..self.m {
-            if self.kind[i] == RowKind::Inequality {
+            if self.kind[i].is_inequality() {
                 let mut v = 0.0;
                 if self.has_u[i] {
                     v += self.lu[i];
@@ -678,7 +625,7 @@ impl Core {
                     m.pnorm = m.pnorm.max(1.0 + (self.az[i] * inv).abs());
                     hl += self.u[i] * self.y[i];
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     m.pnorm = m.pnorm.max(1.0 + (self.az[i] * inv).abs());
                     if self.has_u[i] {
                         m.pres = m.pres.max((self.rpu[i] * inv).abs());
@@ -833,9 +780,9 @@ impl Core {
         &mut self,
         l: &[f64],
         u: &[f64],
-        backend: &'static str,
+        backend: Backend,
     ) -> Result<(), SolverError> {
-        self.check_bounds_shape(l, u, backend)?;
+        self.classes.check_update(l, u, backend)?;
         self.qp.set_bounds(l, u)?;
         self.rescale_bounds();
         Ok(())
@@ -853,6 +800,17 @@ impl Core {
         self.qp.set_a_values(values)?;
         self.rescale_a();
         Ok(())
+    }
+
+    /// Ends a solve on a numerical breakdown `e` (printed when `verbose`):
+    /// no point (z and y NaN); returns the status `numerical_error`.
+    pub fn breakdown(&mut self, e: &SolverError, backend: Backend, verbose: bool) -> Status {
+        if verbose {
+            eprintln!("{backend}: numerical breakdown: {e}");
+        }
+        self.z_out.iter_mut().for_each(|v| *v = f64::NAN);
+        self.y_out.iter_mut().for_each(|v| *v = f64::NAN);
+        Status::NumericalError
     }
 
     /// The summary of a solve that ended with `status`: objective and

@@ -58,7 +58,7 @@ use super::ipm::{Core, Which};
 use super::kkt::KktMethod;
 use super::settings::NewtonPdSettings;
 
-const NAME: &str = "newton-pd";
+const NAME: Backend = Backend::NewtonPd;
 
 /// The primal–dual interior-point backend set up on one QP.
 pub struct NewtonPdBackend {
@@ -96,15 +96,20 @@ impl NewtonPdBackend {
         self.core.kkt.method()
     }
 
-    fn run(&mut self, start: &Instant) -> Result<(Status, usize), SolverError> {
+    /// The iterations; a breakdown (a failed factorization, a non-finite
+    /// direction) ends them with the status `numerical_error`.
+    fn run(&mut self, start: &Instant) -> (Status, usize) {
         let tol = self.settings.common.tol;
         let inacc_tol = tol.sqrt().max(tol);
         let eps_inf = self.settings.infeasibility_tol;
         let tau = self.settings.step_fraction;
         let max_iter = self.settings.common.max_iter_or(100);
         let time_limit = self.settings.common.time_limit;
+        let verbose = self.settings.common.verbose;
         let c = &mut self.core;
-        c.initial_point()?;
+        if let Err(e) = c.initial_point() {
+            return (c.breakdown(&e, NAME, verbose), 0);
+        }
         let mut iter = 0;
         let mut stalls = 0;
         let mut last_alpha = 1.0;
@@ -113,19 +118,19 @@ impl NewtonPdBackend {
             let meas = c.measures();
             if meas.converged(tol) {
                 c.unscale();
-                return Ok((Status::Solved, iter));
+                return (Status::Solved, iter);
             }
             if iter > 0 {
                 if c.primal_certificate(Which::Iterate, eps_inf)
                     || c.primal_certificate(Which::Direction, eps_inf)
                 {
                     c.unscale_z();
-                    return Ok((Status::PrimalInfeasible, iter));
+                    return (Status::PrimalInfeasible, iter);
                 }
                 if c.dual_certificate(Which::Iterate, eps_inf)
                     || c.dual_certificate(Which::Direction, eps_inf)
                 {
-                    return Ok((Status::DualInfeasible, iter));
+                    return (Status::DualInfeasible, iter);
                 }
             }
             let limit = if iter >= max_iter {
@@ -144,7 +149,7 @@ impl NewtonPdBackend {
                 } else {
                     status
                 };
-                return Ok((status, iter));
+                return (status, iter);
             }
             iter += 1;
             let mu = c.mu();
@@ -158,7 +163,7 @@ impl NewtonPdBackend {
                 }
             }
             if let Err(e) = c.factor() {
-                if self.settings.common.verbose {
+                if verbose {
                     eprintln!("{NAME} {iter:3} factorization failed: {e}");
                 }
                 if stalls > 0 || iter > 1 {
@@ -168,9 +173,9 @@ impl NewtonPdBackend {
                     } else {
                         Status::NumericalError
                     };
-                    return Ok((st, iter));
+                    return (st, iter);
                 }
-                return Err(e);
+                return (c.breakdown(&e, NAME, verbose), iter);
             }
             // Predictor: β = (−sλ + λ r_p)/s = λ (r_p/s − 1).
             for i in 0..c.m {
@@ -181,7 +186,9 @@ impl NewtonPdBackend {
                     c.bl[i] = c.ll[i] * (c.rpl[i] / c.sl[i] - 1.0);
                 }
             }
-            c.direction()?;
+            if let Err(e) = c.direction() {
+                return (c.breakdown(&e, NAME, verbose), iter);
+            }
             if c.ns > 0 {
                 let ap = c.max_step_primal(1.0);
                 let ad = c.max_step_dual(1.0);
@@ -220,13 +227,15 @@ impl NewtonPdBackend {
                         c.bl[i] = (-rc + c.ll[i] * c.rpl[i]) / c.sl[i];
                     }
                 }
-                c.direction()?;
+                if let Err(e) = c.direction() {
+                    return (c.breakdown(&e, NAME, verbose), iter);
+                }
             }
             let amax = c
                 .max_step_primal(f64::INFINITY)
                 .min(c.max_step_dual(f64::INFINITY));
             let alpha = (tau * amax).min(1.0);
-            if self.settings.common.verbose {
+            if verbose {
                 eprintln!(
                     "{NAME} {iter:3} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} fp {:14.7e} fd {:14.7e} mu {:9.2e} alpha {:9.2e} kkt {:9.2e}",
                     meas.pres, meas.pnorm, meas.dres, meas.dnorm, meas.comp, meas.fp, meas.fd, mu, alpha, c.last_kkt_residual
@@ -249,11 +258,7 @@ impl QpSolver for NewtonPdBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: false,
-            detects_infeasibility: true,
-        }
+        NAME.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
@@ -281,7 +286,7 @@ impl QpSolver for NewtonPdBackend {
 
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         let start = Instant::now();
-        let (status, iterations) = self.run(&start)?;
+        let (status, iterations) = self.run(&start);
         let solve_time_s = start.elapsed().as_secs_f64();
         Ok(self
             .core

@@ -9,8 +9,10 @@ use super::estimate::{self, Estimator};
 use super::settings::{StepRule, SubgradientSettings};
 use super::split::RowSplit;
 use super::steps::Steps;
+use crate::backend::Backend;
 use crate::error::SolverError;
 use crate::qp::{Qp, Residuals};
+use crate::rows::{is_finite_bound, RowKind};
 use crate::solution::{SolveSummary, Status};
 
 /// Which of the two methods an [`Engine`] runs.
@@ -18,6 +20,16 @@ use crate::solution::{SolveSummary, Status};
 pub(crate) enum Method {
     Projected,
     PrimalDual,
+}
+
+impl Method {
+    /// The backend that runs this method.
+    pub(crate) fn backend(self) -> Backend {
+        match self {
+            Method::Projected => Backend::Subgradient,
+            Method::PrimalDual => Backend::SubgradientPd,
+        }
+    }
 }
 
 /// Values at a candidate point.
@@ -209,12 +221,12 @@ impl Engine {
                 self.yp[i] = y;
                 self.ym[i] = 0.0;
             } else if self.split.penalized[i] {
-                self.yp[i] = if self.qp.u()[i].is_finite() {
+                self.yp[i] = if is_finite_bound(self.qp.u()[i]) {
                     y.max(0.0)
                 } else {
                     0.0
                 };
-                self.ym[i] = if self.qp.l()[i].is_finite() {
+                self.ym[i] = if is_finite_bound(self.qp.l()[i]) {
                     (-y).max(0.0)
                 } else {
                     0.0
@@ -276,7 +288,9 @@ impl Engine {
             let a = self.work_m[i];
             viol += (a - u[i]).max(0.0) + (l[i] - a).max(0.0);
             let y = &mut self.y_out[i];
-            if (*y > 0.0 && !u[i].is_finite()) || (*y < 0.0 && !l[i].is_finite()) || !y.is_finite()
+            if (*y > 0.0 && !is_finite_bound(u[i]))
+                || (*y < 0.0 && !is_finite_bound(l[i]))
+                || !y.is_finite()
             {
                 *y = 0.0;
             }
@@ -398,10 +412,10 @@ impl Engine {
     pub(crate) fn update_bounds(&mut self, l: &[f64], u: &[f64]) -> Result<(), SolverError> {
         if self.rule == StepRule::Accelerated && l.len() == u.len() && l.len() == self.qp.m() {
             let nonsmooth = (0..l.len())
-                .any(|i| self.split.penalized[i] && (l[i].is_finite() || u[i].is_finite()));
+                .any(|i| self.split.penalized[i] && RowKind::of(l[i], u[i]) != RowKind::Free);
             if nonsmooth {
                 return Err(SolverError::Unsupported {
-                    backend: "subgradient",
+                    backend: self.method.backend(),
                     operation: "giving a penalized row a finite side under the accelerated rule \
                                 (the problem would no longer be smooth); set the backend up again",
                 });

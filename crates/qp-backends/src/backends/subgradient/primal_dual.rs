@@ -30,6 +30,7 @@ use super::settings::{StepRule, SubgradientSettings};
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::SolverError;
 use crate::qp::Qp;
+use crate::rows::is_finite_bound;
 use crate::solution::{SolutionView, SolveSummary, Status};
 
 /// The primal–dual subgradient backend set up on one QP.
@@ -126,10 +127,10 @@ impl Engine {
                 if l[i] == u[i] {
                     self.yp[i] += sigma * (a - u[i]);
                 } else {
-                    if u[i].is_finite() {
+                    if is_finite_bound(u[i]) {
                         self.yp[i] = (self.yp[i] + sigma * (a - u[i])).max(0.0);
                     }
-                    if l[i].is_finite() {
+                    if is_finite_bound(l[i]) {
                         self.ym[i] = (self.ym[i] + sigma * (l[i] - a)).max(0.0);
                     }
                 }
@@ -185,11 +186,7 @@ impl QpSolver for SubgradientPdBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: true,
-            detects_infeasibility: false,
-        }
+        Backend::SubgradientPd.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {

@@ -177,11 +177,7 @@ impl QpSolver for SubgradientBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: true,
-            detects_infeasibility: false,
-        }
+        Backend::Subgradient.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {

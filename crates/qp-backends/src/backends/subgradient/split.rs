@@ -10,6 +10,7 @@
 //! is recomputed after every update.
 
 use crate::qp::Qp;
+use crate::rows::is_finite_bound;
 
 /// "No row".
 pub(crate) const NONE: usize = usize::MAX;
@@ -93,7 +94,18 @@ impl RowSplit {
         self.infeasible = false;
         self.n_penalized = 0;
         for i in 0..l.len() {
-            if self.penalized[i] && (l[i].is_finite() || u[i].is_finite()) {
+            // Absent sides (the infinity rule of `crate::rows`) bound nothing.
+            let li = if is_finite_bound(l[i]) {
+                l[i]
+            } else {
+                f64::NEG_INFINITY
+            };
+            let ui = if is_finite_bound(u[i]) {
+                u[i]
+            } else {
+                f64::INFINITY
+            };
+            if self.penalized[i] && (li.is_finite() || ui.is_finite()) {
                 self.n_penalized += 1;
             }
             if self.empty[i] || (self.single_k[i] != NONE && av[self.single_k[i]] == 0.0) {
@@ -107,9 +119,9 @@ impl RowSplit {
             }
             let (a, j) = (av[self.single_k[i]], self.single_col[i]);
             let (lo_i, hi_i) = if a > 0.0 {
-                (l[i] / a, u[i] / a)
+                (li / a, ui / a)
             } else {
-                (u[i] / a, l[i] / a)
+                (ui / a, li / a)
             };
             if lo_i > self.lo[j] {
                 self.lo[j] = lo_i;
