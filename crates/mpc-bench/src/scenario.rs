@@ -300,10 +300,7 @@ pub fn runs(budgets: &[usize], only: &[Backend]) -> Vec<(Backend, Formulation, O
         if !wanted(backend) {
             continue;
         }
-        let formulation = match backend {
-            Backend::Subgradient | Backend::SubgradientPd => Formulation::Condensed,
-            _ => Formulation::Sparse,
-        };
+        let formulation = Formulation::preferred_for(backend);
         for &b in budgets {
             out.push((backend, formulation, Some(b)));
         }

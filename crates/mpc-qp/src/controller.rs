@@ -27,7 +27,8 @@
 //!    exists, from the previous plan shifted one step
 //!    ([`MpcFormulation::shift`]) and its multipliers shifted likewise (each
 //!    block of constraint rows — dynamics, input and rate rows, state and
-//!    output rows, slack rows — moved one step earlier, the last repeated);
+//!    output rows, slack rows, as the formulation records them in
+//!    [`MpcFormulation::row_blocks`] — moved one step earlier, the last repeated);
 //! 5. solves, and returns u_0 of the accepted plan (see below); the applied
 //!    input becomes u_prev of the next step and the counter advances.
 //!
@@ -56,8 +57,10 @@
 //! Subgradient backends run a fixed budget per sample by design (the
 //! paper's "online" method, §5) and return `max_iterations` with a usable
 //! best iterate: [`ControllerOptions::for_backend`] accepts an exhausted
-//! budget for `subgradient` and `subgradient-pd` and refuses it for the
-//! others (an interior-point iterate cut short is not a plan).
+//! budget for a backend whose capabilities say so
+//! ([`qp_backends::Capabilities::budget_iterate_usable`]: `subgradient`
+//! and `subgradient-pd`) and refuses it for the others (an interior-point
+//! iterate cut short is not a plan).
 //!
 //! # Data-driven control
 //! The same controller drives the data-driven QP ([`DataDrivenMpc`], the
@@ -104,10 +107,10 @@ use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, SolverErr
 
 use crate::data_driven::{DataDrivenMpc, Predictor};
 use crate::error::MpcError;
-use crate::formulation::{
-    check_len, check_vec, shift_blocks, FamilyBounds, Formulation, MpcFormulation, MpcQp,
-};
-use crate::problem::{MpcProblem, SoftWeights};
+use crate::formulation::params::{check_len, check_vec};
+use crate::formulation::rows::{shift_blocks, FamilyBounds};
+use crate::formulation::{Formulation, MpcFormulation, MpcQp};
+use crate::problem::MpcProblem;
 
 mod sealed {
     /// Only this crate's QPs drive a [`super::Controller`].
@@ -234,13 +237,11 @@ impl Default for ControllerOptions {
 
 impl ControllerOptions {
     /// The default policy for a backend: an exhausted budget is accepted
-    /// for `subgradient` and `subgradient-pd` only; warm start on.
+    /// when the backend's budget-limited iterate is usable
+    /// ([`qp_backends::Capabilities::budget_iterate_usable`]); warm start on.
     pub fn for_backend(backend: Backend) -> Self {
         Self {
-            accept_budget_exhausted: matches!(
-                backend,
-                Backend::Subgradient | Backend::SubgradientPd
-            ),
+            accept_budget_exhausted: backend.capabilities().budget_iterate_usable,
             warm_start: true,
         }
     }
@@ -321,7 +322,8 @@ pub struct Controller<F: ControlledQp = MpcQp> {
     have_plan: bool,
     z_ws: Vec<f64>,
     y_ws: Vec<f64>,
-    y_blocks: Option<Vec<(usize, usize, usize)>>,
+    /// The constraint-row blocks of the QP (the shift of the multipliers).
+    y_blocks: Vec<(usize, usize, usize)>,
     u_out: Vec<f64>,
     k: usize,
     last: Option<StepReport>,
@@ -395,7 +397,7 @@ impl Controller<MpcQp> {
         F: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
     {
         let qp = MpcQp::build(problem, formulation)?;
-        let y_blocks = multiplier_blocks(problem, formulation, qp.qp().m());
+        let y_blocks = qp.row_blocks().to_vec();
         Self::from_parts(qp, factory, options, problem, "x", problem.n(), y_blocks)
     }
 
@@ -460,7 +462,7 @@ impl Controller<DataDrivenMpc> {
         let qp = DataDrivenMpc::new(predictor, problem)?;
         let blocks = qp.row_blocks();
         let p = predictor.p();
-        Self::from_parts(qp, factory, options, problem, "y", p, Some(blocks))
+        Self::from_parts(qp, factory, options, problem, "y", p, blocks)
     }
 
     /// Sets the past window: u_p = (u_{k−L−1}, …, u_{k−2}) (m·L) and
@@ -496,7 +498,7 @@ impl<F: ControlledQp> Controller<F> {
         problem: &MpcProblem,
         measurement: &'static str,
         n: usize,
-        y_blocks: Option<Vec<(usize, usize, usize)>>,
+        y_blocks: Vec<(usize, usize, usize)>,
     ) -> Result<Self, MpcError>
     where
         G: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
@@ -674,10 +676,7 @@ impl<F: ControlledQp> Controller<F> {
     /// Shifted plan into `z_ws`, shifted multipliers into `y_ws`.
     fn shift_plan(&mut self) -> Result<(), MpcError> {
         self.qp.shift_solution(&self.plan, &mut self.z_ws)?;
-        match &self.y_blocks {
-            Some(blocks) => shift_blocks(&self.plan_y, &mut self.y_ws, blocks)?,
-            None => self.y_ws.copy_from_slice(&self.plan_y),
-        }
+        shift_blocks(&self.plan_y, &mut self.y_ws, &self.y_blocks)?;
         Ok(())
     }
 
@@ -938,48 +937,4 @@ fn check_window(what: &'static str, window: &[DVector<f64>], len: usize) -> Resu
         check_vec(what, v.as_slice(), len)?;
     }
     Ok(())
-}
-
-/// The blocks `(offset, size, N)` of constraint rows that move together
-/// with the time step, in the row order of the builders (see
-/// [`crate::sparse`] and [`crate::condensed`]); `None` when they do not add
-/// up to the QP's row count (then the multipliers are reused unshifted).
-fn multiplier_blocks(
-    pb: &MpcProblem,
-    formulation: Formulation,
-    rows: usize,
-) -> Option<Vec<(usize, usize, usize)>> {
-    let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
-    let c = &pb.constraints;
-    let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
-    let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
-    let xb = FamilyBounds::new(&c.x_min, &c.x_max, n);
-    let yb = FamilyBounds::new(&c.y_min, &c.y_max, p);
-    let family_rows = |fb: &FamilyBounds, soft: &Option<SoftWeights>| -> usize {
-        if soft.is_some() {
-            fb.rows
-                .iter()
-                .map(|&i| usize::from(fb.lo[i].is_finite()) + usize::from(fb.hi[i].is_finite()))
-                .sum()
-        } else {
-            fb.rows.len()
-        }
-    };
-    let slacks = c.soft_x.map_or(0, |_| xb.rows.len()) + c.soft_y.map_or(0, |_| yb.rows.len());
-    let mut sizes = Vec::new();
-    if formulation == Formulation::Sparse {
-        sizes.push(n);
-    }
-    sizes.push(ub.rows.len() + dub.rows.len());
-    sizes.push(family_rows(&xb, &c.soft_x) + family_rows(&yb, &c.soft_y));
-    sizes.push(slacks);
-    let mut blocks = Vec::new();
-    let mut offset = 0;
-    for size in sizes {
-        if size > 0 {
-            blocks.push((offset, size, nh));
-        }
-        offset += size * nh;
-    }
-    (offset == rows).then_some(blocks)
 }

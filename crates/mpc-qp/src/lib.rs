@@ -18,9 +18,9 @@
 //! everything and names the key of any error; [`MpcProblem::cost`] evaluates J.
 //!
 //! ## Two QP formulations, both ½zᵀPz + qᵀz + c with c making the objective equal J
-//! * [`sparse`]: z = [u_0..u_{N−1}, x_1..x_N, s]; dynamics as equality rows;
+//! * [`sparse`] (in [`formulation`]): z = [u_0..u_{N−1}, x_1..x_N, s]; dynamics as equality rows;
 //!   P and A block banded; size grows linearly with N.
-//! * [`condensed`]: z = [u_0..u_{N−1}, s]; x = Φx_0 + Γu eliminated; dense P
+//! * [`condensed`] (in [`formulation`]): z = [u_0..u_{N−1}, s]; x = Φx_0 + Γu eliminated; dense P
 //!   over the inputs; state/output bounds become rows in u.
 //!
 //! Both share the interface [`MpcFormulation`]: per-step updates of x₀,
@@ -64,7 +64,6 @@
 //! assert_eq!(solver.solve()?.status, Status::Solved);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
-pub mod condensed;
 pub mod controller;
 pub mod dare;
 pub mod data_driven;
@@ -74,7 +73,6 @@ pub mod model;
 pub mod parse;
 pub mod problem;
 pub mod riccati;
-pub mod sparse;
 pub mod stability;
 
 pub use condensed::CondensedQp;
@@ -82,7 +80,7 @@ pub use controller::{
     ControlledQp, Controller, ControllerOptions, DataDrivenController, StepOutcome, StepReport,
 };
 pub use error::MpcError;
-pub use formulation::{build, Formulation, MpcFormulation, MpcQp};
+pub use formulation::{build, condensed, sparse, Formulation, MpcFormulation, MpcQp};
 pub use model::Model;
 pub use problem::{Constraints, MpcProblem, SoftWeights, Terminal, Tracking};
 pub use riccati::{solve_riccati, RiccatiSolution};

@@ -11,7 +11,7 @@
 //! sample time finite and > 0. Errors name the key (`model.A`, ...) and the
 //! expected shape.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::MpcError;
 
@@ -68,6 +68,19 @@ impl Model {
         self.d
             .clone()
             .unwrap_or_else(|| DMatrix::zeros(self.p(), self.m()))
+    }
+
+    /// The states x_0..x_N produced by inputs u_0..u_{N−1} from `x0`
+    /// (x_{k+1} = A x_k + B u_k).
+    pub fn rollout(&self, x0: &[f64], u: &[DVector<f64>]) -> Vec<DVector<f64>> {
+        let mut x = Vec::with_capacity(u.len() + 1);
+        let mut cur = DVector::from_column_slice(x0);
+        for uk in u {
+            let next = &self.a * &cur + &self.b * uk;
+            x.push(std::mem::replace(&mut cur, next));
+        }
+        x.push(cur);
+        x
     }
 }
 

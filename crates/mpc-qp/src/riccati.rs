@@ -29,7 +29,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::MpcError;
-use crate::formulation::{check_problem, rollout, LqCost};
+use crate::formulation::LqCost;
 use crate::problem::MpcProblem;
 
 /// The unconstrained optimum of an MPC problem from the Riccati recursion.
@@ -65,7 +65,7 @@ impl RiccatiSolution {
 /// Errors: a shape or value the recursion cannot use, or an `S_k` that is
 /// not positive definite (only possible when R is not).
 pub fn solve_riccati(problem: &MpcProblem) -> Result<RiccatiSolution, MpcError> {
-    check_problem(problem)?;
+    problem.validate()?;
     let pb = problem;
     let (n, m, nh) = (pb.n(), pb.m(), pb.horizon);
     let a = &pb.model.a;
@@ -129,7 +129,7 @@ pub fn solve_riccati(problem: &MpcProblem) -> Result<RiccatiSolution, MpcError> 
         x = a * &x + b * &u;
         inputs.push(u);
     }
-    let states = rollout(a, b, x0.as_slice(), &inputs);
+    let states = pb.model.rollout(x0.as_slice(), &inputs);
     Ok(RiccatiSolution {
         gains,
         feedforward,

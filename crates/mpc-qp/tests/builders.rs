@@ -552,3 +552,82 @@ fn shared_reference_problems_reach_their_reference_cost() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------
+// The row blocks each formulation records, and the formulation a backend prefers.
+// ---------------------------------------------------------------------------
+
+/// The row blocks tile the rows of A in order, and each block's rows of step
+/// k + 1 repeat the constant bounds of step k (k ≥ 1).
+#[test]
+fn row_blocks_tile_the_rows_step_by_step() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/problems");
+    for name in [
+        "soft_double_integrator",
+        "uav_state_tracking",
+        "formats_example",
+        "aircraft_ts005_input_bounds",
+    ] {
+        let text = std::fs::read_to_string(format!("{dir}/{name}.json")).unwrap();
+        let pb = MpcProblem::from_json_str(&text).unwrap();
+        for f in Formulation::ALL {
+            let mq = build(&pb, f).unwrap();
+            let blocks = mq.row_blocks();
+            let mut next = 0;
+            for &(off, size, count) in blocks {
+                assert_eq!(off, next, "{name}, {f}: blocks are contiguous");
+                assert!(size > 0 && count == pb.horizon, "{name}, {f}");
+                next = off + size * count;
+            }
+            assert_eq!(next, mq.qp().m(), "{name}, {f}: blocks cover every row");
+            // The sparse dynamics block holds n rows per step, equalities.
+            if f == Formulation::Sparse {
+                assert_eq!(blocks[0].1, pb.n(), "{name}: dynamics block");
+                let (l, u) = (mq.qp().l(), mq.qp().u());
+                assert!((0..pb.n() * pb.horizon).all(|i| l[i] == u[i]), "{name}");
+            }
+            // With x₀ = 0 and u_prev = 0 nothing shifts the bounds: the rows of
+            // steps 1.. of a block repeat their bounds step after step.
+            let zero_x0 = {
+                let mut q = mq.clone();
+                q.update_x0(&vec![0.0; pb.n()]).unwrap();
+                q.update_u_prev(&vec![0.0; pb.m()]).unwrap();
+                q
+            };
+            let (l0, u0) = (zero_x0.qp().l(), zero_x0.qp().u());
+            for &(off, size, count) in blocks {
+                for k in 1..count.saturating_sub(1) {
+                    for i in 0..size {
+                        let (a, b) = (off + k * size + i, off + (k + 1) * size + i);
+                        assert_eq!(
+                            (l0[a].to_bits(), u0[a].to_bits()),
+                            (l0[b].to_bits(), u0[b].to_bits()),
+                            "{name}, {f}: row {a} vs {b}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn each_backend_gets_the_formulation_of_its_preferred_form() {
+    use qp_backends::ProblemForm;
+    for backend in Backend::ALL {
+        let want = match backend.capabilities().preferred_form {
+            ProblemForm::Dense => Formulation::Condensed,
+            ProblemForm::Sparse => Formulation::Sparse,
+        };
+        assert_eq!(Formulation::preferred_for(backend), want, "{backend}");
+    }
+    // The subgradient methods are designed for the condensed form.
+    assert_eq!(
+        Formulation::preferred_for(Backend::Subgradient),
+        Formulation::Condensed
+    );
+    assert_eq!(
+        Formulation::preferred_for(Backend::NewtonPd),
+        Formulation::Sparse
+    );
+}

@@ -138,7 +138,8 @@ impl DataDrivenMpc {
     /// `predictor`, with the past data at zero until [`DataDrivenMpc::set_past`].
     ///
     /// Takes from the problem: horizon N, Q, R, P, the bounds on u, Δu and y,
-    /// u_prev, the references r_0..r_{K−1} and ū_0..ū_{N−1}. Errors: state
+    /// u_prev, the references r_0..r_{K−1} and ū_0..ū_{N−1}. Errors: an
+    /// invalid problem ([`MpcProblem::validate`]), state
     /// tracking, a DARE or state terminal term, state bounds or soft
     /// constraints (the predictor has no state), dimensions that differ from
     /// the predictor's, a future window other than N+1 (or N with P = 0 and no
@@ -148,6 +149,7 @@ impl DataDrivenMpc {
             key: key.into(),
             reason: format!("data-driven MPC: {reason}"),
         };
+        problem.validate()?;
         if problem.track != Tracking::Output {
             return Err(unsupported(
                 "cost.track",

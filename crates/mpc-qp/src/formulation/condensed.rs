@@ -2,7 +2,7 @@
 //!
 //! # Variables
 //! `z = [u_0, …, u_{N−1}, s]`, `s` the slacks of the soft constraints (see
-//! [`crate::formulation`] for their order).
+//! [`super`] for their order).
 //!
 //! # Prediction
 //! `x_k = Φ_k x₀ + Σ_{j<k} Γ_{k,j} u_j` with `Φ_k = A^k`, `Γ_{k,j} = A^{k−1−j}B`.
@@ -12,7 +12,7 @@
 //! `J = uᵀMu + 2fᵀu + c₀ + Σ (l1·s + l2·s²)`, stored as `P = 2M` (a dense
 //! upper triangle in CSC form, exact zeros dropped; slack diagonal `2·l2`),
 //! `q = 2f` (slack entries `l1`), `c = c₀`. With the LQ form of the stage
-//! ([`crate::formulation`]) and `L_{N−1} = Pₓ`, `L_j = Qₓ + AᵀL_{j+1}A`:
+//! (see [`super`]) and `L_{N−1} = Pₓ`, `L_j = Qₓ + AᵀL_{j+1}A`:
 //!
 //! * `M(i, j) = (A^{j−i}B)ᵀ L_j B + δ_{ij} Rᵤ + [i < j] (A^{j−1−i}B)ᵀ S` (i ≤ j);
 //! * `f_j = Bᵀμ_j + Sᵀx̃_j + qᵤ_j`, with `μ_{N−1} = Pₓx̃_N + pₓ`,
@@ -38,38 +38,33 @@
 //! | r_k, ū_k | input entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
 //!
-//! Each setter recomputes, in place, the whole of the vectors its row lists
-//! (`O(N n² + N n m)` for q and c, one pass over the rows for l, u), with
-//! the same routines as the build, so the updated QP equals a freshly built
-//! one bitwise.
+//! Each setter (the update path of the shared skeleton) recomputes, in
+//! place, the whole of the vectors its row lists (`O(N n² + N n m)` for q
+//! and c, one pass over the rows for l, u) through the builder's own
+//! refreshes, the same routines as the build, so the updated QP equals a
+//! freshly built one bitwise.
 
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{CscMatrix, Qp};
 
+use super::dense::{mat_tr_vec, mat_vec};
+use super::params::check_len;
+use super::rows::{refresh_bounds, shift_blocks, Family, FamilyBounds, Rows, Shift, SoftLayout};
+use super::skeleton::{Refresh, Skeleton};
+use super::{Formulation, LqCost, MpcFormulation};
 use crate::error::MpcError;
-use crate::formulation::{
-    check_inputs, check_problem, mat_tr_vec, mat_vec, refresh_bounds, rollout, shift_blocks,
-    BoundRow, Family, FamilyBounds, Formulation, LqCost, MpcFormulation, Params, Rows, Shift,
-    SoftLayout,
-};
-use crate::problem::{MpcProblem, SoftWeights};
+use crate::problem::{symmetrized, MpcProblem};
 
 /// The condensed QP of an MPC problem, with its per-step update buffers.
 #[derive(Debug, Clone)]
 pub struct CondensedQp {
-    qp: Qp,
-    params: Params,
-    lq: LqCost,
-    a: DMatrix<f64>,
-    b: DMatrix<f64>,
-    c: DMatrix<f64>,
-    d: DMatrix<f64>,
-    p: usize,
-    rows: Vec<BoundRow>,
-    soft: SoftLayout,
-    slack_w: Vec<SoftWeights>,
-    xb: FamilyBounds,
-    yb: FamilyBounds,
+    sk: Skeleton,
+    work: CondensedWork,
+}
+
+/// The condensed formulation's own buffers and refreshes.
+#[derive(Debug, Clone)]
+struct CondensedWork {
     /// x̃_0..x̃_N.
     free: Vec<f64>,
     /// C x̃_0..C x̃_N.
@@ -88,21 +83,19 @@ impl CondensedQp {
     /// Errors: a shape or value the builder cannot use, or a lower bound
     /// above its upper bound.
     pub fn build(problem: &MpcProblem) -> Result<Self, MpcError> {
-        check_problem(problem)?;
+        problem.validate()?;
         let pb = problem;
         let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
-        let a = pb.model.a.clone();
-        let b = pb.model.b.clone();
+        let (a, b) = (&pb.model.a, &pb.model.b);
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
         let lq = LqCost::new(pb);
-        let params = Params::new(pb);
 
         // A^d B, d = 0..N−1, and C A^d B.
         let mut ab: Vec<DMatrix<f64>> = Vec::with_capacity(nh);
         ab.push(b.clone());
         for dd in 1..nh {
-            let next = &a * &ab[dd - 1];
+            let next = a * &ab[dd - 1];
             ab.push(next);
         }
         let cab: Vec<DMatrix<f64>> = ab.iter().map(|x| &c * x).collect();
@@ -111,10 +104,10 @@ impl CondensedQp {
         let mut g: Vec<DMatrix<f64>> = vec![DMatrix::zeros(n, m); nh];
         let mut l_mat = lq.px.clone();
         for j in (0..nh).rev() {
-            g[j] = &l_mat * &b;
+            g[j] = &l_mat * b;
             if j > 0 {
-                l_mat = &lq.qx + a.transpose() * &l_mat * &a;
-                l_mat = (&l_mat + l_mat.transpose()) * 0.5;
+                l_mat = &lq.qx + a.transpose() * &l_mat * a;
+                l_mat = symmetrized(&l_mat);
             }
         }
 
@@ -212,20 +205,8 @@ impl CondensedQp {
         );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
-        let mut out = Self {
-            qp,
-            params,
-            lq,
-            a,
-            b,
-            c,
-            d,
-            p,
-            rows: rows.bounds,
-            soft,
-            slack_w,
-            xb,
-            yb,
+        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
+        let mut work = CondensedWork {
             free: vec![0.0; (nh + 1) * n],
             free_y: vec![0.0; (nh + 1) * p],
             qx_all: vec![0.0; (nh + 1) * n],
@@ -233,26 +214,26 @@ impl CondensedQp {
             mu: vec![0.0; n],
             tmp: vec![0.0; n],
         };
-        out.refresh_free();
-        out.refresh_bounds();
-        out.refresh_cost();
-        out.qp.validate()?;
-        Ok(out)
+        sk.refresh_all(&mut work);
+        sk.qp.validate()?;
+        Ok(Self { sk, work })
     }
+}
 
+impl Refresh for CondensedWork {
     /// x̃_k = A^k x₀ and C x̃_k.
-    fn refresh_free(&mut self) {
-        let n = self.params.n;
-        let p = self.p;
-        self.free[..n].copy_from_slice(&self.params.x0);
-        for k in 0..self.params.horizon {
+    fn free(&mut self, sk: &Skeleton) {
+        let n = sk.params.n;
+        let p = sk.p;
+        self.free[..n].copy_from_slice(&sk.params.x0);
+        for k in 0..sk.params.horizon {
             let (done, rest) = self.free.split_at_mut((k + 1) * n);
-            mat_vec(&self.a, &done[k * n..], &mut rest[..n], false);
+            mat_vec(&sk.model.a, &done[k * n..], &mut rest[..n], false);
         }
         if p > 0 {
-            for k in 0..=self.params.horizon {
+            for k in 0..=sk.params.horizon {
                 mat_vec(
-                    &self.c,
+                    &sk.c,
                     &self.free[k * n..(k + 1) * n],
                     &mut self.free_y[k * p..(k + 1) * p],
                     false,
@@ -261,34 +242,37 @@ impl CondensedQp {
         }
     }
 
-    fn refresh_bounds(&mut self) {
-        let (l, u) = self.qp.bounds_mut();
+    fn bounds(&self, sk: &mut Skeleton) {
+        let (l, u) = sk.qp.bounds_mut();
         refresh_bounds(
-            &self.rows,
-            &self.params.u_prev,
+            &sk.rows,
+            &sk.params.u_prev,
             &self.free,
-            self.params.n,
+            sk.params.n,
             &self.free_y,
-            self.p,
+            sk.p,
             l,
             u,
         );
     }
 
-    fn refresh_cost(&mut self) {
-        let Self {
+    fn cost(&mut self, sk: &mut Skeleton) {
+        let Skeleton {
             qp,
             params,
             lq,
-            a,
-            b,
+            model,
+            soft,
+            slack_w,
+            ..
+        } = sk;
+        let (a, b) = (&model.a, &model.b);
+        let Self {
             free,
             qx_all,
             qu_all,
             mu,
             tmp,
-            soft,
-            slack_w,
             ..
         } = self;
         let (n, m, nh) = (params.n, params.m, params.horizon);
@@ -342,30 +326,69 @@ impl MpcFormulation for CondensedQp {
     fn formulation(&self) -> Formulation {
         Formulation::Condensed
     }
-    crate::formulation::parameter_methods!();
+    fn qp(&self) -> &Qp {
+        &self.sk.qp
+    }
+    fn horizon(&self) -> usize {
+        self.sk.params.horizon
+    }
+    fn n_states(&self) -> usize {
+        self.sk.params.n
+    }
+    fn n_inputs(&self) -> usize {
+        self.sk.params.m
+    }
+    fn x0(&self) -> &[f64] {
+        &self.sk.params.x0
+    }
+    fn u_prev(&self) -> &[f64] {
+        &self.sk.params.u_prev
+    }
+    fn reference(&self, k: usize) -> Option<&[f64]> {
+        self.sk.params.reference(k)
+    }
+    fn u_reference(&self, k: usize) -> Option<&[f64]> {
+        self.sk.params.u_reference(k)
+    }
+    fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_x0(x0, &mut self.work)
+    }
+    fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_u_prev(u_prev, &mut self.work)
+    }
+    fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
+        self.sk.set_reference(k, r, &mut self.work)
+    }
+    fn set_u_reference(&mut self, k: usize, u: &[f64]) -> Result<(), MpcError> {
+        self.sk.set_u_reference(k, u, &mut self.work)
+    }
+    fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.sk.set_references_with(fill, &mut self.work)
+    }
+    fn set_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.sk.set_u_references_with(fill, &mut self.work)
+    }
+    fn row_blocks(&self) -> &[(usize, usize, usize)] {
+        &self.sk.row_blocks
+    }
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
         let u = self.inputs(z)?;
-        Ok(rollout(&self.a, &self.b, &self.params.x0, &u))
+        self.sk.rollout(&u)
     }
     fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
-        let (m, nh) = (self.params.m, self.params.horizon);
-        check_inputs(u, nh, m)?;
-        let mut z = vec![0.0; self.qp.n()];
-        for (k, uk) in u.iter().enumerate() {
-            z[k * m..(k + 1) * m].copy_from_slice(uk.as_slice());
-        }
-        let x = rollout(&self.a, &self.b, &self.params.x0, u);
-        self.soft
-            .fill_optimal(&self.c, &self.d, &self.xb, &self.yb, &x, u, &mut z);
-        Ok(z)
+        let x = self.sk.rollout(u)?;
+        Ok(self.sk.lift_with(u, &x, None))
     }
     fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
-        crate::formulation::check_len("z", z.len(), self.qp.n())?;
-        let (m, nh) = (self.params.m, self.params.horizon);
-        shift_blocks(
-            z,
-            out,
-            &[(0, m, nh), (self.soft.offset, self.soft.per_step(), nh)],
-        )
+        check_len("z", z.len(), self.sk.qp.n())?;
+        let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
+        let soft = &self.sk.soft;
+        shift_blocks(z, out, &[(0, m, nh), (soft.offset, soft.per_step(), nh)])
     }
 }

@@ -2,10 +2,10 @@
 //!
 //! # Variables
 //! `z = [u_0, …, u_{N−1}, x_1, …, x_N, s]`, `s` the slacks of the soft
-//! constraints (see [`crate::formulation`] for their order).
+//! constraints (see [`super`] for their order).
 //!
 //! # Objective (block banded)
-//! With the LQ form of the stage ([`crate::formulation`]):
+//! With the LQ form of the stage (see [`super`]):
 //!
 //! * P: `2Rᵤ` on each u_k block, `2Qₓ` on x_k (k = 1..N−1), `2Pₓ` on x_N,
 //!   the cross blocks `2Sᵀ` between u_k and x_k (k = 1..N−1; the stage-0
@@ -36,36 +36,32 @@
 //! | ū_k | u_k entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
 //!
-//! Each setter recomputes, in place, the whole of the vectors its row lists
-//! (`O(N(n² + m²))`), with the same routines as the build, so the updated QP
-//! equals a freshly built one bitwise.
+//! Each setter (the update path of the shared skeleton) recomputes, in
+//! place, the whole of the vectors its row lists (`O(N(n² + m²))`) through
+//! the builder's own refreshes, the same routines as the build, so the
+//! updated QP equals a freshly built one bitwise.
 
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{CscMatrix, Qp};
 
+use super::dense::{mat_tr_vec, mat_vec};
+use super::params::check_len;
+use super::rows::{refresh_bounds, shift_blocks, Family, FamilyBounds, Rows, Shift, SoftLayout};
+use super::skeleton::{Refresh, Skeleton};
+use super::{Formulation, LqCost, MpcFormulation};
 use crate::error::MpcError;
-use crate::formulation::{
-    check_inputs, check_len, check_problem, mat_tr_vec, mat_vec, refresh_bounds, rollout,
-    shift_blocks, BoundRow, Family, FamilyBounds, Formulation, LqCost, MpcFormulation, Params,
-    Rows, Shift, SoftLayout,
-};
-use crate::problem::{MpcProblem, SoftWeights};
+use crate::problem::MpcProblem;
 
 /// The sparse QP of an MPC problem, with its per-step update buffers.
 #[derive(Debug, Clone)]
 pub struct SparseQp {
-    qp: Qp,
-    params: Params,
-    lq: LqCost,
-    a: DMatrix<f64>,
-    b: DMatrix<f64>,
-    c: DMatrix<f64>,
-    d: DMatrix<f64>,
-    rows: Vec<BoundRow>,
-    soft: SoftLayout,
-    slack_w: Vec<SoftWeights>,
-    xb: FamilyBounds,
-    yb: FamilyBounds,
+    sk: Skeleton,
+    work: SparseWork,
+}
+
+/// The sparse formulation's own buffers and refreshes.
+#[derive(Debug, Clone)]
+struct SparseWork {
     /// x₀ and A x₀.
     free: Vec<f64>,
     /// Scratch: qₓ of stage 0, the zero state.
@@ -79,15 +75,13 @@ impl SparseQp {
     /// Errors: a shape or value the builder cannot use, or a lower bound
     /// above its upper bound.
     pub fn build(problem: &MpcProblem) -> Result<Self, MpcError> {
-        check_problem(problem)?;
+        problem.validate()?;
         let pb = problem;
         let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
-        let a = pb.model.a.clone();
-        let b = pb.model.b.clone();
+        let (a, b) = (&pb.model.a, &pb.model.b);
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
         let lq = LqCost::new(pb);
-        let params = Params::new(pb);
 
         let nu = nh * m;
         let xcol = |k: usize| nu + (k - 1) * n;
@@ -156,6 +150,7 @@ impl SparseQp {
                 rows.push(&entries, 0.0, 0.0, shift);
             }
         }
+        rows.end_block(nh);
         let ubd = FamilyBounds::new(&pb.constraints.u_min, &pb.constraints.u_max, m);
         let dub = FamilyBounds::new(&pb.constraints.du_min, &pb.constraints.du_max, m);
         rows.push_input_rows(nh, m, &ubd, &dub);
@@ -181,44 +176,34 @@ impl SparseQp {
         );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
-        let mut out = Self {
-            qp,
-            params,
-            lq,
-            a,
-            b,
-            c,
-            d,
-            rows: rows.bounds,
-            soft,
-            slack_w,
-            xb,
-            yb,
+        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
+        let mut work = SparseWork {
             free: vec![0.0; 2 * n],
             qx0: vec![0.0; n],
             zero_n: vec![0.0; n],
         };
-        out.refresh_free();
-        out.refresh_bounds();
-        out.refresh_cost();
-        out.qp.validate()?;
-        Ok(out)
+        sk.refresh_all(&mut work);
+        sk.qp.validate()?;
+        Ok(Self { sk, work })
     }
+}
 
-    fn refresh_free(&mut self) {
-        let n = self.params.n;
-        self.free[..n].copy_from_slice(&self.params.x0);
+impl Refresh for SparseWork {
+    /// x₀ and A x₀.
+    fn free(&mut self, sk: &Skeleton) {
+        let n = sk.params.n;
+        self.free[..n].copy_from_slice(&sk.params.x0);
         let (x0, ax0) = self.free.split_at_mut(n);
-        mat_vec(&self.a, x0, ax0, false);
+        mat_vec(&sk.model.a, x0, ax0, false);
     }
 
-    fn refresh_bounds(&mut self) {
-        let (l, u) = self.qp.bounds_mut();
+    fn bounds(&self, sk: &mut Skeleton) {
+        let (l, u) = sk.qp.bounds_mut();
         refresh_bounds(
-            &self.rows,
-            &self.params.u_prev,
+            &sk.rows,
+            &sk.params.u_prev,
             &self.free,
-            self.params.n,
+            sk.params.n,
             &[],
             0,
             l,
@@ -226,17 +211,16 @@ impl SparseQp {
         );
     }
 
-    fn refresh_cost(&mut self) {
-        let Self {
+    fn cost(&mut self, sk: &mut Skeleton) {
+        let Skeleton {
             qp,
             params,
             lq,
-            qx0,
-            zero_n,
             soft,
             slack_w,
             ..
-        } = self;
+        } = sk;
+        let Self { qx0, zero_n, .. } = self;
         let (n, m, nh) = (params.n, params.m, params.horizon);
         let nu = nh * m;
         let q = qp.q_mut();
@@ -278,12 +262,62 @@ impl MpcFormulation for SparseQp {
     fn formulation(&self) -> Formulation {
         Formulation::Sparse
     }
-    crate::formulation::parameter_methods!();
+    fn qp(&self) -> &Qp {
+        &self.sk.qp
+    }
+    fn horizon(&self) -> usize {
+        self.sk.params.horizon
+    }
+    fn n_states(&self) -> usize {
+        self.sk.params.n
+    }
+    fn n_inputs(&self) -> usize {
+        self.sk.params.m
+    }
+    fn x0(&self) -> &[f64] {
+        &self.sk.params.x0
+    }
+    fn u_prev(&self) -> &[f64] {
+        &self.sk.params.u_prev
+    }
+    fn reference(&self, k: usize) -> Option<&[f64]> {
+        self.sk.params.reference(k)
+    }
+    fn u_reference(&self, k: usize) -> Option<&[f64]> {
+        self.sk.params.u_reference(k)
+    }
+    fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_x0(x0, &mut self.work)
+    }
+    fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_u_prev(u_prev, &mut self.work)
+    }
+    fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
+        self.sk.set_reference(k, r, &mut self.work)
+    }
+    fn set_u_reference(&mut self, k: usize, u: &[f64]) -> Result<(), MpcError> {
+        self.sk.set_u_reference(k, u, &mut self.work)
+    }
+    fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.sk.set_references_with(fill, &mut self.work)
+    }
+    fn set_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.sk.set_u_references_with(fill, &mut self.work)
+    }
+    fn row_blocks(&self) -> &[(usize, usize, usize)] {
+        &self.sk.row_blocks
+    }
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
-        check_len("z", z.len(), self.qp.n())?;
-        let (n, m, nh) = (self.params.n, self.params.m, self.params.horizon);
+        check_len("z", z.len(), self.sk.qp.n())?;
+        let (n, m, nh) = (self.sk.params.n, self.sk.params.m, self.sk.params.horizon);
         let mut x = Vec::with_capacity(nh + 1);
-        x.push(DVector::from_column_slice(&self.params.x0));
+        x.push(DVector::from_column_slice(&self.sk.params.x0));
         for k in 1..=nh {
             let off = nh * m + (k - 1) * n;
             x.push(DVector::from_column_slice(&z[off..off + n]));
@@ -291,31 +325,21 @@ impl MpcFormulation for SparseQp {
         Ok(x)
     }
     fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
-        let (n, m, nh) = (self.params.n, self.params.m, self.params.horizon);
-        check_inputs(u, nh, m)?;
-        let mut z = vec![0.0; self.qp.n()];
-        for (k, uk) in u.iter().enumerate() {
-            z[k * m..(k + 1) * m].copy_from_slice(uk.as_slice());
-        }
-        let x = rollout(&self.a, &self.b, &self.params.x0, u);
-        for k in 1..=nh {
-            let off = nh * m + (k - 1) * n;
-            z[off..off + n].copy_from_slice(x[k].as_slice());
-        }
-        self.soft
-            .fill_optimal(&self.c, &self.d, &self.xb, &self.yb, &x, u, &mut z);
-        Ok(z)
+        let x = self.sk.rollout(u)?;
+        let states_at = self.sk.params.horizon * self.sk.params.m;
+        Ok(self.sk.lift_with(u, &x, Some(states_at)))
     }
     fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
-        check_len("z", z.len(), self.qp.n())?;
-        let (n, m, nh) = (self.params.n, self.params.m, self.params.horizon);
+        check_len("z", z.len(), self.sk.qp.n())?;
+        let (n, m, nh) = (self.sk.params.n, self.sk.params.m, self.sk.params.horizon);
+        let soft = &self.sk.soft;
         shift_blocks(
             z,
             out,
             &[
                 (0, m, nh),
                 (nh * m, n, nh),
-                (self.soft.offset, self.soft.per_step(), nh),
+                (soft.offset, soft.per_step(), nh),
             ],
         )
     }

@@ -1,4 +1,7 @@
-//! The validated MPC problem (3) with its extensions (formats.md, `mpc-problem/1`).
+//! The MPC problem (3) with its extensions (formats.md, `mpc-problem/1`):
+//! its types, the facts derived from it (rollout, outputs, the cost J, the
+//! steady state, the output-tracking weights), each computed here only, and
+//! in [`validate`] the one validator every reader and builder calls.
 //!
 //! Index convention: x_0 is measured, u_0..u_{N−1} are decided, x_1..x_N follow
 //! from the model. Outputs y_k = C x_k + D u_k for k < N, y_N = C x_N.
@@ -6,6 +9,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::model::Model;
+
+pub mod validate;
 
 /// What the stage cost tracks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -134,13 +139,7 @@ impl MpcProblem {
 
     /// The state trajectory x_0..x_N produced by inputs u_0..u_{N−1} from x_0.
     pub fn rollout(&self, u: &[DVector<f64>]) -> Vec<DVector<f64>> {
-        let mut x = Vec::with_capacity(u.len() + 1);
-        x.push(self.x0.clone());
-        for uk in u {
-            let next = &self.model.a * x.last().expect("x_0 is present") + &self.model.b * uk;
-            x.push(next);
-        }
-        x
+        self.model.rollout(self.x0.as_slice(), u)
     }
 
     /// y_k = C x_k + D u_k (k < N), or C x_N when `u` is `None`.
@@ -160,8 +159,16 @@ impl MpcProblem {
     /// The steady state x̄ for an output reference r: the state part of the
     /// minimum-norm least-squares solution (x̄, u_s) of
     /// `(A − I) x̄ + B u_s = 0`, `C x̄ + D u_s = r`, singular values below
-    /// `max(n+m, n+p)·ε·σ_max` dropped (formats.md, output tracking with `"dare"`).
+    /// `max(n+m, n+p)·ε·σ_max` dropped (formats.md, output tracking with `"dare"`);
+    /// `x̄ = M r` with M of [`MpcProblem::steady_state_map`].
     pub fn steady_state(&self, r: &DVector<f64>) -> DVector<f64> {
+        self.steady_state_map() * r
+    }
+
+    /// The n×p map M of the steady state, `x̄ = M r`: the state rows of the
+    /// pseudo-inverse of `[[A − I, B], [C, D]]` applied to `[0; I]` (the
+    /// cut-off of [`MpcProblem::steady_state`]; zero when the SVD fails).
+    pub fn steady_state_map(&self) -> DMatrix<f64> {
         let (n, m, p) = (self.n(), self.m(), self.p());
         let c = self.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = self.model.d_or_zero();
@@ -171,14 +178,14 @@ impl MpcProblem {
         mat.view_mut((0, n), (n, m)).copy_from(&self.model.b);
         mat.view_mut((n, 0), (p, n)).copy_from(&c);
         mat.view_mut((n, n), (p, m)).copy_from(&d);
-        let mut rhs = DVector::zeros(n + p);
-        rhs.rows_mut(n, p).copy_from(r);
+        let mut rhs = DMatrix::zeros(n + p, p);
+        rhs.view_mut((n, 0), (p, p)).fill_with_identity();
         let svd = mat.svd(true, true);
         let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
         let eps = (n + m).max(n + p) as f64 * f64::EPSILON * smax;
         match svd.solve(&rhs, eps) {
             Ok(sol) => sol.rows(0, n).into_owned(),
-            Err(_) => DVector::zeros(n),
+            Err(_) => DMatrix::zeros(n, p),
         }
     }
 
@@ -245,4 +252,37 @@ fn held(list: &[DVector<f64>], k: usize, len: usize) -> DVector<f64> {
         0 => DVector::zeros(len),
         l => list[k.min(l - 1)].clone(),
     }
+}
+
+/// (W + Wᵀ)/2 without overflow, leaving exactly symmetric pairs untouched.
+pub(crate) fn symmetrized(w: &DMatrix<f64>) -> DMatrix<f64> {
+    let (rows, cols) = w.shape();
+    DMatrix::from_fn(rows, cols, |i, j| {
+        let (a, b) = (w[(i, j)], w.get((j, i)).copied().unwrap_or(w[(i, j)]));
+        if a == b {
+            a
+        } else {
+            0.5 * a + 0.5 * b
+        }
+    })
+}
+
+/// The stage weights of output tracking in LQ form, `(Qₓ, S, Rᵤ) =
+/// (CᵀQC, CᵀQD, R + DᵀQD)` (Qₓ and Rᵤ symmetrized), for weights Q (p×p)
+/// and R (m×m) of `model` (C zero-row when absent, D zero when absent).
+pub(crate) fn output_tracking_weights(
+    model: &Model,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let c = model
+        .c
+        .clone()
+        .unwrap_or_else(|| DMatrix::zeros(0, model.n()));
+    let d = model.d_or_zero();
+    let ct_q = c.transpose() * q;
+    let qx = symmetrized(&(&ct_q * &c));
+    let s = &ct_q * &d;
+    let ru = symmetrized(&(r + d.transpose() * q * &d));
+    (qx, s, ru)
 }

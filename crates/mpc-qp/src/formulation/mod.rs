@@ -1,0 +1,291 @@
+//! The two QP formulations of an MPC problem and the interface they share.
+//!
+//! Both [`sparse::SparseQp`] and [`condensed::CondensedQp`]
+//! produce a [`qp_backends::Qp`] (`½zᵀPz + qᵀz + c` s.t. `l ≤ Az ≤ u`) whose
+//! objective is the cost J of formats.md exactly: no factor ½ is lost (P and
+//! q carry a factor 2), and c holds the constant part, so that
+//! `qp.objective(z) == problem.cost(inputs(z))` at every z whose states
+//! follow the dynamics and whose slacks sit at their optimal values
+//! (`s = max(0, lo − v, v − hi)`), which is what [`MpcFormulation::lift`]
+//! builds.
+//!
+//! Both start z with the inputs u_0..u_{N−1} (so `u_0 = z[0..m]`); the
+//! sparse one continues with x_1..x_N, both end with the slacks of the soft
+//! constraints, ordered by step k = 1..N, and inside a step the slacks of the
+//! state rows (in row order, rows with a finite bound only) before those of
+//! the output rows.
+//!
+//! # Where things live
+//! * `cost.rs`: the cost in LQ form (the stage and terminal weights both
+//!   builders use, the table of Qₓ, S, Rᵤ, qₓ, qᵤ);
+//! * `skeleton.rs`: the part both builders embed (QP, parameters, cost,
+//!   model, rows, slack layout) and the per-step update path (which
+//!   vectors each setter recomputes);
+//! * `params.rs`: the per-step parameters and the checks of runtime arguments;
+//! * `rows.rs`: the constraint rows, their blocks, the slack layout;
+//! * `dense.rs`: the allocation-free dense kernels;
+//! * [`condensed`], [`sparse`]: the two builders.
+use nalgebra::DVector;
+use qp_backends::{Backend, ProblemForm, Qp};
+use serde::{Deserialize, Serialize};
+
+use crate::error::MpcError;
+use crate::problem::MpcProblem;
+
+pub mod condensed;
+mod cost;
+mod dense;
+pub(crate) mod params;
+pub(crate) mod rows;
+mod skeleton;
+pub mod sparse;
+
+pub use condensed::CondensedQp;
+pub(crate) use cost::LqCost;
+pub use sparse::SparseQp;
+
+/// Which QP formulation of the MPC problem to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Formulation {
+    /// States kept as variables, dynamics as equality rows: block-banded P and A.
+    Sparse,
+    /// States eliminated through the prediction matrices: dense P over the inputs.
+    Condensed,
+}
+
+impl Formulation {
+    /// Both formulations.
+    pub const ALL: [Formulation; 2] = [Formulation::Sparse, Formulation::Condensed];
+
+    /// The formulation a backend is designed for: the condensed one for a
+    /// backend that prefers the dense form, the sparse one otherwise
+    /// ([`qp_backends::Capabilities::preferred_form`]).
+    pub fn preferred_for(backend: Backend) -> Formulation {
+        match backend.capabilities().preferred_form {
+            ProblemForm::Dense => Formulation::Condensed,
+            ProblemForm::Sparse => Formulation::Sparse,
+        }
+    }
+
+    /// The name used on the command line and in documents.
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Sparse => "sparse",
+            Formulation::Condensed => "condensed",
+        }
+    }
+}
+
+impl std::fmt::Display for Formulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What both formulations offer: the QP, the per-step updates and the map
+/// from a QP solution back to inputs and states.
+///
+/// Object safe, so a caller may hold a `Box<dyn MpcFormulation>`; the
+/// [`MpcQp`] enum is the usual run-time choice.
+pub trait MpcFormulation {
+    /// Which formulation this is.
+    fn formulation(&self) -> Formulation;
+
+    /// The QP, with the vectors of the current parameters.
+    fn qp(&self) -> &Qp;
+
+    /// Horizon N.
+    fn horizon(&self) -> usize;
+
+    /// Number of states n.
+    fn n_states(&self) -> usize;
+
+    /// Number of inputs m.
+    fn n_inputs(&self) -> usize;
+
+    /// The current x₀.
+    fn x0(&self) -> &[f64];
+
+    /// The current u_prev.
+    fn u_prev(&self) -> &[f64];
+
+    /// The current r_k (k = 0..=N), `None` past N.
+    fn reference(&self, k: usize) -> Option<&[f64]>;
+
+    /// The current ū_k (k = 0..N−1), `None` past N−1.
+    fn u_reference(&self, k: usize) -> Option<&[f64]>;
+
+    /// Sets the measured state x₀ (length n) and recomputes what depends on it.
+    fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError>;
+
+    /// Sets the previous input u_prev (length m) and recomputes the rate bounds of step 0.
+    fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError>;
+
+    /// Sets r_k (k = 0..=N; length n for state tracking, p for output tracking).
+    fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError>;
+
+    /// Sets ū_k (k = 0..N−1, length m).
+    fn set_u_reference(&mut self, k: usize, u: &[f64]) -> Result<(), MpcError>;
+
+    /// Sets the whole reference window at once: `fill(k, r_k)` is called for
+    /// k = 0..=N with the current r_k, to be overwritten in place; the QP is
+    /// recomputed once. When an entry comes back non-finite nothing changes
+    /// and an error is returned.
+    fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError>;
+
+    /// Sets the whole input-reference window at once (k = 0..N−1), like
+    /// [`MpcFormulation::set_references_with`].
+    fn set_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError>;
+
+    /// The blocks `(offset, rows per step, N)` of constraint rows that move
+    /// with the time step, in row order (e.g. dynamics, input and rate rows,
+    /// state and output rows, slack rows), recorded where the rows are
+    /// built: the multipliers of a warm start shift block by block.
+    fn row_blocks(&self) -> &[(usize, usize, usize)];
+
+    /// The inputs u_0..u_{N−1} held by z.
+    fn inputs(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
+        params::check_len("z", z.len(), self.qp().n())?;
+        let m = self.n_inputs();
+        Ok((0..self.horizon())
+            .map(|k| DVector::from_column_slice(&z[k * m..(k + 1) * m]))
+            .collect())
+    }
+
+    /// The states x_0..x_N of z (the condensed formulation rolls them out from x₀).
+    fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError>;
+
+    /// u_0 = z[0..m], borrowed: allocation-free.
+    fn first_input<'z>(&self, z: &'z [f64]) -> Result<&'z [f64], MpcError> {
+        params::check_len("z", z.len(), self.qp().n())?;
+        Ok(&z[..self.n_inputs()])
+    }
+
+    /// The z of inputs u_0..u_{N−1}: states rolled out from x₀ (sparse) and
+    /// slacks at their optimal values, so that `qp().objective(&lift(u))`
+    /// equals `problem.cost(u)`.
+    fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError>;
+
+    /// A warm start for the next sample: every block of z (inputs, states,
+    /// slacks) moved one step earlier, the last one repeated. `out` has the
+    /// length of z; allocation-free.
+    fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError>;
+}
+
+/// A formulation chosen at run time.
+#[derive(Debug, Clone)]
+pub enum MpcQp {
+    /// The sparse formulation.
+    Sparse(SparseQp),
+    /// The condensed formulation.
+    Condensed(CondensedQp),
+}
+
+/// Builds the QP of `problem` in the chosen formulation.
+pub fn build(problem: &MpcProblem, formulation: Formulation) -> Result<MpcQp, MpcError> {
+    MpcQp::build(problem, formulation)
+}
+
+impl MpcQp {
+    /// Builds the QP of `problem` in the chosen formulation.
+    pub fn build(problem: &MpcProblem, formulation: Formulation) -> Result<Self, MpcError> {
+        Ok(match formulation {
+            Formulation::Sparse => MpcQp::Sparse(SparseQp::build(problem)?),
+            Formulation::Condensed => MpcQp::Condensed(CondensedQp::build(problem)?),
+        })
+    }
+
+    fn inner(&self) -> &dyn MpcFormulation {
+        match self {
+            MpcQp::Sparse(s) => s,
+            MpcQp::Condensed(c) => c,
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn MpcFormulation {
+        match self {
+            MpcQp::Sparse(s) => s,
+            MpcQp::Condensed(c) => c,
+        }
+    }
+}
+
+impl MpcFormulation for MpcQp {
+    fn formulation(&self) -> Formulation {
+        self.inner().formulation()
+    }
+    fn qp(&self) -> &Qp {
+        self.inner().qp()
+    }
+    fn horizon(&self) -> usize {
+        self.inner().horizon()
+    }
+    fn n_states(&self) -> usize {
+        self.inner().n_states()
+    }
+    fn n_inputs(&self) -> usize {
+        self.inner().n_inputs()
+    }
+    fn x0(&self) -> &[f64] {
+        self.inner().x0()
+    }
+    fn u_prev(&self) -> &[f64] {
+        self.inner().u_prev()
+    }
+    fn reference(&self, k: usize) -> Option<&[f64]> {
+        self.inner().reference(k)
+    }
+    fn u_reference(&self, k: usize) -> Option<&[f64]> {
+        self.inner().u_reference(k)
+    }
+    fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError> {
+        self.inner_mut().update_x0(x0)
+    }
+    fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
+        self.inner_mut().update_u_prev(u_prev)
+    }
+    fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
+        self.inner_mut().set_reference(k, r)
+    }
+    fn set_u_reference(&mut self, k: usize, u: &[f64]) -> Result<(), MpcError> {
+        self.inner_mut().set_u_reference(k, u)
+    }
+    fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.inner_mut().set_references_with(fill)
+    }
+    fn set_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        self.inner_mut().set_u_references_with(fill)
+    }
+    fn inputs(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
+        self.inner().inputs(z)
+    }
+    fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
+        self.inner().states(z)
+    }
+    fn first_input<'z>(&self, z: &'z [f64]) -> Result<&'z [f64], MpcError> {
+        self.inner().first_input(z)
+    }
+    fn row_blocks(&self) -> &[(usize, usize, usize)] {
+        self.inner().row_blocks()
+    }
+    fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
+        self.inner().lift(u)
+    }
+    fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.inner().shift(z, out)
+    }
+}

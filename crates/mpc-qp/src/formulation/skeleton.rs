@@ -1,0 +1,204 @@
+//! The skeleton both builders embed: the QP, the per-step parameters, the
+//! LQ cost, the model, the constraint rows and their blocks, the soft
+//! layout and the family bounds, with the whole per-step update path.
+//!
+//! # Per-step updates
+//! The matrices P and A never change after the build. The parameters x₀,
+//! u_prev, r_0..r_N and ū_0..ū_{N−1} are stored in buffers made at build;
+//! every setter below validates its argument (length, finiteness, index),
+//! stores it and recomputes, in place, the vectors that depend on it:
+//!
+//! | setter | recomputed |
+//! | --- | --- |
+//! | [`Skeleton::update_x0`] | free response, l and u, q and c |
+//! | [`Skeleton::update_u_prev`] | l and u |
+//! | [`Skeleton::set_reference`], [`Skeleton::set_u_reference`] and the window setters | q and c |
+//!
+//! How each is recomputed is the builder's own [`Refresh`] (see
+//! [`super::condensed`] and [`super::sparse`]). The build fills q, c, l, u
+//! with the same routines ([`Skeleton::refresh_all`]), so an updated QP
+//! equals a freshly built one bitwise. Nothing on the update path allocates.
+
+use nalgebra::{DMatrix, DVector};
+use qp_backends::Qp;
+
+use super::cost::LqCost;
+use super::params::{check_inputs, Params};
+use super::rows::{BoundRow, FamilyBounds, Rows, SoftLayout};
+use crate::error::MpcError;
+use crate::model::Model;
+use crate::problem::{MpcProblem, SoftWeights};
+
+/// What a builder recomputes, in place, when a parameter changes.
+pub(crate) trait Refresh {
+    /// The free response from the current x₀ (the builder's own buffers).
+    fn free(&mut self, sk: &Skeleton);
+    /// l and u of `sk.qp` from the constant bounds, u_prev and the free response.
+    fn bounds(&self, sk: &mut Skeleton);
+    /// q and c of `sk.qp` from the references and the free response.
+    fn cost(&mut self, sk: &mut Skeleton);
+}
+
+/// The part of a formulation both builders share.
+#[derive(Debug, Clone)]
+pub(crate) struct Skeleton {
+    /// The QP, with the vectors of the current parameters.
+    pub qp: Qp,
+    /// The per-step parameters.
+    pub params: Params,
+    /// The cost in LQ form, with its scratch.
+    pub lq: LqCost,
+    /// The model (A, B for the rollout).
+    pub model: Model,
+    /// C (0×n without outputs).
+    pub c: DMatrix<f64>,
+    /// D (p×m, zero when absent).
+    pub d: DMatrix<f64>,
+    /// Number of outputs p.
+    pub p: usize,
+    /// Constant bounds of each constraint row and how they move.
+    pub rows: Vec<BoundRow>,
+    /// The blocks `(offset, rows per step, N)` of rows that move with the time step.
+    pub row_blocks: Vec<(usize, usize, usize)>,
+    /// Where the slacks live in z.
+    pub soft: SoftLayout,
+    /// The slack weights of one step, in z order.
+    pub slack_w: Vec<SoftWeights>,
+    /// State bounds.
+    pub xb: FamilyBounds,
+    /// Output bounds.
+    pub yb: FamilyBounds,
+}
+
+impl Skeleton {
+    /// The skeleton of `pb` with the builder's QP (P and A final, vectors
+    /// still placeholders), cost, rows and slack layout; complete it with
+    /// [`Skeleton::refresh_all`].
+    pub fn new(
+        pb: &MpcProblem,
+        qp: Qp,
+        lq: LqCost,
+        rows: Rows,
+        soft: SoftLayout,
+        xb: FamilyBounds,
+        yb: FamilyBounds,
+    ) -> Self {
+        let (n, m, p) = (pb.n(), pb.m(), pb.p());
+        let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
+        let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
+        let slack_w = soft.weights_per_step();
+        Self {
+            qp,
+            params: Params::new(pb),
+            lq,
+            model: pb.model.clone(),
+            c,
+            d,
+            p,
+            rows: rows.bounds,
+            row_blocks: rows.blocks,
+            soft,
+            slack_w,
+            xb,
+            yb,
+        }
+    }
+
+    /// Fills every vector of the QP from the current parameters (the build
+    /// and [`Skeleton::update_x0`]).
+    pub fn refresh_all(&mut self, k: &mut impl Refresh) {
+        k.free(self);
+        k.bounds(self);
+        k.cost(self);
+    }
+
+    /// Sets x₀ and recomputes the free response, l, u, q and c.
+    pub fn update_x0(&mut self, x0: &[f64], k: &mut impl Refresh) -> Result<(), MpcError> {
+        self.params.set_x0(x0)?;
+        self.refresh_all(k);
+        Ok(())
+    }
+
+    /// Sets u_prev and recomputes l and u (the rate rows of step 0).
+    pub fn update_u_prev(&mut self, u_prev: &[f64], k: &mut impl Refresh) -> Result<(), MpcError> {
+        self.params.set_u_prev(u_prev)?;
+        k.bounds(self);
+        Ok(())
+    }
+
+    /// Sets r_k and recomputes q and c.
+    pub fn set_reference(
+        &mut self,
+        step: usize,
+        r: &[f64],
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        self.params.set_reference(step, r)?;
+        k.cost(self);
+        Ok(())
+    }
+
+    /// Sets ū_k and recomputes q and c.
+    pub fn set_u_reference(
+        &mut self,
+        step: usize,
+        u: &[f64],
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        self.params.set_u_reference(step, u)?;
+        k.cost(self);
+        Ok(())
+    }
+
+    /// Sets the reference window and recomputes q and c once.
+    pub fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        self.params.set_references_with(fill)?;
+        k.cost(self);
+        Ok(())
+    }
+
+    /// Sets the input-reference window and recomputes q and c once.
+    pub fn set_u_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        self.params.set_u_references_with(fill)?;
+        k.cost(self);
+        Ok(())
+    }
+
+    /// The states x_0..x_N of inputs `u` from the current x₀, after checking `u`.
+    pub fn rollout(&self, u: &[DVector<f64>]) -> Result<Vec<DVector<f64>>, MpcError> {
+        check_inputs(u, self.params.horizon, self.params.m)?;
+        Ok(self.model.rollout(&self.params.x0, u))
+    }
+
+    /// A z of length n with the inputs `u` in front, the states `x` (when
+    /// `states_at` is the offset of x_1) and the slacks at their optimal values.
+    pub fn lift_with(
+        &self,
+        u: &[DVector<f64>],
+        x: &[DVector<f64>],
+        states_at: Option<usize>,
+    ) -> Vec<f64> {
+        let (n, m) = (self.params.n, self.params.m);
+        let mut z = vec![0.0; self.qp.n()];
+        for (k, uk) in u.iter().enumerate() {
+            z[k * m..(k + 1) * m].copy_from_slice(uk.as_slice());
+        }
+        if let Some(off) = states_at {
+            for (k, xk) in x.iter().enumerate().skip(1) {
+                let at = off + (k - 1) * n;
+                z[at..at + n].copy_from_slice(xk.as_slice());
+            }
+        }
+        self.soft
+            .fill_optimal(&self.c, &self.d, &self.xb, &self.yb, x, u, &mut z);
+        z
+    }
+}
