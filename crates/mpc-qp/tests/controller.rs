@@ -11,7 +11,8 @@ use nalgebra::DVector;
 use qp_backends::{Backend, CommonSettings, Status};
 use serde_json::json;
 
-const INFEASIBLE: &str = include_str!("data/infeasible_double_integrator.json");
+const INFEASIBLE: &str =
+    include_str!("../../../tests/data/problems/infeasible_double_integrator.json");
 
 fn exact() -> CommonSettings {
     CommonSettings {

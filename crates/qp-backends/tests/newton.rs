@@ -21,6 +21,14 @@ fn data_dir() -> PathBuf {
         .join("data")
 }
 
+/// The shared sample problems of the workspace.
+fn samples_dir() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/data/problems"
+    ))
+}
+
 fn read_qp(path: &Path) -> Qp {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     qp_from_json_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -129,9 +137,9 @@ fn qp_samples() -> Vec<(String, Qp, f64, Vec<f64>)> {
     ["qp_tiny", "qp_small_mixed_n8"]
         .iter()
         .map(|name| {
-            let qp = read_qp(&data_dir().join(format!("{name}.json")));
-            let text =
-                std::fs::read_to_string(data_dir().join(format!("{name}.ref.json"))).expect("ref");
+            let qp = read_qp(&samples_dir().join(format!("{name}.json")));
+            let text = std::fs::read_to_string(samples_dir().join(format!("{name}.ref.json")))
+                .expect("ref");
             let v: serde_json::Value = serde_json::from_str(&text).expect("ref JSON");
             assert_eq!(v["status"], "solved");
             let z = v["z"]

@@ -31,10 +31,19 @@ use qp_backends::backends::osqp::{
 use qp_backends::io::qp_from_json_str;
 use qp_backends::{Backend, CommonSettings, CscMatrix, Qp, QpSolver, SolverError, Status};
 
+/// A data file: `maros/...` from this crate's `tests/data`, the shared
+/// sample problems from the workspace's `tests/data/problems`.
 fn data(path: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(path)
+    match path.strip_prefix("maros/") {
+        Some(file) => PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/maros")
+            .join(file),
+        None => PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../tests/data/problems"
+        ))
+        .join(path),
+    }
 }
 
 fn read_qp(path: &str) -> Qp {

@@ -89,13 +89,16 @@ fn boxed_with_rows(n: usize, k: usize, seed: u64) -> Qp {
         .with_name(format!("boxed_n{n}_k{k}"))
 }
 
+/// The shared sample problems of the workspace.
+const SAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/problems");
+
 fn load(name: &str) -> Qp {
-    let path = format!("{}/tests/data/{name}.json", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{SAMPLES}/{name}.json");
     qp_from_json_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 fn reference_objective(name: &str) -> f64 {
-    let path = format!("{}/tests/data/{name}.ref.json", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{SAMPLES}/{name}.ref.json");
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     v["objective"].as_f64().unwrap()
