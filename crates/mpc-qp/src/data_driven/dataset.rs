@@ -1,4 +1,6 @@
-//! Recorded input–output data: read and written as CSV, or simulated from a model.
+//! Recorded input–output data: read and written as CSV, or simulated from a
+//! model ([`Dataset::simulate`], behind the cargo feature `simulate-data`,
+//! which brings in the seeded random generator).
 //!
 //! # CSV
 //! The first non-blank line is a header of comma-separated column names; each
@@ -11,10 +13,13 @@
 //! (1-based) and, for a bad value, the column (1-based, with its name).
 
 use nalgebra::{DMatrix, DVector};
+#[cfg(feature = "simulate-data")]
 use rand::{Rng, SeedableRng};
+#[cfg(feature = "simulate-data")]
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::MpcError;
+#[cfg(feature = "simulate-data")]
 use crate::model::Model;
 
 /// Samples (u_k, y_k), k = 0..T−1, stored column-wise: column k of `u` is u_k.
@@ -349,6 +354,7 @@ impl Dataset {
     /// std_i the standard deviation of output i over the noise-free run.
     /// Errors: no C, zero samples, an invalid excitation or noise level, an x_0
     /// of the wrong length, a run that leaves the finite numbers.
+    #[cfg(feature = "simulate-data")]
     pub fn simulate(model: &Model, opts: &SimulationOptions) -> Result<Self, MpcError> {
         let c = model.c_or_err("simulate")?;
         let d = model.d_or_zero();
@@ -405,6 +411,7 @@ impl Dataset {
 }
 
 /// Standard deviation (population, 1/T) of row `i`.
+#[cfg(feature = "simulate-data")]
 pub(crate) fn row_std(y: &DMatrix<f64>, i: usize) -> f64 {
     let t = y.ncols() as f64;
     let mean = y.row(i).sum() / t;
@@ -419,6 +426,7 @@ fn csv_err(line: usize, col: usize, name: &str, reason: &str) -> MpcError {
 }
 
 /// A standard Gaussian sample (Box–Muller on two uniforms in (0, 1]).
+#[cfg(feature = "simulate-data")]
 fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = 1.0 - rng.random::<f64>();
     let u2: f64 = rng.random::<f64>();
@@ -426,6 +434,7 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
 }
 
 /// The m × T input sequence of an excitation, from stream 0 of `seed`.
+#[cfg(feature = "simulate-data")]
 fn input_signal(
     sig: &InputSignal,
     m: usize,
