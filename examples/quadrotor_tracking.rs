@@ -21,10 +21,10 @@ pub fn run(steps: usize) -> Result<Vec<(Backend, f64)>, Box<dyn std::error::Erro
         if !backend.is_built() {
             continue;
         }
-        let (formulation, budget) = match backend {
-            Backend::Subgradient => (Formulation::Condensed, Some(100)),
-            _ => (Formulation::Sparse, None),
-        };
+        // The formulation the backend is designed for; a fixed budget of 100
+        // iterations per step for a method whose budget-limited iterate is usable.
+        let formulation = Formulation::preferred_for(backend);
+        let budget = backend.capabilities().budget_iterate_usable.then_some(100);
         let settings = CommonSettings {
             max_iter: budget,
             ..CommonSettings::default()
