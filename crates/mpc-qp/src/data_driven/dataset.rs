@@ -1,5 +1,5 @@
 //! Recorded input–output data: read and written as CSV, or simulated from a
-//! model ([`Dataset::simulate`], behind the cargo feature `simulate-data`,
+//! model (`Dataset::simulate`, behind the cargo feature `simulate-data`,
 //! which brings in the seeded random generator).
 //!
 //! # CSV
@@ -69,7 +69,7 @@ pub enum InputSignal {
     },
 }
 
-/// How [`Dataset::simulate`] generates data.
+/// How `Dataset::simulate` (feature `simulate-data`) generates data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimulationOptions {
     /// Number of samples T.

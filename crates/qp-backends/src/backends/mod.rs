@@ -1,5 +1,5 @@
 //! The backends, one module each, and the dispatch from [`Backend`] to its
-//! static facts ([`capabilities`]) and to a set-up solver ([`setup`]).
+//! static facts (`capabilities`) and to a set-up solver (`setup`).
 
 use crate::backend::{Backend, Capabilities, ProblemForm, QpSolver};
 use crate::error::SolverError;
