@@ -40,7 +40,9 @@ fn capabilities_say_what_callers_used_to_match_on() {
         // A fixed-budget first-order method's best iterate is its answer, with a certificate.
         assert_eq!(c.budget_iterate_usable, first_order, "{backend}");
         assert_eq!(c.gap_certificate, first_order, "{backend}");
-        let form = if first_order {
+        // The first-order methods and the dual active-set method (a dense
+        // Hessian factor) want the dense form; the others the sparse one.
+        let form = if first_order || backend == Backend::ActiveSet {
             ProblemForm::Dense
         } else {
             ProblemForm::Sparse

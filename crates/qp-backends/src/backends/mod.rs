@@ -59,6 +59,16 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
         },
+        // The dual active-set method factors a dense Hessian: it wants the
+        // few variables of the dense (condensed) form.
+        Backend::ActiveSet => Capabilities {
+            matrix_updates: true,
+            warm_start: true,
+            detects_infeasibility: true,
+            budget_iterate_usable: false,
+            gap_certificate: false,
+            preferred_form: ProblemForm::Dense,
+        },
         // Both subgradient methods are fixed-budget online methods whose best
         // iterate is the answer, with the certificate (54); on the dense
         // (condensed) form with input bounds only the box is the whole

@@ -27,6 +27,7 @@
 use std::time::Instant;
 
 use super::kernels::norm_inf;
+use crate::rows::is_finite_bound;
 use super::ldp::{Ldp, RowRef};
 use super::working_set::WorkingSet;
 
@@ -286,7 +287,7 @@ impl Engine {
             } else {
                 continue;
             };
-            if !b.is_finite() {
+            if !is_finite_bound(b) {
                 return false;
             }
             support += b * yi;

@@ -25,6 +25,7 @@ use faer::{Mat, Par, Side};
 use super::kernels::{axpy, dot};
 use crate::error::SolverError;
 use crate::qp::Qp;
+use crate::rows::is_finite_bound;
 
 /// How a constraint row enters the least-distance problem.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -157,7 +158,7 @@ impl Ldp {
         for i in 0..m {
             let entries = a_ptr[i]..a_ptr[i + 1];
             let nonzero: Vec<usize> = entries.filter(|&k| a_val[k] != 0.0).collect();
-            let kind = if lo[i] == f64::NEG_INFINITY && hi[i] == f64::INFINITY {
+            let kind = if !is_finite_bound(lo[i]) && !is_finite_bound(hi[i]) {
                 RowRef::Free
             } else if nonzero.is_empty() {
                 RowRef::Zero

@@ -81,6 +81,7 @@ pub use settings::ActiveSetSettings;
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::SolverError;
 use crate::qp::Qp;
+use crate::rows::is_finite_bound;
 use crate::solution::{SolutionView, SolveSummary, Status};
 
 use dual::{Engine, LdpEnd, Tolerances};
@@ -131,7 +132,7 @@ impl ActiveSetBackend {
         let (n, m) = (qp.n(), qp.m());
         let mut engine = Engine::new(ldp);
         for i in 0..m {
-            engine.is_eq[i] = qp.l()[i] == qp.u()[i];
+            engine.is_eq[i] = qp.l()[i] == qp.u()[i] && is_finite_bound(qp.l()[i]);
         }
         let mut out = Self {
             qp: qp.clone(),
@@ -205,15 +206,19 @@ impl ActiveSetBackend {
             if e.is_active_row(i) {
                 let az = e.ldp.a_row_dot(i, &self.zu);
                 let s = e.ldp.scale[i];
-                e.dl[i] = (l[i] - az) / s;
-                e.du[i] = (u[i] - az) / s;
                 let mut size = 1.0f64;
-                if l[i].is_finite() {
+                e.dl[i] = if is_finite_bound(l[i]) {
                     size = size.max(l[i].abs());
-                }
-                if u[i].is_finite() {
+                    (l[i] - az) / s
+                } else {
+                    f64::NEG_INFINITY
+                };
+                e.du[i] = if is_finite_bound(u[i]) {
                     size = size.max(u[i].abs());
-                }
+                    (u[i] - az) / s
+                } else {
+                    f64::INFINITY
+                };
                 // Never below the rounding level of the transform itself,
                 // which computes aᵢz as the difference of aᵢz_u and a term
                 // of that size.
@@ -386,13 +391,13 @@ fn certificate_measures(qp: &Qp, y: &[f64], work: &mut [f64]) -> (f64, f64) {
     for i in 0..qp.m() {
         let yi = y[i];
         if yi > 0.0 {
-            support += if u[i].is_finite() {
+            support += if is_finite_bound(u[i]) {
                 u[i] * yi
             } else {
                 f64::NAN
             };
         } else if yi < 0.0 {
-            support += if l[i].is_finite() {
+            support += if is_finite_bound(l[i]) {
                 l[i] * yi
             } else {
                 f64::NAN
@@ -418,11 +423,7 @@ impl QpSolver for ActiveSetBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: true,
-            detects_infeasibility: true,
-        }
+        Backend::ActiveSet.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
@@ -435,13 +436,13 @@ impl QpSolver for ActiveSetBackend {
         let e = &mut self.engine;
         let mut rebuild = false;
         for i in 0..e.ldp.m {
-            let eq = l[i] == u[i];
+            let eq = l[i] == u[i] && is_finite_bound(l[i]);
             if eq != e.is_eq[i] {
                 // Equalities enter the working set first: start cold.
                 self.stale = true;
             }
             e.is_eq[i] = eq;
-            let free = l[i] == f64::NEG_INFINITY && u[i] == f64::INFINITY;
+            let free = !is_finite_bound(l[i]) && !is_finite_bound(u[i]);
             rebuild |= !free && e.ldp.rows[i] == RowRef::Free;
         }
         if rebuild {
@@ -511,11 +512,7 @@ impl QpSolver for ActiveSetBackend {
                 continue;
             }
             let sigma = if yi > 0.0 { 1.0 } else { -1.0 };
-            let side_finite = if sigma > 0.0 {
-                u[i].is_finite()
-            } else {
-                l[i].is_finite()
-            };
+            let side_finite = is_finite_bound(if sigma > 0.0 { u[i] } else { l[i] });
             if side_finite {
                 let lam = yi.abs() * self.engine.ldp.scale[i];
                 self.engine.try_add(i, sigma, lam, tol);
