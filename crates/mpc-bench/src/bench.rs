@@ -23,6 +23,7 @@ use mpc_qp::Formulation;
 use qp_backends::Backend;
 
 use crate::error::BenchError;
+use crate::files::{create_dir, pretty_json};
 use crate::harness::plots;
 use crate::harness::regress::{self, Baseline, Tolerances};
 use crate::harness::report::{self, Machine, RunInfo, Versions};
@@ -187,10 +188,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
         repeats: config.repeats,
         time_limit_s: config.time_limit,
     };
-    std::fs::create_dir_all(&args.out).map_err(|source| BenchError::Io {
-        path: args.out.display().to_string(),
-        source,
-    })?;
+    create_dir(&args.out)?;
     let md = report::markdown(&results, &info, &machine, &versions);
     report::write(&args.out, "report.md", &md)?;
     report::write(
@@ -199,8 +197,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
         &report::csv(&results, &machine, &versions),
     )?;
     let json = report::json(&results, &info, &machine, &versions);
-    let text = serde_json::to_string_pretty(&json).map_err(|e| BenchError::Input(e.to_string()))?;
-    report::write(&args.out, "results.json", &text)?;
+    report::write(&args.out, "results.json", &pretty_json(&json)?)?;
     let plots = if args.no_plots {
         Vec::new()
     } else {

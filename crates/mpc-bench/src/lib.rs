@@ -22,13 +22,16 @@
 
 pub mod bench;
 pub mod error;
+pub mod files;
 pub mod harness;
 pub mod mpc_solve;
+pub mod noise;
 pub mod predict;
 pub mod scenario;
 pub mod simulate;
 pub mod solve;
 pub mod stability;
+pub mod violation;
 
 pub use error::BenchError;
 pub use solve::{solve_text, solve_value, SolveOptions};

@@ -1,11 +1,10 @@
 //! The `mpc-bench` command. See the crate docs of `mpc_bench` for the subcommands.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use mpc_bench::{BenchError, SolveOptions};
+use mpc_bench::{files, BenchError, SolveOptions};
 use qp_backends::{Backend, CommonSettings};
 
 #[derive(Parser)]
@@ -58,29 +57,6 @@ enum Command {
     Scenario(mpc_bench::scenario::ScenarioArgs),
 }
 
-fn read(path: &PathBuf) -> Result<String, BenchError> {
-    std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })
-}
-
-fn write_out(path: Option<&PathBuf>, text: &str) -> Result<(), BenchError> {
-    match path {
-        Some(p) => std::fs::write(p, format!("{text}\n")).map_err(|source| BenchError::Io {
-            path: p.display().to_string(),
-            source,
-        }),
-        None => {
-            let mut out = std::io::stdout().lock();
-            writeln!(out, "{text}").map_err(|source| BenchError::Io {
-                path: "<stdout>".into(),
-                source,
-            })
-        }
-    }
-}
-
 fn run(cli: Cli) -> Result<ExitCode, BenchError> {
     match cli.command {
         Command::Solve {
@@ -115,11 +91,9 @@ fn run(cli: Cli) -> Result<ExitCode, BenchError> {
                 formulation,
                 settings,
             };
-            let text = read(&file)?;
+            let text = files::read_text(&file)?;
             let doc = mpc_bench::solve_text(&text, &opts)?;
-            let pretty =
-                serde_json::to_string_pretty(&doc).map_err(|e| BenchError::Input(e.to_string()))?;
-            write_out(output.as_ref(), &pretty)?;
+            files::write_out(output.as_deref(), &files::pretty_json(&doc)?)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => mpc_bench::bench::run(&args),
@@ -129,9 +103,7 @@ fn run(cli: Cli) -> Result<ExitCode, BenchError> {
         Command::Predict(args) => mpc_bench::predict::run_predict(&args).map(|_| ExitCode::SUCCESS),
         Command::Stability(args) => {
             let doc = mpc_bench::stability::run(&args)?;
-            let pretty =
-                serde_json::to_string_pretty(&doc).map_err(|e| BenchError::Input(e.to_string()))?;
-            write_out(args.output.as_ref(), &pretty)?;
+            files::write_out(args.output.as_deref(), &files::pretty_json(&doc)?)?;
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -28,6 +28,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::error::BenchError;
+use crate::files::{create_dir, read_problem, write_json};
 
 /// The `format` of the document `predict` writes.
 pub const PREDICTION_FORMAT: &str = "mpc-prediction/1";
@@ -80,13 +81,6 @@ fn input_err(e: impl std::fmt::Display) -> BenchError {
     BenchError::Input(e.to_string())
 }
 
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
-    move |source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    }
-}
-
 /// The model of the problem, with C = I when the file gives no C.
 fn observed_model(problem: &MpcProblem) -> Model {
     let mut model = problem.model.clone();
@@ -100,9 +94,7 @@ fn observed_model(problem: &MpcProblem) -> Model {
 
 /// Runs `predict`: simulate, fit, validate, write the JSON document and the plot.
 pub fn run_predict(args: &PredictArgs) -> Result<PredictReport, BenchError> {
-    let text = std::fs::read_to_string(&args.file).map_err(io_err(&args.file))?;
-    let problem = MpcProblem::from_json_str(&text)
-        .map_err(|e| BenchError::Input(format!("{}: {e}", args.file.display())))?;
+    let problem = read_problem(&args.file)?;
     let model = observed_model(&problem);
     let sim = |seed: u64| SimulationOptions {
         samples: args.samples,
@@ -125,11 +117,10 @@ pub fn run_predict(args: &PredictArgs) -> Result<PredictReport, BenchError> {
     let pred = Predictor::fit(&id, &opts).map_err(input_err)?;
     let v = validate(&pred, &val).map_err(input_err)?;
 
-    std::fs::create_dir_all(&args.out).map_err(io_err(&args.out))?;
+    create_dir(&args.out)?;
     let json_path = args.out.join("prediction.json");
     let doc = document(&problem.name, args, validation_seed, &pred, &v);
-    let pretty = serde_json::to_string_pretty(&doc).map_err(input_err)?;
-    std::fs::write(&json_path, format!("{pretty}\n")).map_err(io_err(&json_path))?;
+    write_json(&json_path, &doc)?;
 
     // The plot: up to 10 future windows (at most 200 samples) after the first past window.
     let blocks = ((val.len() - args.past) / args.future).clamp(1, (200 / args.future).max(1));

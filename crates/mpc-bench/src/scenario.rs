@@ -54,9 +54,8 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::error::BenchError;
-use crate::simulate::{
-    create_dir, plot_tracking, simulate_with, write_file, Simulation, SimulationConfig,
-};
+use crate::files::{create_dir, write_json, write_text};
+use crate::simulate::{plot_tracking, simulate_with, Simulation, SimulationConfig};
 
 /// The scenarios of the paper's §6.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -350,7 +349,7 @@ fn row(sim: &Simulation, budget: Option<usize>, name: ScenarioName) -> ScenarioR
         focus_rms,
         max_violation: sim.max_violation,
         step_time_median_s: t.median,
-        step_time_p95_s: t.p95,
+        step_time_p95_s: t.p95.unwrap_or(t.max),
         step_time_max_s: t.max,
         iterations_median: sim.iteration_stats().median,
         statuses: sim.status_counts(),
@@ -476,10 +475,8 @@ pub fn write_report(
     name: ScenarioName,
 ) -> Result<(), BenchError> {
     create_dir(dir)?;
-    write_file(&dir.join("scenario.md"), &markdown(report))?;
-    let json =
-        serde_json::to_string_pretty(report).map_err(|e| BenchError::Input(e.to_string()))?;
-    write_file(&dir.join("scenario.json"), &format!("{json}\n"))?;
+    write_text(&dir.join("scenario.md"), &markdown(report))?;
+    write_json(&dir.join("scenario.json"), report)?;
     let runs: Vec<(String, &Simulation)> = sims.iter().map(|(l, s)| (l.clone(), s)).collect();
     let (title, comps): (&str, Option<&[usize]>) = match name {
         ScenarioName::UavTracking => ("uav-tracking: output y vs the target", None),

@@ -51,11 +51,13 @@ use mpc_qp::{
 };
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{Backend, CommonSettings, Status};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Serialize, Serializer};
 
 use crate::error::BenchError;
+use crate::files::{create_dir, read_problem, write_json, write_text};
+use crate::harness::metrics::{median, TimeStats};
+use crate::noise::Sampler;
+use crate::violation::hard_bound_violation;
 
 /// The `format` string of a simulation summary.
 pub const SIMULATION_FORMAT: &str = "mpc-simulation/1";
@@ -177,17 +179,6 @@ pub struct Simulation {
     pub max_violation: f64,
 }
 
-/// Median, 95th percentile and maximum of the step times.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct TimeStats {
-    /// Middle value.
-    pub median: f64,
-    /// Nearest-rank 95th percentile.
-    pub p95: f64,
-    /// Largest.
-    pub max: f64,
-}
-
 /// Median and maximum of the iteration counts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct IterationStats {
@@ -216,7 +207,8 @@ pub struct SimulationSummary {
     pub tracking_rms: f64,
     /// Largest violation of the hard bounds.
     pub max_violation: f64,
-    /// Step times.
+    /// Step times, written as {`median`, `p95`, `max`}.
+    #[serde(serialize_with = "step_times")]
     pub solve_time_s: TimeStats,
     /// Iterations.
     pub iterations: IterationStats,
@@ -224,26 +216,20 @@ pub struct SimulationSummary {
     pub statuses: BTreeMap<String, usize>,
 }
 
-/// Median (mean of the two middle values for an even count) of `v`; NaN when empty.
-pub fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    match s.len() {
-        0 => f64::NAN,
-        l if l % 2 == 1 => s[l / 2],
-        l => 0.5 * (s[l / 2 - 1] + s[l / 2]),
+/// The `solve_time_s` object of the summary: {`median`, `p95`, `max`}.
+fn step_times<S: Serializer>(t: &TimeStats, s: S) -> Result<S::Ok, S::Error> {
+    #[derive(Serialize)]
+    struct StepTimes {
+        median: f64,
+        p95: f64,
+        max: f64,
     }
-}
-
-/// Nearest-rank percentile `pct` (0 < pct ≤ 100) of `v`; NaN when empty.
-pub fn percentile(v: &[f64], pct: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    if s.is_empty() {
-        return f64::NAN;
+    StepTimes {
+        median: t.median,
+        p95: t.p95.unwrap_or(t.max),
+        max: t.max,
     }
-    let rank = ((pct / 100.0) * s.len() as f64).ceil() as usize;
-    s[rank.clamp(1, s.len()) - 1]
+    .serialize(s)
 }
 
 fn mat_vec(a: &DMatrix<f64>, x: &[f64]) -> DVector<f64> {
@@ -329,7 +315,7 @@ pub fn simulate_with(
         mpc_qp::MpcError::Solver(s) => BenchError::from_setup(s),
         other => BenchError::Mpc(other),
     })?;
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut noise = Sampler::seeded(cfg.seed);
     let steps = cfg.steps;
     let mut x = Vec::with_capacity(steps + 1);
     let mut u = Vec::with_capacity(steps);
@@ -357,7 +343,7 @@ pub fn simulate_with(
         let mut next = mat_vec(&plant.a, &xk) + mat_vec(&plant.b, &uk);
         if cfg.disturbance > 0.0 {
             for v in next.iter_mut() {
-                *v += cfg.disturbance * gaussian(&mut rng);
+                *v += cfg.disturbance * noise.standard_normal();
             }
         }
         x.push(std::mem::replace(&mut xk, next.as_slice().to_vec()));
@@ -394,7 +380,7 @@ pub fn simulate_with(
     } else {
         (sum / steps as f64).sqrt()
     };
-    let max_violation = violation(problem, &x, &u, &y);
+    let max_violation = hard_bound_violation(problem, &x, &u, &y);
     Ok(Simulation {
         backend: cfg.backend,
         formulation: cfg.formulation,
@@ -414,66 +400,22 @@ pub fn simulate_with(
     })
 }
 
-/// One standard normal draw (Box–Muller on two uniforms in (0, 1]).
-fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
-
-fn bound_violation(v: &[f64], lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>) -> f64 {
-    let mut worst: f64 = 0.0;
-    for (i, &vi) in v.iter().enumerate() {
-        if let Some(lo) = lo {
-            worst = worst.max(lo[i] - vi);
-        }
-        if let Some(hi) = hi {
-            worst = worst.max(vi - hi[i]);
-        }
-    }
-    worst
-}
-
-/// The largest violation of the hard bounds (see the module docs).
-fn violation(pb: &MpcProblem, x: &[Vec<f64>], u: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
-    let c = &pb.constraints;
-    let mut worst: f64 = 0.0;
-    let mut prev = pb.u_prev.as_slice().to_vec();
-    for uk in u {
-        worst = worst.max(bound_violation(uk, &c.u_min, &c.u_max));
-        let du: Vec<f64> = uk.iter().zip(&prev).map(|(a, b)| a - b).collect();
-        worst = worst.max(bound_violation(&du, &c.du_min, &c.du_max));
-        prev.clone_from(uk);
-    }
-    for k in 1..x.len() {
-        if c.soft_x.is_none() {
-            worst = worst.max(bound_violation(&x[k], &c.x_min, &c.x_max));
-        }
-        if c.soft_y.is_none() && !y[k].is_empty() {
-            worst = worst.max(bound_violation(&y[k], &c.y_min, &c.y_max));
-        }
-    }
-    worst
-}
-
 impl Simulation {
     /// Number of steps T.
     pub fn steps(&self) -> usize {
         self.u.len()
     }
 
-    /// Statistics of the step times.
+    /// Statistics of the step times (the 95th percentile of any count;
+    /// all zero for T = 0).
     pub fn time_stats(&self) -> TimeStats {
-        let t = &self.step_time_s;
-        TimeStats {
-            median: if t.is_empty() { 0.0 } else { median(t) },
-            p95: if t.is_empty() {
-                0.0
-            } else {
-                percentile(t, 95.0)
-            },
-            max: t.iter().copied().fold(0.0, f64::max),
-        }
+        TimeStats::with_p95_from(&self.step_time_s, 1).unwrap_or(TimeStats {
+            median: 0.0,
+            min: 0.0,
+            max: 0.0,
+            p95: Some(0.0),
+            samples: 0,
+        })
     }
 
     /// Statistics of the iteration counts.
@@ -565,10 +507,8 @@ impl Simulation {
     /// Writes `trajectory.csv`, `summary.json` and (with `plots`) the two SVGs into `dir`.
     pub fn write(&self, dir: &Path, plots: bool) -> Result<(), BenchError> {
         create_dir(dir)?;
-        write_file(&dir.join("trajectory.csv"), &self.trajectory_csv())?;
-        let json = serde_json::to_string_pretty(&self.summary())
-            .map_err(|e| BenchError::Input(e.to_string()))?;
-        write_file(&dir.join("summary.json"), &format!("{json}\n"))?;
+        write_text(&dir.join("trajectory.csv"), &self.trajectory_csv())?;
+        write_json(&dir.join("summary.json"), &self.summary())?;
         if plots {
             plot_tracking(
                 &[(self.backend.name().to_string(), self)],
@@ -593,20 +533,6 @@ impl Simulation {
             Tracking::Output => &self.y[k],
         }
     }
-}
-
-pub(crate) fn create_dir(dir: &Path) -> Result<(), BenchError> {
-    std::fs::create_dir_all(dir).map_err(|source| BenchError::Io {
-        path: dir.display().to_string(),
-        source,
-    })
-}
-
-pub(crate) fn write_file(path: &Path, text: &str) -> Result<(), BenchError> {
-    std::fs::write(path, text).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })
 }
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> BenchError {
@@ -800,15 +726,6 @@ pub fn plot_inputs(sim: &Simulation, path: &Path) -> Result<(), BenchError> {
     Ok(())
 }
 
-fn read_problem(path: &Path) -> Result<MpcProblem, BenchError> {
-    let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    MpcProblem::from_json_str(&text)
-        .map_err(|e| BenchError::Input(format!("{}: {e}", path.display())))
-}
-
 /// The settings and policy of the command-line arguments.
 pub fn config_from_args(args: &SimulateArgs) -> Result<SimulationConfig, BenchError> {
     let mut settings = CommonSettings {
@@ -857,7 +774,7 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, BenchError> {
         sim.tracking_rms,
         sim.max_violation,
         t.median * 1e6,
-        t.p95 * 1e6,
+        t.p95.unwrap_or(t.max) * 1e6,
         t.max * 1e6,
         sim.status_counts(),
         args.out.display()

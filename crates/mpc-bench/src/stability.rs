@@ -6,11 +6,11 @@
 
 use std::path::PathBuf;
 
-use mpc_qp::MpcProblem;
 use nalgebra::DMatrix;
 use serde_json::Value;
 
 use crate::error::BenchError;
+use crate::files::{read_problem, read_text};
 
 /// Arguments of `mpc-bench stability`.
 #[derive(Debug, Clone, clap::Args)]
@@ -23,13 +23,6 @@ pub struct StabilityArgs {
     /// Write the document here instead of stdout.
     #[arg(long)]
     pub output: Option<PathBuf>,
-}
-
-fn read(path: &PathBuf) -> Result<String, BenchError> {
-    std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })
 }
 
 /// Reads a gain matrix document (see the module docs).
@@ -68,10 +61,9 @@ pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
 
 /// Runs the analysis and returns the `mpc-stability/1` document.
 pub fn run(args: &StabilityArgs) -> Result<Value, BenchError> {
-    let problem = MpcProblem::from_json_str(&read(&args.file)?)
-        .map_err(|e| BenchError::Input(e.to_string()))?;
+    let problem = read_problem(&args.file)?;
     let gain = match &args.gain {
-        Some(p) => Some(parse_gain(&read(p)?)?),
+        Some(p) => Some(parse_gain(&read_text(p)?)?),
         None => None,
     };
     let report = mpc_qp::stability::stability_report(&problem, gain.as_ref())

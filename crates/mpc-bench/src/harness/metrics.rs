@@ -16,8 +16,45 @@ pub const SUCCESS_GAP: f64 = 1e-3;
 /// (see [`success`]).
 pub const SUCCESS_VIOLATION: f64 = 1e-6;
 
-/// Median, extremes and (with at least 20 samples) the 95th percentile of
-/// repeated timings, in seconds.
+/// Below this many samples [`TimeStats::of`] gives no 95th percentile (a
+/// benchmark case repeats a handful of times: its p95 would be its maximum).
+pub const P95_MIN_SAMPLES: usize = 20;
+
+/// The median of `v` (the mean of the two middle values for an even count);
+/// NaN when `v` is empty. NaN entries sort last ([`f64::total_cmp`]).
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    sorted_median(&s)
+}
+
+/// The nearest-rank percentile `pct` (0 < pct ≤ 100) of `v`: the ⌈pct/100 · k⌉-th
+/// smallest of the k values; NaN when `v` is empty.
+pub fn percentile(v: &[f64], pct: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    sorted_percentile(&s, pct)
+}
+
+fn sorted_median(s: &[f64]) -> f64 {
+    match s.len() {
+        0 => f64::NAN,
+        k if k % 2 == 1 => s[k / 2],
+        k => 0.5 * (s[k / 2 - 1] + s[k / 2]),
+    }
+}
+
+fn sorted_percentile(s: &[f64], pct: f64) -> f64 {
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    // Nearest rank: the smallest sample with at least pct % at or below it.
+    let rank = ((pct / 100.0) * s.len() as f64).ceil() as usize;
+    s[rank.clamp(1, s.len()) - 1]
+}
+
+/// Median, extremes and the 95th percentile of timings, in seconds: the
+/// repeated solves of a benchmark case, the steps of a closed loop.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TimeStats {
     /// The median (mean of the two middle samples for an even count).
@@ -26,36 +63,34 @@ pub struct TimeStats {
     pub min: f64,
     /// The largest sample.
     pub max: f64,
-    /// The 95th percentile (nearest rank), `None` below 20 samples.
+    /// The 95th percentile (nearest rank); `None` below the constructor's
+    /// minimum count ([`P95_MIN_SAMPLES`] for [`TimeStats::of`]).
     pub p95: Option<f64>,
     /// Number of samples.
     pub samples: usize,
 }
 
 impl TimeStats {
-    /// Statistics of `samples`; `None` when there are none or one is not finite.
+    /// Statistics of `samples`, the 95th percentile from [`P95_MIN_SAMPLES`]
+    /// samples on; `None` when there are none or one is not finite.
     pub fn of(samples: &[f64]) -> Option<TimeStats> {
+        Self::with_p95_from(samples, P95_MIN_SAMPLES)
+    }
+
+    /// Statistics of `samples`, the 95th percentile from `p95_min` samples
+    /// on (1: always); `None` when there are none or one is not finite.
+    pub fn with_p95_from(samples: &[f64], p95_min: usize) -> Option<TimeStats> {
         if samples.is_empty() || samples.iter().any(|t| !t.is_finite()) {
             return None;
         }
         let mut v = samples.to_vec();
         v.sort_by(f64::total_cmp);
         let k = v.len();
-        let median = if k % 2 == 1 {
-            v[k / 2]
-        } else {
-            0.5 * (v[k / 2 - 1] + v[k / 2])
-        };
-        let p95 = (k >= 20).then(|| {
-            // Nearest rank: the smallest sample with at least 95 % at or below it.
-            let rank = ((0.95 * k as f64).ceil() as usize).clamp(1, k);
-            v[rank - 1]
-        });
         Some(TimeStats {
-            median,
+            median: sorted_median(&v),
             min: v[0],
             max: v[k - 1],
-            p95,
+            p95: (k >= p95_min).then(|| sorted_percentile(&v, 95.0)),
             samples: k,
         })
     }

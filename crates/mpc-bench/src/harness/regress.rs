@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use super::run::{RunConfig, RunResults};
 use super::suites::SuiteSpec;
 use crate::error::BenchError;
+use crate::files::{read_text, write_json};
 
 /// The `format` of a baseline file.
 pub const BASELINE_FORMAT: &str = "mpc-bench-baseline/1";
@@ -121,10 +122,7 @@ impl Baseline {
 
     /// Reads a baseline file; errors name the file and the key.
     pub fn read(path: &Path) -> Result<Self, BenchError> {
-        let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = read_text(path)?;
         let b: Baseline = serde_json::from_str(&text).map_err(|e| {
             BenchError::Input(format!("{}: not a baseline document: {e}", path.display()))
         })?;
@@ -140,12 +138,7 @@ impl Baseline {
 
     /// Writes the baseline as pretty JSON.
     pub fn write(&self, path: &Path) -> Result<(), BenchError> {
-        let text =
-            serde_json::to_string_pretty(self).map_err(|e| BenchError::Input(e.to_string()))?;
-        std::fs::write(path, format!("{text}\n")).map_err(|source| BenchError::Io {
-            path: path.display().to_string(),
-            source,
-        })
+        write_json(path, self)
     }
 
     /// The run configuration that repeats this baseline: its backends that

@@ -633,9 +633,5 @@ pub fn json(
 
 /// Writes `text` to `dir/file`.
 pub fn write(dir: &Path, file: &str, text: &str) -> Result<(), BenchError> {
-    let path = dir.join(file);
-    std::fs::write(&path, text).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })
+    crate::files::write_text(&dir.join(file), text)
 }

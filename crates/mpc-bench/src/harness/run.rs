@@ -20,7 +20,8 @@
 //! * **Residuals**: recomputed from the returned (z, y) on the QP
 //!   ([`qp_backends::Qp::residuals`]); **violation**: for MPC the largest
 //!   violation of the problem's hard bounds (input, rate, state, output) by
-//!   u and its rolled-out states, for a QP the primal residual.
+//!   u and its rolled-out states ([`crate::violation::plan_violation`]), for
+//!   a QP the primal residual.
 //! * **Reference**: the problem's own (`.ref.json`, manifest) for cold
 //!   solves, else (and always for the perturbed warm problem) a Clarabel
 //!   solve at tolerance 1e-10 of the sparse formulation, labeled
@@ -39,6 +40,7 @@ use super::suites::{
     self, BenchProblem, ProblemData, RefSource, Reference, SuiteOptions, SuiteSpec,
 };
 use crate::error::BenchError;
+use crate::violation::plan_violation;
 
 /// Tolerance of the reference solves.
 pub const REFERENCE_TOL: f64 = 1e-10;
@@ -155,47 +157,6 @@ pub struct RunResults {
     pub measurements: Vec<Measurement>,
     /// Wall-clock seconds of the run.
     pub wall_time_s: f64,
-}
-
-/// Largest violation of the hard bounds of `pb` by inputs `u` and their rolled-out states.
-pub fn mpc_violation(pb: &MpcProblem, u: &[DVector<f64>]) -> f64 {
-    let x = pb.rollout(u);
-    let c = &pb.constraints;
-    let mut viol: f64 = 0.0;
-    let mut check = |v: &DVector<f64>, lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>| {
-        for i in 0..v.len() {
-            if let Some(lo) = lo {
-                viol = viol.max(lo[i] - v[i]);
-            }
-            if let Some(hi) = hi {
-                viol = viol.max(v[i] - hi[i]);
-            }
-        }
-    };
-    for (k, uk) in u.iter().enumerate() {
-        check(uk, &c.u_min, &c.u_max);
-        let prev = if k == 0 {
-            pb.u_prev.clone()
-        } else {
-            u[k - 1].clone()
-        };
-        check(&(uk - prev), &c.du_min, &c.du_max);
-    }
-    let nh = u.len();
-    for k in 1..=nh {
-        if c.soft_x.is_none() {
-            check(&x[k], &c.x_min, &c.x_max);
-        }
-        if c.soft_y.is_none() && (c.y_min.is_some() || c.y_max.is_some()) && pb.model.c.is_some() {
-            let y = if k < nh {
-                pb.output(&x[k], Some(&u[k]))
-            } else {
-                pb.output(&x[k], None)
-            };
-            check(&y, &c.y_min, &c.y_max);
-        }
-    }
-    viol.max(0.0)
 }
 
 /// The perturbed x₀ of the warm cases.
@@ -514,7 +475,7 @@ fn measure(
                 (Some(pb), Some(f)) => {
                     if let Ok(u) = f.inputs(z) {
                         value = Some(pb.cost(&u)).filter(|v| v.is_finite());
-                        violation = Some(mpc_violation(pb, &u)).filter(|v| v.is_finite());
+                        violation = Some(plan_violation(pb, &u)).filter(|v| v.is_finite());
                     }
                 }
                 _ => {

@@ -19,11 +19,11 @@ use std::path::{Path, PathBuf};
 use mpc_qp::MpcProblem;
 use nalgebra::DMatrix;
 use qp_backends::{Qp, Status};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
 
 use crate::error::BenchError;
+use crate::files::read_json;
+use crate::noise::Sampler;
 
 /// The built-in samples: each problem with its reference, embedded in the binary.
 pub const SAMPLES: &[(&str, &str, &str)] = &[
@@ -493,13 +493,6 @@ pub fn afti16(suite: &str, horizon: usize) -> Result<BenchProblem, BenchError> {
     )
 }
 
-/// A standard normal sample (Box–Muller).
-fn randn(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
-
 /// The OSQP benchmark's "Control" problem (osqp_benchmarks,
 /// problem_classes/control.py), seeded with ChaCha8 (`seed` and n):
 /// A = I + 0.1·randn(n, n), scaled to spectral radius 1 − 1e-5 when it is
@@ -516,11 +509,11 @@ pub fn random_control(n: usize, seed: u64) -> Result<BenchProblem, BenchError> {
         )));
     }
     let m = n / 2;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(1_000_003).wrapping_add(n as u64));
+    let mut rng = Sampler::seeded(seed.wrapping_mul(1_000_003).wrapping_add(n as u64));
     let mut a = DMatrix::<f64>::identity(n, n);
     for i in 0..n {
         for j in 0..n {
-            a[(i, j)] += 0.1 * randn(&mut rng);
+            a[(i, j)] += 0.1 * rng.standard_normal();
         }
     }
     let rho = a
@@ -533,24 +526,24 @@ pub fn random_control(n: usize, seed: u64) -> Result<BenchProblem, BenchError> {
         a *= target / rho;
     }
     let b: Vec<Vec<f64>> = (0..n)
-        .map(|_| (0..m).map(|_| randn(&mut rng)).collect())
+        .map(|_| (0..m).map(|_| rng.standard_normal()).collect())
         .collect();
     let q: Vec<f64> = (0..n)
         .map(|_| {
-            let w = 10.0 * rng.random::<f64>();
-            if rng.random::<f64>() < 0.7 {
+            let w = 10.0 * rng.uniform();
+            if rng.uniform() < 0.7 {
                 w
             } else {
                 0.0
             }
         })
         .collect();
-    let u_min: Vec<f64> = (0..m).map(|_| -rng.random::<f64>()).collect();
-    let u_max: Vec<f64> = (0..m).map(|_| rng.random::<f64>()).collect();
-    let x_min: Vec<f64> = (0..n).map(|_| -rng.random::<f64>()).collect();
-    let x_max: Vec<f64> = (0..n).map(|_| rng.random::<f64>()).collect();
+    let u_min: Vec<f64> = (0..m).map(|_| -rng.uniform()).collect();
+    let u_max: Vec<f64> = (0..m).map(|_| rng.uniform()).collect();
+    let x_min: Vec<f64> = (0..n).map(|_| -rng.uniform()).collect();
+    let x_max: Vec<f64> = (0..n).map(|_| rng.uniform()).collect();
     let x0: Vec<f64> = (0..n)
-        .map(|i| 0.5 * x_min[i] + rng.random::<f64>() * 0.5 * (x_max[i] - x_min[i]))
+        .map(|i| 0.5 * x_min[i] + rng.uniform() * 0.5 * (x_max[i] - x_min[i]))
         .collect();
     let a_rows: Vec<Vec<f64>> = (0..n)
         .map(|i| (0..n).map(|j| a[(i, j)]).collect())
@@ -634,15 +627,6 @@ pub fn samples() -> Result<Vec<BenchProblem>, BenchError> {
             from_documents("samples", name, &doc, Some(&r))
         })
         .collect()
-}
-
-fn read_json(path: &Path) -> Result<Value, BenchError> {
-    let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    serde_json::from_str(&text)
-        .map_err(|e| input(format!("{}: not valid JSON: {e}", path.display())))
 }
 
 /// A manifest entry: name, file, n + m, reference objective.
