@@ -6,7 +6,7 @@
 //! cargo run --example aircraft
 //! ```
 
-use mpc_engine::mpc_bench::scenario::{aircraft_problem, AIRCRAFT_PITCH_DEG};
+use mpc_engine::mpc_bench::commands::scenario::{aircraft_problem, AIRCRAFT_PITCH_DEG};
 use mpc_engine::mpc_qp::{Controller, Formulation};
 use mpc_engine::qp_backends::{Backend, CommonSettings};
 use nalgebra::DVector;

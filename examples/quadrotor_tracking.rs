@@ -8,7 +8,7 @@
 //! cargo run --example quadrotor_tracking
 //! ```
 
-use mpc_engine::mpc_bench::scenario::{uav_problem, uav_target, UAV_TS};
+use mpc_engine::mpc_bench::commands::scenario::{uav_problem, uav_target, UAV_TS};
 use mpc_engine::mpc_qp::{Controller, Formulation};
 use mpc_engine::qp_backends::{Backend, CommonSettings};
 use nalgebra::DVector;

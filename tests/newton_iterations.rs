@@ -7,7 +7,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use mpc_engine::mpc_bench::mpc_solve::solve_problem;
+use mpc_engine::mpc_bench::commands::solve::mpc::solve_problem;
 use mpc_engine::mpc_bench::SolveOptions;
 use mpc_engine::mpc_qp::{Formulation, MpcProblem};
 use mpc_engine::qp_backends::{Backend, CommonSettings, Status};

@@ -6,8 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use mpc_bench::mpc_solve::solve_problem;
-use mpc_bench::simulate::{self, SimulateArgs};
+use mpc_bench::commands::settings::SettingsArgs;
+use mpc_bench::commands::simulate::{self, SimulateArgs};
+use mpc_bench::commands::solve::mpc::solve_problem;
 use mpc_bench::SolveOptions;
 use mpc_qp::{Formulation, MpcProblem, Tracking};
 use nalgebra::DVector;
@@ -72,9 +73,10 @@ fn args(
         disturbance: 0.0,
         seed: 0,
         out,
-        tol: Some(1e-10),
-        max_iter: None,
-        time_limit: None,
+        settings: SettingsArgs {
+            tol: Some(1e-10),
+            ..SettingsArgs::default()
+        },
         accept_budget_exhausted: None,
         no_plots: false,
     }

@@ -1,4 +1,5 @@
-//! The MPC path of `solve`: formulate, solve, map back, write `mpc-solution/1`.
+//! The `mpc-problem/1` path of `solve`: formulate, solve, map back to the
+//! inputs and the rolled-out states, and write `mpc-solution/1`.
 
 use mpc_qp::{MpcFormulation, MpcProblem};
 use nalgebra::DVector;
@@ -6,8 +7,8 @@ use qp_backends::Status;
 use serde::Serialize;
 use serde_json::Value;
 
+use super::{gap_bound_key, solve_once, SolveOptions};
 use crate::error::BenchError;
-use crate::solve::{gap_bound_key, SolveOptions};
 
 /// The `format` string of an MPC solution document.
 pub const MPC_SOLUTION_FORMAT: &str = "mpc-solution/1";
@@ -67,7 +68,7 @@ pub fn solve_problem(
         .backend
         .setup(formulated.qp(), &opts.settings)
         .map_err(BenchError::from_setup)?;
-    let summary = crate::solve::solve_once(solver.as_mut())?;
+    let summary = solve_once(solver.as_mut())?;
     // A budget-limited solve still returns its best iterate (the subgradient
     // methods run a fixed budget by design): report it, with its status.
     let has = summary.status.has_usable_point(solver.solution().z);

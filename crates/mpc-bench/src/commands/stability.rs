@@ -5,12 +5,13 @@
 //! or an object with the key `gain` holding one.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 use nalgebra::DMatrix;
 use serde_json::Value;
 
 use crate::error::BenchError;
-use crate::files::{read_problem, read_text};
+use crate::files::{pretty_json, read_problem, read_text, write_out};
 
 /// Arguments of `mpc-bench stability`.
 #[derive(Debug, Clone, clap::Args)]
@@ -59,8 +60,15 @@ pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
     Ok(DMatrix::from_row_slice(rows.len(), ncols, &data))
 }
 
+/// Runs `mpc-bench stability`: the document on stdout, or in `--output`.
+pub fn run(args: &StabilityArgs) -> Result<ExitCode, BenchError> {
+    let doc = document(args)?;
+    write_out(args.output.as_deref(), &pretty_json(&doc)?)?;
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Runs the analysis and returns the `mpc-stability/1` document.
-pub fn run(args: &StabilityArgs) -> Result<Value, BenchError> {
+pub fn document(args: &StabilityArgs) -> Result<Value, BenchError> {
     let problem = read_problem(&args.file)?;
     let gain = match &args.gain {
         Some(p) => Some(parse_gain(&read_text(p)?)?),

@@ -1,5 +1,5 @@
-//! `mpc-bench bench` and `mpc-bench regress`: the command-line side of the
-//! comparison harness ([`crate::harness`]).
+//! `mpc-bench bench`: the command-line side of the comparison harness
+//! ([`crate::harness`]).
 //!
 //! `bench` with no arguments runs the quick cross-section (suites `paper`,
 //! `classic`, `random` with n ∈ {4, 8}, `samples`, `scaling` with
@@ -9,9 +9,8 @@
 //! {16, 32, 64}, N ∈ {80, 160}, the data sets when `--data` is given, and a 10 s
 //! time limit per solve.
 //!
-//! `regress --baseline FILE` re-runs a baseline written by
-//! `bench --save-baseline FILE` and exits 1 when a status or a gap got
-//! worse (rules in [`crate::harness::regress`]), 0 otherwise.
+//! `--save-baseline FILE` writes the statuses and gaps for
+//! [`super::regress`].
 //!
 //! Times are medians of repeated solves on a shared machine: compare ratios
 //! measured in one run, not absolute figures across runs.
@@ -25,12 +24,10 @@ use qp_backends::Backend;
 use crate::error::BenchError;
 use crate::files::{create_dir, pretty_json};
 use crate::harness::plots;
-use crate::harness::regress::{self, Baseline, Tolerances};
+use crate::harness::regress::Baseline;
 use crate::harness::report::{self, Machine, RunInfo, Versions};
 use crate::harness::run::{self, RunConfig};
 use crate::harness::suites::{BuiltinSuite, SuiteSpec};
-
-pub use crate::harness::suites::SAMPLES;
 
 /// Arguments of `mpc-bench bench`.
 #[derive(Debug, Clone, clap::Args)]
@@ -82,29 +79,6 @@ pub struct BenchArgs {
     /// Do not draw the SVG plots.
     #[arg(long)]
     pub no_plots: bool,
-}
-
-/// Arguments of `mpc-bench regress`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct RegressArgs {
-    /// The baseline written by `bench --save-baseline`.
-    #[arg(long)]
-    pub baseline: PathBuf,
-    /// Compare only these suites of the baseline (repeatable).
-    #[arg(long = "suite", value_name = "NAME|PATH")]
-    pub suites: Vec<String>,
-    /// The folder holding qp/ and qp-mpc/, when the baseline has those suites.
-    #[arg(long)]
-    pub data: Option<PathBuf>,
-    /// A gap regresses past this factor × the baseline gap ...
-    #[arg(long, default_value_t = 10.0)]
-    pub gap_factor: f64,
-    /// ... and past this absolute floor.
-    #[arg(long, default_value_t = 1e-9)]
-    pub gap_abs: f64,
-    /// Also fail when a median solve time exceeds this factor × the baseline's.
-    #[arg(long)]
-    pub time_factor: Option<f64>,
 }
 
 /// The run configuration of `bench` arguments.
@@ -223,60 +197,4 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
         println!("wrote the baseline {}", path.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// Runs `regress`: exit 1 when anything regressed, each regression printed with its case.
-pub fn run_regress(args: &RegressArgs) -> Result<ExitCode, BenchError> {
-    for (what, v) in [
-        ("--gap-factor", args.gap_factor),
-        ("--gap-abs", args.gap_abs),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(BenchError::Input(format!(
-                "{what}: must be a nonnegative number, got {v}"
-            )));
-        }
-    }
-    if let Some(f) = args.time_factor {
-        if !(f.is_finite() && f > 0.0) {
-            return Err(BenchError::Input(format!(
-                "--time-factor: must be positive, got {f}"
-            )));
-        }
-    }
-    let baseline = Baseline::read(&args.baseline)?;
-    let suites: Vec<SuiteSpec> = args.suites.iter().map(|s| SuiteSpec::parse(s)).collect();
-    let tol = Tolerances {
-        gap_factor: args.gap_factor,
-        gap_abs: args.gap_abs,
-        time_factor: args.time_factor,
-    };
-    let (results, rep) = regress::regress(
-        &baseline,
-        (!suites.is_empty()).then_some(suites.as_slice()),
-        args.data.clone(),
-        &tol,
-        true,
-    )?;
-    for r in &rep.regressions {
-        println!("{r}");
-    }
-    for s in &rep.skipped {
-        println!("skipped {s}");
-    }
-    for n in &rep.new_cases {
-        println!("new case (not in the baseline) {n}");
-    }
-    println!(
-        "regress: {} cases checked against {} in {:.1} s, {} regression(s)",
-        rep.checked,
-        args.baseline.display(),
-        results.wall_time_s,
-        rep.regressions.len()
-    );
-    Ok(if rep.regressions.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
 }

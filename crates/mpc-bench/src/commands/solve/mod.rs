@@ -1,14 +1,78 @@
-//! `mpc-bench solve`: one problem document in, one solution document out.
+//! `mpc-bench solve FILE`: one problem document in, one solution document
+//! out (stdout, or `--output FILE`).
 //!
 //! The document's `format` key chooses the path: `qp/1` is handed to the
-//! backend as it is; `mpc-problem/1` is formulated (sparse or condensed),
-//! solved, and mapped back to trajectories and the cost J of formats.md.
+//! backend as it is ([`qp`]); `mpc-problem/1` is formulated (sparse or
+//! condensed), solved, and mapped back to trajectories and the cost J of
+//! formats.md ([`mpc`]). Every solver outcome, infeasible included, is a
+//! document and exit 0; unreadable or invalid input exits 2.
 
-use qp_backends::io::{qp_from_json, QpSolutionDoc};
+pub mod mpc;
+pub mod qp;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
 use qp_backends::{Backend, CommonSettings, QpSolver, SolveSummary, SolverError};
 use serde_json::Value;
 
+use super::settings::SettingsArgs;
 use crate::error::BenchError;
+use crate::files;
+
+/// Arguments of `mpc-bench solve`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SolveArgs {
+    /// The problem file (its `format` key chooses mpc-problem/1 or qp/1).
+    pub file: PathBuf,
+    /// The backend.
+    #[arg(long, value_enum, default_value_t = Backend::Clarabel)]
+    pub backend: Backend,
+    /// The formulation of an MPC problem.
+    #[arg(long, value_enum, default_value_t = mpc_qp::Formulation::Sparse)]
+    pub formulation: mpc_qp::Formulation,
+    /// Backend settings.
+    #[command(flatten)]
+    pub settings: SettingsArgs,
+    /// Write the document here instead of stdout.
+    #[arg(long)]
+    pub output: Option<PathBuf>,
+}
+
+/// Runs `mpc-bench solve`: checks the settings and the backend, solves the
+/// file and writes its solution document.
+pub fn run(args: &SolveArgs) -> Result<ExitCode, BenchError> {
+    let settings = args.settings.settings()?;
+    if !args.backend.is_built() {
+        // Setup says why (and how to enable it).
+        args.backend
+            .setup(&trivial_qp()?, &settings)
+            .map(|_| ())
+            .map_err(BenchError::Solver)?;
+    }
+    let opts = SolveOptions {
+        backend: args.backend,
+        formulation: args.formulation,
+        settings,
+    };
+    let text = files::read_text(&args.file)?;
+    let doc = solve_text(&text, &opts)?;
+    files::write_out(args.output.as_deref(), &files::pretty_json(&doc)?)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A 1-variable QP used only to ask a backend that is not built for its error.
+fn trivial_qp() -> Result<qp_backends::Qp, BenchError> {
+    qp_backends::Qp::new(
+        qp_backends::CscMatrix::identity(1),
+        vec![0.0],
+        0.0,
+        qp_backends::CscMatrix::zeros(0, 1),
+        vec![],
+        vec![],
+    )
+    .map_err(|e| BenchError::Input(e.to_string()))
+}
 
 /// What `solve` takes from the command line.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,25 +113,12 @@ pub fn solve_value(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError
         .as_str()
         .ok_or_else(|| BenchError::Input("format: expected a string".into()))?;
     match format {
-        qp_backends::io::QP_FORMAT => solve_qp(doc, opts),
-        mpc_qp::parse::FORMAT => crate::mpc_solve::solve_mpc(doc, opts),
+        qp_backends::io::QP_FORMAT => qp::solve_qp(doc, opts),
+        mpc_qp::parse::FORMAT => mpc::solve_mpc(doc, opts),
         other => Err(BenchError::Input(format!(
             "format: unknown format \"{other}\", expected \"qp/1\" or \"mpc-problem/1\""
         ))),
     }
-}
-
-fn solve_qp(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError> {
-    let qp = qp_from_json(doc).map_err(|e| BenchError::Input(e.to_string()))?;
-    let mut solver = opts
-        .backend
-        .setup(&qp, &opts.settings)
-        .map_err(BenchError::from_setup)?;
-    let summary = solve_once(solver.as_mut())?;
-    let sol = solver.solution();
-    let gap = gap_bound_key(opts.backend, summary.gap_bound);
-    let out = QpSolutionDoc::new(&qp, opts.backend.name(), &summary, sol.z, sol.y, gap);
-    serde_json::to_value(out).map_err(|e| BenchError::Input(e.to_string()))
 }
 
 /// Solves once; a numerical breakdown (`Err(SolverError::Numerical)`) is

@@ -16,6 +16,7 @@
 //!    the measured past before it; one panel per output: the paper's Figure 1).
 
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 
 use mpc_qp::data_driven::{
     predict_stretch, validate, Dataset, FitOptions, InputSignal, Predictor, SimulationOptions,
@@ -92,7 +93,12 @@ fn observed_model(problem: &MpcProblem) -> Model {
     model
 }
 
-/// Runs `predict`: simulate, fit, validate, write the JSON document and the plot.
+/// Runs `mpc-bench predict` (see [`run_predict`]).
+pub fn run(args: &PredictArgs) -> Result<ExitCode, BenchError> {
+    run_predict(args).map(|_| ExitCode::SUCCESS)
+}
+
+/// Simulates, fits, validates, writes the JSON document and the plot; returns the figures.
 pub fn run_predict(args: &PredictArgs) -> Result<PredictReport, BenchError> {
     let problem = read_problem(&args.file)?;
     let model = observed_model(&problem);
