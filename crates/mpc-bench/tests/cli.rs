@@ -13,7 +13,7 @@ fn bin() -> Command {
 
 fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data/samples")
+        .join("../../tests/data/problems")
         .join(name)
 }
 

@@ -15,7 +15,7 @@ fn tiny_suite() -> PathBuf {
         .join(format!("mpc-bench-regress-{}", std::process::id()))
         .join("tiny");
     std::fs::create_dir_all(&dir).unwrap();
-    let samples = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/samples");
+    let samples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/problems");
     for f in [
         "qp_tiny.json",
         "qp_tiny.ref.json",

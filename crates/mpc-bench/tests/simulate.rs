@@ -17,7 +17,7 @@ use serde_json::{json, Value};
 
 fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data/samples")
+        .join("../../tests/data/problems")
         .join(name)
 }
 

@@ -266,7 +266,8 @@ mod tests {
     use super::*;
 
     fn aircraft_file() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/samples/aircraft_ts005_input_bounds.json")
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../tests/data/problems/aircraft_ts005_input_bounds.json")
     }
 
     fn out_dir(name: &str) -> PathBuf {

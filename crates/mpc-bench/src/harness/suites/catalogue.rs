@@ -5,7 +5,8 @@
 //!   `mpc-problem/1` documents at a default horizon, each with a
 //!   `description` key saying where it comes from; [`model`] sets the
 //!   horizon N and names the problem `NAME_N{N}`;
-//! * [`SAMPLES`]: the shared samples with their `.ref.json` references;
+//! * [`SAMPLES`]: the shared samples of `tests/data/problems/` with their
+//!   `.ref.json` references;
 //! * the suites `paper` ([`paper`]), `classic` ([`classic`]), `samples`
 //!   ([`samples`]) and the scaling family ([`oscillating_masses`]).
 //!
@@ -39,47 +40,49 @@ pub const MODELS: &[(&str, &str)] = &[
     ),
 ];
 
-/// The built-in samples: each problem with its reference, embedded in the binary.
+/// The shared samples of the workspace (`tests/data/problems/`, the one
+/// copy every crate's tests read): each problem with its reference, embedded
+/// in the binary.
 pub const SAMPLES: &[(&str, &str, &str)] = &[
     (
         "aircraft_ts005_input_bounds",
-        include_str!("../../../data/samples/aircraft_ts005_input_bounds.json"),
-        include_str!("../../../data/samples/aircraft_ts005_input_bounds.ref.json"),
+        include_str!("../../../../../tests/data/problems/aircraft_ts005_input_bounds.json"),
+        include_str!("../../../../../tests/data/problems/aircraft_ts005_input_bounds.ref.json"),
     ),
     (
         "formats_example",
-        include_str!("../../../data/samples/formats_example.json"),
-        include_str!("../../../data/samples/formats_example.ref.json"),
+        include_str!("../../../../../tests/data/problems/formats_example.json"),
+        include_str!("../../../../../tests/data/problems/formats_example.ref.json"),
     ),
     (
         "infeasible_double_integrator",
-        include_str!("../../../data/samples/infeasible_double_integrator.json"),
-        include_str!("../../../data/samples/infeasible_double_integrator.ref.json"),
+        include_str!("../../../../../tests/data/problems/infeasible_double_integrator.json"),
+        include_str!("../../../../../tests/data/problems/infeasible_double_integrator.ref.json"),
     ),
     (
         "oscillating_masses_N15",
-        include_str!("../../../data/samples/oscillating_masses_N15.json"),
-        include_str!("../../../data/samples/oscillating_masses_N15.ref.json"),
+        include_str!("../../../../../tests/data/problems/oscillating_masses_N15.json"),
+        include_str!("../../../../../tests/data/problems/oscillating_masses_N15.ref.json"),
     ),
     (
         "qp_small_mixed_n8",
-        include_str!("../../../data/samples/qp_small_mixed_n8.json"),
-        include_str!("../../../data/samples/qp_small_mixed_n8.ref.json"),
+        include_str!("../../../../../tests/data/problems/qp_small_mixed_n8.json"),
+        include_str!("../../../../../tests/data/problems/qp_small_mixed_n8.ref.json"),
     ),
     (
         "qp_tiny",
-        include_str!("../../../data/samples/qp_tiny.json"),
-        include_str!("../../../data/samples/qp_tiny.ref.json"),
+        include_str!("../../../../../tests/data/problems/qp_tiny.json"),
+        include_str!("../../../../../tests/data/problems/qp_tiny.ref.json"),
     ),
     (
         "soft_double_integrator",
-        include_str!("../../../data/samples/soft_double_integrator.json"),
-        include_str!("../../../data/samples/soft_double_integrator.ref.json"),
+        include_str!("../../../../../tests/data/problems/soft_double_integrator.json"),
+        include_str!("../../../../../tests/data/problems/soft_double_integrator.ref.json"),
     ),
     (
         "uav_state_tracking",
-        include_str!("../../../data/samples/uav_state_tracking.json"),
-        include_str!("../../../data/samples/uav_state_tracking.ref.json"),
+        include_str!("../../../../../tests/data/problems/uav_state_tracking.json"),
+        include_str!("../../../../../tests/data/problems/uav_state_tracking.ref.json"),
     ),
 ];
 
@@ -216,5 +219,28 @@ mod tests {
         }
         let e = model("nope", "t", 3).unwrap_err().to_string();
         assert!(e.contains("nope") && e.contains("aircraft"), "{e}");
+    }
+
+    #[test]
+    fn the_samples_are_every_shared_problem_file() {
+        let dir =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/problems");
+        let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.ends_with(".json") && !n.ends_with(".ref.json"))
+            .map(|n| n.trim_end_matches(".json").to_string())
+            .collect();
+        on_disk.sort();
+        let embedded: Vec<&str> = SAMPLES.iter().map(|s| s.0).collect();
+        assert_eq!(embedded, on_disk);
+        for &(name, text, reference) in SAMPLES {
+            assert_eq!(
+                text,
+                std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap()
+            );
+            let r = std::fs::read_to_string(dir.join(format!("{name}.ref.json"))).unwrap();
+            assert_eq!(reference, r);
+        }
     }
 }

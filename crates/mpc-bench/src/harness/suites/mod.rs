@@ -15,7 +15,7 @@
 //! | `paper` | §6.1 aircraft (n = 7, m = 2, ZOH Ts = 0.05 s, N = 30, \|u\| ≤ 4, \|Δu\| ≤ 1.5) and §6.2 quadrotor (n = 3, m = 1, output tracking of r = 1, ZOH Ts = 0.05 s, N = 40, \|u\| ≤ 2, \|Δu\| ≤ 0.5, y ≤ 1.1, P = DARE) | Clarabel 1e-10 |
 //! | `classic` | double integrator (N = 30), OSQP's quadcopter (N = 10), Wang–Boyd oscillating masses (N = 30), AFTI-16 (N = 20) | Clarabel 1e-10 |
 //! | `random` | OSQP benchmark "Control" generator, n ∈ `--sizes`, m = n/2, N = 10 | Clarabel 1e-10 |
-//! | `samples` | the shared samples (crates/mpc-bench/data/samples) | their `.ref.json` |
+//! | `samples` | the shared samples (`tests/data/problems/`, embedded) | their `.ref.json` |
 //! | `scaling` | oscillating masses, N ∈ `--horizons` | Clarabel 1e-10 |
 //! | `maros-meszaros` | `DATA/qp/*.json` (`--data DATA`) | manifest (published optima) |
 //! | `qp-mpc` | `DATA/qp-mpc/*.json` | manifest (Clarabel + second solver) |
