@@ -43,6 +43,9 @@
 //! # Output (`--out DIR`, default `scenario-out/NAME`)
 //! `scenario.md` (the table), `scenario.json` (the same rows), and
 //! `outputs.svg` (every run's tracked signal and the reference).
+//!
+//! The two problems and the UAV's target are built in [`problems`]; the
+//! runs go through [`super::simulate`].
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -40,6 +40,11 @@
 //!   value (the mean of the two middle ones for an even count), `p95` the
 //!   nearest-rank 95th percentile (the ⌈0.95·T⌉-th smallest). `iterations`
 //!   likewise (median and max of the backend's count per step).
+//!
+//! # Where it lives
+//! [`closed_loop`] runs the loop, [`record`] turns a run into the summary,
+//! the CSV and the files, [`plots`] draws the SVGs; this module holds the
+//! arguments and the command.
 
 pub mod closed_loop;
 pub mod plots;
