@@ -5,12 +5,13 @@
 //! or an object with the key `gain` holding one.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
-use mpc_qp::MpcProblem;
 use nalgebra::DMatrix;
 use serde_json::Value;
 
 use crate::error::BenchError;
+use crate::files::{pretty_json, read_problem, read_text, write_out};
 
 /// Arguments of `mpc-bench stability`.
 #[derive(Debug, Clone, clap::Args)]
@@ -23,13 +24,6 @@ pub struct StabilityArgs {
     /// Write the document here instead of stdout.
     #[arg(long)]
     pub output: Option<PathBuf>,
-}
-
-fn read(path: &PathBuf) -> Result<String, BenchError> {
-    std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })
 }
 
 /// Reads a gain matrix document (see the module docs).
@@ -66,12 +60,18 @@ pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
     Ok(DMatrix::from_row_slice(rows.len(), ncols, &data))
 }
 
+/// Runs `mpc-bench stability`: the document on stdout, or in `--output`.
+pub fn run(args: &StabilityArgs) -> Result<ExitCode, BenchError> {
+    let doc = document(args)?;
+    write_out(args.output.as_deref(), &pretty_json(&doc)?)?;
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Runs the analysis and returns the `mpc-stability/1` document.
-pub fn run(args: &StabilityArgs) -> Result<Value, BenchError> {
-    let problem = MpcProblem::from_json_str(&read(&args.file)?)
-        .map_err(|e| BenchError::Input(e.to_string()))?;
+pub fn document(args: &StabilityArgs) -> Result<Value, BenchError> {
+    let problem = read_problem(&args.file)?;
     let gain = match &args.gain {
-        Some(p) => Some(parse_gain(&read(p)?)?),
+        Some(p) => Some(parse_gain(&read_text(p)?)?),
         None => None,
     };
     let report = mpc_qp::stability::stability_report(&problem, gain.as_ref())
