@@ -153,6 +153,13 @@ pub trait ControlledQp: sealed::Sealed {
     /// The solution z moved one step earlier (the warm start and the
     /// fallback plan), into `out` of the same length; allocation-free.
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError>;
+
+    /// The inputs u_0..u_{N−1} of a solution z into `out` (N·m), with the
+    /// current measurement; allocation-free.
+    fn plan_inputs(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        out.copy_from_slice(&z[..out.len()]);
+        Ok(())
+    }
 }
 
 impl ControlledQp for MpcQp {
@@ -180,6 +187,9 @@ impl ControlledQp for MpcQp {
     }
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.shift(z, out)
+    }
+    fn plan_inputs(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.inputs_into(z, out)
     }
 }
 
@@ -318,6 +328,9 @@ pub struct Controller<F: ControlledQp = MpcQp> {
     u_prev_initial: Vec<f64>,
     u_prev: Vec<f64>,
     plan: Vec<f64>,
+    /// The plan's inputs u_0..u_{N−1} (z may hold other coordinates: the
+    /// pre-stabilized condensed form's v).
+    plan_u: Vec<f64>,
     plan_y: Vec<f64>,
     have_plan: bool,
     z_ws: Vec<f64>,
@@ -537,6 +550,7 @@ impl<F: ControlledQp> Controller<F> {
             u_prev_initial: u_prev.clone(),
             u_prev,
             plan: vec![0.0; nz],
+            plan_u: vec![0.0; horizon * m],
             plan_y: vec![0.0; nc],
             have_plan: false,
             z_ws: vec![0.0; nz],
@@ -638,7 +652,8 @@ impl<F: ControlledQp> Controller<F> {
             }
         };
         if self.have_plan {
-            self.u_out.copy_from_slice(&self.plan[..self.m]);
+            self.qp.plan_inputs(&self.plan, &mut self.plan_u)?;
+            self.u_out.copy_from_slice(&self.plan_u[..self.m]);
         } else {
             self.u_out.copy_from_slice(&self.u_prev);
         }
@@ -795,6 +810,7 @@ impl<F: ControlledQp> Controller<F> {
         self.u_prev.copy_from_slice(&self.u_prev_initial);
         self.have_plan = false;
         self.plan.fill(0.0);
+        self.plan_u.fill(0.0);
         self.plan_y.fill(0.0);
         self.k = 0;
         self.last = None;
@@ -850,7 +866,7 @@ impl<F: ControlledQp> Controller<F> {
     /// accepted or shifted by the last step; `None` before any plan exists.
     /// u_0 is shown before clipping.
     pub fn plan(&self) -> Option<&[f64]> {
-        self.have_plan.then(|| &self.plan[..self.horizon * self.m])
+        self.have_plan.then_some(&self.plan_u[..])
     }
 
     /// Input j (0..N−1) of the current plan.
@@ -861,8 +877,9 @@ impl<F: ControlledQp> Controller<F> {
         self.plan().map(|p| &p[j * self.m..(j + 1) * self.m])
     }
 
-    /// The whole z of the current plan (inputs, then states for the sparse
-    /// formulation, then slacks).
+    /// The whole z of the current plan in the formulation's own variables
+    /// (inputs, then states for the sparse formulation, then slacks; the
+    /// pre-stabilized condensed form holds v, see [`crate::condensed`]).
     pub fn plan_z(&self) -> Option<&[f64]> {
         self.have_plan.then_some(&self.plan[..])
     }

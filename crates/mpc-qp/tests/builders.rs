@@ -41,6 +41,11 @@ fn some_inputs(pb: &MpcProblem, scale: f64) -> Vec<DVector<f64>> {
         .collect()
 }
 
+/// Whether `mq` is the condensed form pre-stabilized by a feedback gain.
+fn prestabilized(mq: &MpcQp) -> bool {
+    matches!(mq, MpcQp::Condensed(c) if c.prestabilizing_gain().is_some())
+}
+
 #[test]
 fn objective_equals_the_cost_j_at_lifted_points() {
     let mut cases = vec![constrained(7, true), constrained(5, false)];
@@ -74,8 +79,18 @@ fn objective_equals_the_cost_j_at_lifted_points() {
                     rel(obj, j) < 1e-12,
                     "{f}: objective {obj} vs J {j} (scale {scale})"
                 );
-                assert_eq!(mq.inputs(&z).unwrap(), u);
-                assert_eq!(mq.first_input(&z).unwrap(), u[0].as_slice());
+                // z holds u itself, or v = u − Hx when the condensed form is
+                // pre-stabilized (an unstable model): then u comes back to
+                // rounding.
+                let mut u0 = vec![0.0; pb.m()];
+                mq.first_input_into(&z, &mut u0).unwrap();
+                if prestabilized(&mq) {
+                    assert!(rel_diff(&mq.inputs(&z).unwrap(), &u) < 1e-13);
+                    assert!(rel_diff(&[DVector::from_vec(u0)], &u[..1]) < 1e-13);
+                } else {
+                    assert_eq!(mq.inputs(&z).unwrap(), u);
+                    assert_eq!(u0, u[0].as_slice());
+                }
                 let x = mq.states(&z).unwrap();
                 assert!(rel_diff(&x, &pb.rollout(&u)) < 1e-14);
                 // A lifted sparse point satisfies the dynamics rows (the first N·n).
@@ -107,7 +122,9 @@ fn condensed_and_sparse_agree_with_constraints() {
             assert!(rel(obj, j) < 1e-7, "{label}, {f}: objective {obj} vs J {j}");
             assert!(rel(mq.qp().objective(&z), obj) < 1e-12);
             costs.push(j);
-            firsts.push(mq.first_input(&z).unwrap().to_vec());
+            let mut u0 = vec![0.0; pb.m()];
+            mq.first_input_into(&z, &mut u0).unwrap();
+            firsts.push(u0);
         }
         assert!(
             rel(costs[0], costs[1]) < 1e-7,
@@ -282,7 +299,12 @@ fn bad_updates_are_errors_and_change_nothing() {
             .is_err());
         assert_same_qp(mq.qp(), &before, &format!("{f}, after refused updates"));
         let z = vec![0.0; mq.qp().n() + 1];
-        assert!(mq.inputs(&z).is_err() && mq.states(&z).is_err() && mq.first_input(&z).is_err());
+        let mut u0 = vec![0.0; 2];
+        assert!(
+            mq.inputs(&z).is_err()
+                && mq.states(&z).is_err()
+                && mq.first_input_into(&z, &mut u0).is_err()
+        );
         let mut out = vec![0.0; 3];
         assert!(mq.shift(&z[1..], &mut out).is_err());
         assert!(mq.lift(&[DVector::zeros(2)]).is_err());
@@ -314,11 +336,20 @@ fn shift_moves_every_block_one_step() {
         let z = mq.lift(&u).unwrap();
         let mut out = vec![0.0; z.len()];
         mq.shift(&z, &mut out).unwrap();
-        let us = mq.inputs(&out).unwrap();
+        // The input blocks of z (u, or v when pre-stabilized) move one step.
+        let m = pb.m();
         for k in 0..pb.horizon - 1 {
-            assert_eq!(us[k], u[k + 1]);
+            assert_eq!(out[k * m..(k + 1) * m], z[(k + 1) * m..(k + 2) * m]);
         }
-        assert_eq!(us[pb.horizon - 1], u[pb.horizon - 1]);
+        let last = (pb.horizon - 1) * m;
+        assert_eq!(out[last..last + m], z[last..last + m]);
+        if !prestabilized(&mq) {
+            let us = mq.inputs(&out).unwrap();
+            for k in 0..pb.horizon - 1 {
+                assert_eq!(us[k], u[k + 1]);
+            }
+            assert_eq!(us[pb.horizon - 1], u[pb.horizon - 1]);
+        }
         if f == Formulation::Sparse {
             let (xs, x) = (mq.states(&out).unwrap(), mq.states(&z).unwrap());
             for k in 1..pb.horizon {

@@ -107,7 +107,10 @@ fn open_loop_u0(
     let mut solver = Backend::Clarabel.setup(qp.qp(), &exact()).expect("setup");
     let summary = solver.solve().expect("solve");
     assert_eq!(summary.status, Status::Solved, "open-loop solve at k = {k}");
-    qp.first_input(solver.solution().z).expect("u0").to_vec()
+    let mut u0 = vec![0.0; pb.m()];
+    qp.first_input_into(solver.solution().z, &mut u0)
+        .expect("u0");
+    u0
 }
 
 fn plant_step(pb: &MpcProblem, x: &[f64], u: &[f64]) -> Vec<f64> {

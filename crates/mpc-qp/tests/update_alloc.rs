@@ -54,6 +54,7 @@ fn updates_allocate_nothing() {
             let mut ub = vec![0.0; m];
             let z = vec![0.1; mq.qp().n()];
             let mut zs = vec![0.0; mq.qp().n()];
+            let mut u0 = vec![0.0; m];
             let mut checksum = 0.0;
 
             let before = allocations();
@@ -85,7 +86,8 @@ fn updates_allocate_nothing() {
                     .unwrap();
                 // Refused updates allocate nothing either.
                 assert!(mq.update_x0(&x0[1..]).is_err());
-                checksum += mq.first_input(&z).unwrap()[0];
+                mq.first_input_into(&z, &mut u0).unwrap();
+                checksum += u0[0];
                 mq.shift(&z, &mut zs).unwrap();
                 checksum += mq.qp().c() + mq.qp().q()[0] + zs[0];
             }

@@ -4,37 +4,61 @@
 //! `z = [u_0, …, u_{N−1}, s]`, `s` the slacks of the soft constraints (see
 //! [`super`] for their order).
 //!
+//! # Pre-stabilization (unstable plants)
+//! Condensing with the powers of an unstable A loses digits: the entries of
+//! `A^k B` grow like ρ(A)^k, the Hessian's conditioning like ρ(A)^{2N}, and
+//! a backend then returns inputs far from the optimum while reporting
+//! success. So **when the spectral radius of A exceeds 1** the builder
+//! writes `u_k = H x_k + v_k`, H the LQR gain of the stage cost
+//! (`(A, B, Qₓ, Rᵤ, S)`, [`crate::dare::solve_dare`]; with `Qₓ + I` when
+//! that DARE has no stabilizing solution), and condenses in v: the
+//! closed loop `Â = A + BH` is stable, so every prediction matrix stays
+//! bounded. Then z holds v instead of u ([`MpcFormulation::inputs`] and
+//! [`MpcFormulation::first_input_into`] map back, `u_k = v_k + H x_k`, the
+//! states rolled out with Â), the stage cost reads (u = v + Hx)
+//! `xᵀQ̂x + 2xᵀŜv + vᵀRᵤv + 2q̂ₓᵀx + 2qᵤᵀv` with `Q̂ = Qₓ + SH + HᵀSᵀ + HᵀRᵤH`,
+//! `Ŝ = S + HᵀRᵤ`, `q̂ₓ = qₓ + Hᵀqᵤ`, and the input and rate bounds become
+//! general rows in v (their multipliers are those of the same rows in u:
+//! a change of variables leaves them unchanged). On a plant with
+//! ρ(A) ≤ 1 (stable or marginally stable) H = 0: z holds u and the input
+//! bounds stay single-entry rows, which the active-set backend treats as
+//! simple bounds. [`CondensedQp::prestabilizing_gain`] says which applies.
+//!
 //! # Prediction
-//! `x_k = Φ_k x₀ + Σ_{j<k} Γ_{k,j} u_j` with `Φ_k = A^k`, `Γ_{k,j} = A^{k−1−j}B`.
-//! The free response `x̃_k = A^k x₀` is kept in a buffer.
+//! `x_k = Φ_k x₀ + Σ_{j<k} Γ_{k,j} v_j` with `Φ_k = Â^k`, `Γ_{k,j} = Â^{k−1−j}B`
+//! (Â = A and v = u without pre-stabilization). The free response
+//! `x̃_k = Â^k x₀` is kept in a buffer.
 //!
 //! # Objective
-//! `J = uᵀMu + 2fᵀu + c₀ + Σ (l1·s + l2·s²)`, stored as `P = 2M` (a dense
+//! `J = vᵀMv + 2fᵀv + c₀ + Σ (l1·s + l2·s²)`, stored as `P = 2M` (a dense
 //! upper triangle in CSC form, exact zeros dropped; slack diagonal `2·l2`),
 //! `q = 2f` (slack entries `l1`), `c = c₀`. With the LQ form of the stage
-//! (see [`super`]) and `L_{N−1} = Pₓ`, `L_j = Qₓ + AᵀL_{j+1}A`:
+//! (see [`super`]; Q̂, Ŝ, q̂ₓ as above, equal to Qₓ, S, qₓ when H = 0) and
+//! `L_{N−1} = Pₓ`, `L_j = Q̂ + ÂᵀL_{j+1}Â`:
 //!
-//! * `M(i, j) = (A^{j−i}B)ᵀ L_j B + δ_{ij} Rᵤ + [i < j] (A^{j−1−i}B)ᵀ S` (i ≤ j);
-//! * `f_j = Bᵀμ_j + Sᵀx̃_j + qᵤ_j`, with `μ_{N−1} = Pₓx̃_N + pₓ`,
-//!   `μ_{j−1} = Qₓx̃_j + qₓ_j + Aᵀμ_j`;
-//! * `c₀ = Σ_{k<N} stage_k(x̃_k, u = 0) + terminal(x̃_N)`, evaluated as the
-//!   costs themselves (no expanded constants).
+//! * `M(i, j) = (Â^{j−i}B)ᵀ L_j B + δ_{ij} Rᵤ + [i < j] (Â^{j−1−i}B)ᵀ Ŝ` (i ≤ j);
+//! * `f_j = Bᵀμ_j + Ŝᵀx̃_j + qᵤ_j`, with `μ_{N−1} = Pₓx̃_N + pₓ`,
+//!   `μ_{j−1} = Q̂x̃_j + q̂ₓ_j + Âᵀμ_j`;
+//! * `c₀ = Σ_{k<N} stage_k(x̃_k, u = H x̃_k) + terminal(x̃_N)`, evaluated as
+//!   the costs themselves (no expanded constants).
 //!
 //! # Constraints (rows of A, in this order)
 //! 1. input bounds `u_min ≤ u_k ≤ u_max` (rows with a finite side), k = 0..N−1;
 //!    interleaved per step with the rate bounds `du_min ≤ u_k − u_{k−1} ≤ du_max`,
-//!    whose step-0 row reads `du_min + u_prev ≤ u_0 ≤ du_max + u_prev`;
-//! 2. for k = 1..N: state rows `x_min − x̃_k ≤ Γ_k u ≤ x_max − x̃_k`, then
-//!    output rows `y_min − C x̃_k ≤ (CΓ_k + D E_k) u ≤ y_max − C x̃_k`
-//!    (`E_k` selects u_k; no D term at k = N). A soft row becomes
-//!    `Γ_k u + s ≥ x_min − x̃_k` and `Γ_k u − s ≤ x_max − x̃_k` (one row per
-//!    finite side, both sharing s);
+//!    whose step-0 row reads `du_min + u_prev ≤ u_0 ≤ du_max + u_prev`
+//!    (pre-stabilized: `u_k = H x̃_k + v_k + Σ_{j<k} HÂ^{k−1−j}B v_j` in each
+//!    row, the bounds moved by `−H x̃_k`);
+//! 2. for k = 1..N: state rows `x_min − x̃_k ≤ Γ_k v ≤ x_max − x̃_k`, then
+//!    output rows `y_min − Ĉ x̃_k ≤ (ĈΓ_k + D E_k) v ≤ y_max − Ĉ x̃_k`
+//!    (`Ĉ = C + DH`, `E_k` selects v_k; at k = N, C and no D term). A soft
+//!    row becomes `Γ_k v + s ≥ x_min − x̃_k` and `Γ_k v − s ≤ x_max − x̃_k`
+//!    (one row per finite side, both sharing s);
 //! 3. `s ≥ 0`.
 //!
 //! # What changes with the parameters (P and A never change)
 //! | parameter | q | c | l, u |
 //! | --- | --- | --- | --- |
-//! | x₀ | input entries | yes | state and output rows |
+//! | x₀ | input entries | yes | state and output rows (and input and rate rows when pre-stabilized) |
 //! | r_k, ū_k | input entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
 //!
@@ -49,36 +73,75 @@ use qp_backends::{CscMatrix, Qp};
 
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
-use super::rows::{refresh_bounds, shift_blocks, Family, FamilyBounds, Rows, Shift, SoftLayout};
+use super::rows::{
+    refresh_bounds, shift_blocks, Family, FamilyBounds, FreeResponse, Rows, Shift, SoftLayout,
+};
 use super::skeleton::{Refresh, Skeleton};
 use super::{Formulation, LqCost, MpcFormulation};
+use crate::dare::solve_dare;
 use crate::error::MpcError;
 use crate::problem::{symmetrized, MpcProblem};
+use crate::stability::spectral_radius;
 
 /// The condensed QP of an MPC problem, with its per-step update buffers.
 #[derive(Debug, Clone)]
 pub struct CondensedQp {
     sk: Skeleton,
-    work: CondensedWork,
+    work: Box<CondensedWork>,
 }
 
-/// The condensed formulation's own buffers and refreshes.
+/// The condensed formulation's own data, buffers and refreshes.
 #[derive(Debug, Clone)]
 struct CondensedWork {
+    /// The pre-stabilizing gain H (m×n), `u_k = H x_k + v_k`; `None`: z holds u.
+    gain: Option<DMatrix<f64>>,
+    /// Â = A + BH (A without pre-stabilization).
+    a_hat: DMatrix<f64>,
+    /// Q̂ and Ŝ of the stage cost in (x, v).
+    qx_hat: DMatrix<f64>,
+    s_hat: DMatrix<f64>,
+    /// Ĉ = C + DH, the output map of the stages k < N.
+    c_hat: DMatrix<f64>,
     /// x̃_0..x̃_N.
     free: Vec<f64>,
-    /// C x̃_0..C x̃_N.
+    /// Ĉ x̃_0..Ĉ x̃_{N−1}, C x̃_N.
     free_y: Vec<f64>,
-    /// qₓ_0..qₓ_{N−1} and pₓ at block N.
+    /// H x̃_0..H x̃_{N−1} (empty without pre-stabilization).
+    free_u: Vec<f64>,
+    /// q̂ₓ_0..q̂ₓ_{N−1} and pₓ at block N.
     qx_all: Vec<f64>,
     /// qᵤ_0..qᵤ_{N−1}.
     qu_all: Vec<f64>,
     mu: Vec<f64>,
     tmp: Vec<f64>,
+    /// Scratch of the input-recovering rollout: a state and an input.
+    x_cur: Vec<f64>,
+    x_next: Vec<f64>,
+}
+
+/// The pre-stabilizing gain of `pb` (see the module docs): `Some(H)` when
+/// ρ(A) > 1 and (A, B) is stabilizable.
+fn prestabilizing_gain(pb: &MpcProblem, lq: &LqCost) -> Option<DMatrix<f64>> {
+    let (a, b) = (&pb.model.a, &pb.model.b);
+    let rho = spectral_radius(a)?;
+    if rho.is_nan() || rho <= 1.0 {
+        return None;
+    }
+    let s = (lq.s.iter().any(|v| *v != 0.0)).then_some(&lq.s);
+    if let Ok(sol) = solve_dare(a, b, &lq.qx, &lq.ru, s) {
+        return Some(sol.gain);
+    }
+    // A stage weight that leaves an unstable mode unobserved: any
+    // stabilizing gain serves, the LQR gain of Qₓ + I for one.
+    let n = a.nrows();
+    let scale = lq.qx.amax().max(1.0);
+    let qx = &lq.qx + DMatrix::identity(n, n) * scale;
+    solve_dare(a, b, &qx, &lq.ru, s).ok().map(|sol| sol.gain)
 }
 
 impl CondensedQp {
-    /// Builds the condensed QP of `problem`.
+    /// Builds the condensed QP of `problem`, pre-stabilized when its model
+    /// is unstable (see the module docs).
     ///
     /// Errors: a shape or value the builder cannot use, or a lower bound
     /// above its upper bound.
@@ -86,27 +149,46 @@ impl CondensedQp {
         problem.validate()?;
         let pb = problem;
         let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
-        let (a, b) = (&pb.model.a, &pb.model.b);
+        let b = &pb.model.b;
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
         let lq = LqCost::new(pb);
 
-        // A^d B, d = 0..N−1, and C A^d B.
+        let gain = prestabilizing_gain(pb, &lq);
+        let (a_hat, qx_hat, s_hat, c_hat) = match &gain {
+            Some(h) => {
+                let sh = &lq.s * h;
+                let qx_hat =
+                    symmetrized(&(&lq.qx + &sh + sh.transpose() + h.transpose() * &lq.ru * h));
+                let s_hat = &lq.s + h.transpose() * &lq.ru;
+                (&pb.model.a + b * h, qx_hat, s_hat, &c + &d * h)
+            }
+            None => (pb.model.a.clone(), lq.qx.clone(), lq.s.clone(), c.clone()),
+        };
+        let a = &a_hat;
+
+        // Â^d B, d = 0..N−1, with Ĉ Â^d B (stages k < N), C Â^d B (stage N)
+        // and H Â^d B (the input rows when pre-stabilized).
         let mut ab: Vec<DMatrix<f64>> = Vec::with_capacity(nh);
         ab.push(b.clone());
         for dd in 1..nh {
             let next = a * &ab[dd - 1];
             ab.push(next);
         }
-        let cab: Vec<DMatrix<f64>> = ab.iter().map(|x| &c * x).collect();
+        let cab: Vec<DMatrix<f64>> = ab.iter().map(|x| &c_hat * x).collect();
+        let cab_n: Vec<DMatrix<f64>> = ab.iter().map(|x| &c * x).collect();
+        let hab: Vec<DMatrix<f64>> = match &gain {
+            Some(h) => ab.iter().map(|x| h * x).collect(),
+            None => Vec::new(),
+        };
 
-        // G_j = L_j B, L_{N−1} = Pₓ, L_j = Qₓ + AᵀL_{j+1}A.
+        // G_j = L_j B, L_{N−1} = Pₓ, L_j = Q̂ + ÂᵀL_{j+1}Â.
         let mut g: Vec<DMatrix<f64>> = vec![DMatrix::zeros(n, m); nh];
         let mut l_mat = lq.px.clone();
         for j in (0..nh).rev() {
             g[j] = &l_mat * b;
             if j > 0 {
-                l_mat = &lq.qx + a.transpose() * &l_mat * a;
+                l_mat = &qx_hat + a.transpose() * &l_mat * a;
                 l_mat = symmetrized(&l_mat);
             }
         }
@@ -131,7 +213,7 @@ impl CondensedQp {
                     if i == j {
                         blk += &lq.ru;
                     } else {
-                        blk += ab[j - 1 - i].transpose() * &lq.s;
+                        blk += ab[j - 1 - i].transpose() * &s_hat;
                     }
                     blk
                 })
@@ -176,7 +258,11 @@ impl CondensedQp {
         let ubd = FamilyBounds::new(&pb.constraints.u_min, &pb.constraints.u_max, m);
         let dub = FamilyBounds::new(&pb.constraints.du_min, &pb.constraints.du_max, m);
         let mut rows = Rows::default();
-        rows.push_input_rows(nh, m, &ubd, &dub);
+        if gain.is_some() {
+            rows.push_prestabilized_input_rows(nh, m, &ubd, &dub, &hab);
+        } else {
+            rows.push_input_rows(nh, m, &ubd, &dub);
+        }
         rows.push_state_output_rows(
             &soft,
             &xb,
@@ -186,7 +272,8 @@ impl CondensedQp {
                 for j in 0..k {
                     let blk = match family {
                         Family::State => &ab[k - 1 - j],
-                        Family::Output => &cab[k - 1 - j],
+                        Family::Output if k < nh => &cab[k - 1 - j],
+                        Family::Output => &cab_n[k - 1 - j],
                     };
                     for bc in 0..m {
                         out.push((j * m + bc, blk[(i, bc)]));
@@ -207,35 +294,114 @@ impl CondensedQp {
 
         let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
         let mut work = CondensedWork {
+            free_u: if gain.is_some() {
+                vec![0.0; nh * m]
+            } else {
+                Vec::new()
+            },
+            gain,
+            a_hat,
+            qx_hat,
+            s_hat,
+            c_hat,
             free: vec![0.0; (nh + 1) * n],
             free_y: vec![0.0; (nh + 1) * p],
             qx_all: vec![0.0; (nh + 1) * n],
             qu_all: vec![0.0; nh * m],
             mu: vec![0.0; n],
             tmp: vec![0.0; n],
+            x_cur: vec![0.0; n],
+            x_next: vec![0.0; n],
         };
         sk.refresh_all(&mut work);
         sk.qp.validate()?;
-        Ok(Self { sk, work })
+        Ok(Self {
+            sk,
+            work: Box::new(work),
+        })
+    }
+
+    /// The pre-stabilizing gain H (m×n) when the model is unstable: z then
+    /// holds v with u_k = H x_k + v_k (see the module docs); `None` when z
+    /// holds the inputs themselves.
+    pub fn prestabilizing_gain(&self) -> Option<&DMatrix<f64>> {
+        self.work.gain.as_ref()
+    }
+
+    /// u_0..u_{N−1} of z into `out` (N·m, flat), allocation-free.
+    fn recover_inputs(&mut self, z: &[f64], out: &mut [f64]) {
+        let w = &mut self.work;
+        recover_inputs(
+            w.gain.as_ref(),
+            &w.a_hat,
+            &self.sk.model.b,
+            &self.sk.params.x0,
+            z,
+            out,
+            (&mut w.x_cur, &mut w.x_next),
+        );
+    }
+}
+
+/// u_k = v_k + H x_k from z's v, the states rolled out with the stable
+/// `Â = A + BH` from x₀ (a copy of z's inputs without pre-stabilization);
+/// `states` are two n-vectors of scratch.
+fn recover_inputs(
+    gain: Option<&DMatrix<f64>>,
+    a_hat: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    x0: &[f64],
+    z: &[f64],
+    out: &mut [f64],
+    states: (&mut Vec<f64>, &mut Vec<f64>),
+) {
+    let m = b.ncols();
+    let nm = out.len();
+    let Some(h) = gain else {
+        out.copy_from_slice(&z[..nm]);
+        return;
+    };
+    let (mut x_cur, mut x_next) = states;
+    x_cur.copy_from_slice(x0);
+    for k in 0..nm / m.max(1) {
+        let vk = &z[k * m..(k + 1) * m];
+        let uk = &mut out[k * m..(k + 1) * m];
+        mat_vec(h, x_cur, uk, false);
+        for i in 0..m {
+            uk[i] += vk[i];
+        }
+        mat_vec(a_hat, x_cur, x_next, false);
+        mat_vec(b, vk, x_next, true);
+        std::mem::swap(&mut x_cur, &mut x_next);
     }
 }
 
 impl Refresh for CondensedWork {
-    /// x̃_k = A^k x₀ and C x̃_k.
+    /// x̃_k = Â^k x₀, the output part Ĉ x̃_k (C x̃_N), and H x̃_k.
     fn free(&mut self, sk: &Skeleton) {
-        let n = sk.params.n;
-        let p = sk.p;
+        let (n, m, p, nh) = (sk.params.n, sk.params.m, sk.p, sk.params.horizon);
         self.free[..n].copy_from_slice(&sk.params.x0);
-        for k in 0..sk.params.horizon {
+        for k in 0..nh {
             let (done, rest) = self.free.split_at_mut((k + 1) * n);
-            mat_vec(&sk.model.a, &done[k * n..], &mut rest[..n], false);
+            mat_vec(&self.a_hat, &done[k * n..], &mut rest[..n], false);
         }
         if p > 0 {
-            for k in 0..=sk.params.horizon {
+            for k in 0..=nh {
+                let cm = if k < nh { &self.c_hat } else { &sk.c };
                 mat_vec(
-                    &sk.c,
+                    cm,
                     &self.free[k * n..(k + 1) * n],
                     &mut self.free_y[k * p..(k + 1) * p],
+                    false,
+                );
+            }
+        }
+        if let Some(h) = &self.gain {
+            for k in 0..nh {
+                mat_vec(
+                    h,
+                    &self.free[k * n..(k + 1) * n],
+                    &mut self.free_u[k * m..(k + 1) * m],
                     false,
                 );
             }
@@ -243,17 +409,16 @@ impl Refresh for CondensedWork {
     }
 
     fn bounds(&self, sk: &mut Skeleton) {
+        let free = FreeResponse {
+            x: &self.free,
+            n: sk.params.n,
+            y: &self.free_y,
+            p: sk.p,
+            u: &self.free_u,
+            m: sk.params.m,
+        };
         let (l, u) = sk.qp.bounds_mut();
-        refresh_bounds(
-            &sk.rows,
-            &sk.params.u_prev,
-            &self.free,
-            sk.params.n,
-            &self.free_y,
-            sk.p,
-            l,
-            u,
-        );
+        refresh_bounds(&sk.rows, &sk.params.u_prev, free, l, u);
     }
 
     fn cost(&mut self, sk: &mut Skeleton) {
@@ -266,23 +431,32 @@ impl Refresh for CondensedWork {
             slack_w,
             ..
         } = sk;
-        let (a, b) = (&model.a, &model.b);
+        let b = &model.b;
         let Self {
+            gain,
+            a_hat,
+            qx_hat,
+            s_hat,
             free,
+            free_u,
             qx_all,
             qu_all,
             mu,
             tmp,
             ..
         } = self;
+        let a = &*a_hat;
         let (n, m, nh) = (params.n, params.m, params.horizon);
         for k in 0..nh {
-            lq.stage_linear(
-                params.r(k),
-                params.ub(k),
+            let (qxk, quk) = (
                 &mut qx_all[k * n..(k + 1) * n],
                 &mut qu_all[k * m..(k + 1) * m],
             );
+            lq.stage_linear(params.r(k), params.ub(k), qxk, quk);
+            if let Some(h) = gain {
+                // q̂ₓ = qₓ + Hᵀqᵤ.
+                mat_tr_vec(h, quk, qxk, true);
+            }
         }
         lq.terminal_linear(params.r(nh), &mut qx_all[nh * n..]);
         let q = qp.q_mut();
@@ -294,13 +468,13 @@ impl Refresh for CondensedWork {
         for j in (0..nh).rev() {
             let qj = &mut q[j * m..(j + 1) * m];
             mat_tr_vec(b, mu, qj, false);
-            mat_tr_vec(&lq.s, &free[j * n..(j + 1) * n], qj, true);
+            mat_tr_vec(s_hat, &free[j * n..(j + 1) * n], qj, true);
             for i in 0..m {
                 qj[i] = 2.0 * (qj[i] + qu_all[j * m + i]);
             }
             if j > 0 {
                 mat_tr_vec(a, mu, tmp, false);
-                mat_vec(&lq.qx, &free[j * n..(j + 1) * n], mu, false);
+                mat_vec(qx_hat, &free[j * n..(j + 1) * n], mu, false);
                 for i in 0..n {
                     mu[i] += qx_all[j * n + i] + tmp[i];
                 }
@@ -314,8 +488,12 @@ impl Refresh for CondensedWork {
         }
         let mut cst = 0.0;
         for k in 0..nh {
-            cst +=
-                lq.stage_value_at_zero_input(&free[k * n..(k + 1) * n], params.r(k), params.ub(k));
+            let xk = &free[k * n..(k + 1) * n];
+            cst += if gain.is_some() {
+                lq.stage_value(xk, &free_u[k * m..(k + 1) * m], params.r(k), params.ub(k))
+            } else {
+                lq.stage_value_at_zero_input(xk, params.r(k), params.ub(k))
+            };
         }
         cst += lq.terminal_value(&free[nh * n..], params.r(nh));
         *qp.c_mut() = cst;
@@ -351,39 +529,105 @@ impl MpcFormulation for CondensedQp {
         self.sk.params.u_reference(k)
     }
     fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError> {
-        self.sk.update_x0(x0, &mut self.work)
+        self.sk.update_x0(x0, &mut *self.work)
     }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
-        self.sk.update_u_prev(u_prev, &mut self.work)
+        self.sk.update_u_prev(u_prev, &mut *self.work)
     }
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
-        self.sk.set_reference(k, r, &mut self.work)
+        self.sk.set_reference(k, r, &mut *self.work)
     }
     fn set_u_reference(&mut self, k: usize, u: &[f64]) -> Result<(), MpcError> {
-        self.sk.set_u_reference(k, u, &mut self.work)
+        self.sk.set_u_reference(k, u, &mut *self.work)
     }
     fn set_references_with(
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.sk.set_references_with(fill, &mut self.work)
+        self.sk.set_references_with(fill, &mut *self.work)
     }
     fn set_u_references_with(
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.sk.set_u_references_with(fill, &mut self.work)
+        self.sk.set_u_references_with(fill, &mut *self.work)
     }
     fn row_blocks(&self) -> &[(usize, usize, usize)] {
         &self.sk.row_blocks
     }
+    fn inputs(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
+        check_len("z", z.len(), self.sk.qp.n())?;
+        let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
+        let mut flat = vec![0.0; nh * m];
+        let n = self.sk.params.n;
+        let w = &self.work;
+        recover_inputs(
+            w.gain.as_ref(),
+            &w.a_hat,
+            &self.sk.model.b,
+            &self.sk.params.x0,
+            z,
+            &mut flat,
+            (&mut vec![0.0; n], &mut vec![0.0; n]),
+        );
+        Ok(flat
+            .chunks_exact(m.max(1))
+            .take(nh)
+            .map(DVector::from_column_slice)
+            .collect())
+    }
+    fn inputs_into(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        check_len("z", z.len(), self.sk.qp.n())?;
+        check_len(
+            "inputs",
+            out.len(),
+            self.sk.params.horizon * self.sk.params.m,
+        )?;
+        self.recover_inputs(z, out);
+        Ok(())
+    }
+    fn first_input_into(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        check_len("z", z.len(), self.sk.qp.n())?;
+        let m = self.sk.params.m;
+        check_len("first input", out.len(), m)?;
+        match &self.work.gain {
+            None => out.copy_from_slice(&z[..m]),
+            Some(h) => {
+                mat_vec(h, &self.sk.params.x0, out, false);
+                for i in 0..m {
+                    out[i] += z[i];
+                }
+            }
+        }
+        Ok(())
+    }
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
-        let u = self.inputs(z)?;
-        self.sk.rollout(&u)
+        check_len("z", z.len(), self.sk.qp.n())?;
+        let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
+        // The prediction itself: x_{k+1} = Â x_k + B v_k (stable when pre-stabilized).
+        let v: Vec<DVector<f64>> = (0..nh)
+            .map(|k| DVector::from_column_slice(&z[k * m..(k + 1) * m]))
+            .collect();
+        let closed = crate::model::Model {
+            a: self.work.a_hat.clone(),
+            ..self.sk.model.clone()
+        };
+        Ok(closed.rollout(&self.sk.params.x0, &v))
     }
     fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
         let x = self.sk.rollout(u)?;
-        Ok(self.sk.lift_with(u, &x, None))
+        let mut z = self.sk.lift_with(u, &x, None);
+        if let Some(h) = &self.work.gain {
+            // v_k = u_k − H x_k.
+            let m = self.sk.params.m;
+            for (k, xk) in x.iter().take(u.len()).enumerate() {
+                let hx = h * xk;
+                for i in 0..m {
+                    z[k * m + i] -= hx[i];
+                }
+            }
+        }
+        Ok(z)
     }
     fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;

@@ -60,6 +60,8 @@ pub(crate) struct LqCost {
     e: Vec<f64>,
     /// Scratch of length max(n, p).
     w: Vec<f64>,
+    /// Scratch of length m.
+    eu: Vec<f64>,
 }
 
 impl LqCost {
@@ -105,6 +107,7 @@ impl LqCost {
             px,
             e: vec![0.0; len],
             w: vec![0.0; len],
+            eu: vec![0.0; m],
         }
     }
 
@@ -160,6 +163,27 @@ impl LqCost {
             e[i] -= r[i];
         }
         quad(&self.q, e) + quad(&self.r, ub)
+    }
+
+    /// The stage cost at state x and input u: eᵀQe + (u − ū)ᵀR(u − ū),
+    /// e = x − r or C x + D u − r.
+    pub fn stage_value(&mut self, x: &[f64], u: &[f64], r: &[f64], ub: &[f64]) -> f64 {
+        let rl = self.rl;
+        let e = &mut self.e[..rl];
+        match self.track {
+            Tracking::State => e.copy_from_slice(x),
+            Tracking::Output => {
+                mat_vec(&self.c, x, e, false);
+                mat_vec(&self.d, u, e, true);
+            }
+        }
+        for i in 0..rl {
+            e[i] -= r[i];
+        }
+        for i in 0..self.eu.len() {
+            self.eu[i] = u[i] - ub[i];
+        }
+        quad(&self.q, e) + quad(&self.r, &self.eu)
     }
 
     /// The terminal term at x_N = x.

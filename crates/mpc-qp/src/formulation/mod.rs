@@ -151,7 +151,9 @@ pub trait MpcFormulation {
     /// built: the multipliers of a warm start shift block by block.
     fn row_blocks(&self) -> &[(usize, usize, usize)];
 
-    /// The inputs u_0..u_{N−1} held by z.
+    /// The inputs u_0..u_{N−1} of z (z's first N·m entries, except for the
+    /// pre-stabilized condensed form, whose z holds v: see
+    /// [`condensed`]).
     fn inputs(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
         params::check_len("z", z.len(), self.qp().n())?;
         let m = self.n_inputs();
@@ -163,10 +165,23 @@ pub trait MpcFormulation {
     /// The states x_0..x_N of z (the condensed formulation rolls them out from x₀).
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError>;
 
-    /// u_0 = z[0..m], borrowed: allocation-free.
-    fn first_input<'z>(&self, z: &'z [f64]) -> Result<&'z [f64], MpcError> {
+    /// The inputs u_0..u_{N−1} of z into `out` (N·m entries, u_0 first),
+    /// allocation-free ([`MpcFormulation::inputs`] without the vectors).
+    fn inputs_into(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         params::check_len("z", z.len(), self.qp().n())?;
-        Ok(&z[..self.n_inputs()])
+        let nm = self.horizon() * self.n_inputs();
+        params::check_len("inputs", out.len(), nm)?;
+        out.copy_from_slice(&z[..nm]);
+        Ok(())
+    }
+
+    /// u_0 of z into `out` (length m), allocation-free: the input a
+    /// receding-horizon controller applies.
+    fn first_input_into(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        params::check_len("z", z.len(), self.qp().n())?;
+        params::check_len("first input", out.len(), self.n_inputs())?;
+        out.copy_from_slice(&z[..self.n_inputs()]);
+        Ok(())
     }
 
     /// The z of inputs u_0..u_{N−1}: states rolled out from x₀ (sparse) and
@@ -276,8 +291,11 @@ impl MpcFormulation for MpcQp {
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
         self.inner().states(z)
     }
-    fn first_input<'z>(&self, z: &'z [f64]) -> Result<&'z [f64], MpcError> {
-        self.inner().first_input(z)
+    fn inputs_into(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.inner_mut().inputs_into(z, out)
+    }
+    fn first_input_into(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.inner().first_input_into(z, out)
     }
     fn row_blocks(&self) -> &[(usize, usize, usize)] {
         self.inner().row_blocks()

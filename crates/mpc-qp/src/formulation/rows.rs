@@ -57,6 +57,12 @@ pub(crate) enum Shift {
     MinusFree(usize, usize),
     /// `− (C x̃_k)[i]` (condensed output rows).
     MinusFreeOutput(usize, usize),
+    /// `− (H x̃_k)[i]` (pre-stabilized condensed input rows, u_k = H x_k + v_k).
+    MinusFreeInput(usize, usize),
+    /// `− (H x̃_k − H x̃_{k−1})[i]` (pre-stabilized condensed rate rows, k ≥ 1).
+    MinusFreeInputRate(usize, usize),
+    /// `+ u_prev[i] − (H x₀)[i]` (pre-stabilized condensed rate row of step 0).
+    UPrevMinusFreeInput(usize),
 }
 
 /// One constraint row's constant bounds and how they move with the parameters.
@@ -155,6 +161,58 @@ impl Rows {
                         Shift::None,
                     );
                 }
+            }
+        }
+        self.end_block(horizon);
+    }
+
+    /// Rows of the input and rate bounds of the pre-stabilized condensed
+    /// form (one block, the row order of [`Rows::push_input_rows`]): with
+    /// u_k = H x_k + v_k and x_k = x̃_k + Σ_{j<k} Â^{k−1−j}B v_j,
+    /// `u_k = H x̃_k + v_k + Σ_{j<k} hab[k−1−j] v_j`, `hab[d] = H Â^d B` (m×m);
+    /// z holds v (v_k = z[k m..]).
+    pub fn push_prestabilized_input_rows(
+        &mut self,
+        horizon: usize,
+        m: usize,
+        ub: &FamilyBounds,
+        dub: &FamilyBounds,
+        hab: &[DMatrix<f64>],
+    ) {
+        // The coefficients of input row i of step k on v_0..v_k, dense.
+        let coeffs = |k: usize, i: usize, out: &mut [f64]| {
+            out[..(k + 1) * m].iter_mut().for_each(|v| *v = 0.0);
+            for j in 0..k {
+                for bc in 0..m {
+                    out[j * m + bc] = hab[k - 1 - j][(i, bc)];
+                }
+            }
+            out[k * m + i] = 1.0;
+        };
+        let mut cur = vec![0.0; horizon * m];
+        let mut prev = vec![0.0; horizon * m];
+        let mut entries = Vec::new();
+        for k in 0..horizon {
+            for &i in &ub.rows {
+                coeffs(k, i, &mut cur);
+                entries.clear();
+                entries.extend((0..(k + 1) * m).map(|c| (c, cur[c])));
+                self.push(&entries, ub.lo[i], ub.hi[i], Shift::MinusFreeInput(k, i));
+            }
+            for &i in &dub.rows {
+                coeffs(k, i, &mut cur);
+                let shift = if k == 0 {
+                    Shift::UPrevMinusFreeInput(i)
+                } else {
+                    coeffs(k - 1, i, &mut prev);
+                    for c in 0..k * m {
+                        cur[c] -= prev[c];
+                    }
+                    Shift::MinusFreeInputRate(k, i)
+                };
+                entries.clear();
+                entries.extend((0..(k + 1) * m).map(|c| (c, cur[c])));
+                self.push(&entries, dub.lo[i], dub.hi[i], shift);
             }
         }
         self.end_block(horizon);
@@ -295,26 +353,46 @@ impl SoftLayout {
     }
 }
 
-/// Recomputes l and u from the constant bounds of each row and the current
-/// parameters; `free` holds x̃_k = A^k x₀ at `free[k n..]`, `free_y` holds
-/// C x̃_k at `free_y[k p..]`.
+/// The free responses the bounds move with: x̃_k at `x[k n..]`, the output
+/// part of the condensed output rows at `y[k p..]`, and H x̃_k at `u[k m..]`
+/// (pre-stabilized condensed form only; empty otherwise).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FreeResponse<'a> {
+    pub x: &'a [f64],
+    pub n: usize,
+    pub y: &'a [f64],
+    pub p: usize,
+    pub u: &'a [f64],
+    pub m: usize,
+}
+
+/// Recomputes l and u from the constant bounds of each row, u_prev and the
+/// free responses.
 pub(crate) fn refresh_bounds(
     rows: &[BoundRow],
     u_prev: &[f64],
-    free: &[f64],
-    n: usize,
-    free_y: &[f64],
-    p: usize,
+    free: FreeResponse<'_>,
     l: &mut [f64],
     u: &mut [f64],
 ) {
+    let FreeResponse {
+        x,
+        n,
+        y,
+        p,
+        u: fu,
+        m,
+    } = free;
     for (row, b) in rows.iter().enumerate() {
         let v = match b.shift {
             Shift::None => 0.0,
             Shift::UPrev(i) => u_prev[i],
-            Shift::PlusFree(k, i) => free[k * n + i],
-            Shift::MinusFree(k, i) => -free[k * n + i],
-            Shift::MinusFreeOutput(k, i) => -free_y[k * p + i],
+            Shift::PlusFree(k, i) => x[k * n + i],
+            Shift::MinusFree(k, i) => -x[k * n + i],
+            Shift::MinusFreeOutput(k, i) => -y[k * p + i],
+            Shift::MinusFreeInput(k, i) => -fu[k * m + i],
+            Shift::MinusFreeInputRate(k, i) => -(fu[k * m + i] - fu[(k - 1) * m + i]),
+            Shift::UPrevMinusFreeInput(i) => u_prev[i] - fu[i],
         };
         l[row] = b.lo + v;
         u[row] = b.hi + v;

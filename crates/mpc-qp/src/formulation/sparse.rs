@@ -46,7 +46,9 @@ use qp_backends::{CscMatrix, Qp};
 
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
-use super::rows::{refresh_bounds, shift_blocks, Family, FamilyBounds, Rows, Shift, SoftLayout};
+use super::rows::{
+    refresh_bounds, shift_blocks, Family, FamilyBounds, FreeResponse, Rows, Shift, SoftLayout,
+};
 use super::skeleton::{Refresh, Skeleton};
 use super::{Formulation, LqCost, MpcFormulation};
 use crate::error::MpcError;
@@ -199,16 +201,15 @@ impl Refresh for SparseWork {
 
     fn bounds(&self, sk: &mut Skeleton) {
         let (l, u) = sk.qp.bounds_mut();
-        refresh_bounds(
-            &sk.rows,
-            &sk.params.u_prev,
-            &self.free,
-            sk.params.n,
-            &[],
-            0,
-            l,
-            u,
-        );
+        let free = FreeResponse {
+            x: &self.free,
+            n: sk.params.n,
+            y: &[],
+            p: 0,
+            u: &[],
+            m: 0,
+        };
+        refresh_bounds(&sk.rows, &sk.params.u_prev, free, l, u);
     }
 
     fn cost(&mut self, sk: &mut Skeleton) {

@@ -194,7 +194,15 @@ impl MpcProblem {
     /// penalties with the optimal slack for each row
     /// (`s = max(0, lo − v, v − hi)`), constants included, no factor ½.
     pub fn cost(&self, u: &[DVector<f64>]) -> f64 {
-        let x = self.rollout(u);
+        self.cost_of_trajectory(&self.rollout(u), u)
+    }
+
+    /// The cost J of formats.md for the inputs u_0..u_{N−1} and the states
+    /// x_0..x_N given with them (no rollout: a solver's own state
+    /// trajectory, or a formulation's prediction, which for an unstable
+    /// model is far more accurate than rolling the inputs out again, where a
+    /// rounding error in u grows like |A|^k).
+    pub fn cost_of_trajectory(&self, x: &[DVector<f64>], u: &[DVector<f64>]) -> f64 {
         let nh = u.len();
         let mut j = 0.0;
         let quad = |w: &DMatrix<f64>, e: &DVector<f64>| (e.transpose() * w * e)[(0, 0)];

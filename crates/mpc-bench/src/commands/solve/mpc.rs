@@ -1,5 +1,5 @@
 //! The `mpc-problem/1` path of `solve`: formulate, solve, map back to the
-//! inputs and the rolled-out states, and write `mpc-solution/1`.
+//! inputs and the formulation's states, and write `mpc-solution/1`.
 
 use mpc_qp::{MpcFormulation, MpcProblem};
 use nalgebra::DVector;
@@ -26,11 +26,13 @@ pub struct MpcSolutionDoc {
     pub formulation: mpc_qp::Formulation,
     /// How the solve ended.
     pub status: Status,
-    /// The cost J of formats.md at the returned inputs (states rolled out exactly).
+    /// The cost J of formats.md at the returned inputs and states.
     pub cost: Option<f64>,
     /// u_0..u_{N−1}.
     pub u: Option<Vec<Vec<f64>>>,
-    /// x_0..x_N, rolled out from x_0 with the returned inputs.
+    /// x_0..x_N: the solver's own states (sparse formulation), or the
+    /// formulation's prediction from x_0 with the returned inputs (condensed;
+    /// through the pre-stabilized closed loop when the model is unstable).
     pub x: Option<Vec<Vec<f64>>>,
     /// Iterations of the backend.
     pub iterations: usize,
@@ -73,9 +75,11 @@ pub fn solve_problem(
     // methods run a fixed budget by design): report it, with its status.
     let has = summary.status.has_usable_point(solver.solution().z);
     let (cost, u, x) = if has {
+        // The formulation's own trajectory: the solver's states (sparse), the
+        // (pre-stabilized) prediction (condensed); see docs/formats.md.
         let u = formulated.inputs(solver.solution().z)?;
-        let x = problem.rollout(&u);
-        let cost = problem.cost(&u);
+        let x = formulated.states(solver.solution().z)?;
+        let cost = problem.cost_of_trajectory(&x, &u);
         (
             cost.is_finite().then_some(cost),
             Some(rows(&u)),
