@@ -134,21 +134,23 @@ pub trait ControlledQp: sealed::Sealed {
     /// The QP with the vectors of the last update.
     fn current_qp(&self) -> &Qp;
 
-    /// Loads the sample's checked measurement (finite, of the right length)
-    /// and u_prev, the input applied over the last sample, in place.
-    fn load_measurement(&mut self, measurement: &[f64], u_prev: &[f64]) -> Result<(), MpcError>;
-
-    /// Sets the reference window in place: `fill(j, r)` overwrites r_{k+j}.
-    fn load_references_with(
+    /// Loads one sample in place: the checked measurement (finite, of the
+    /// right length), u_prev (the input applied over the last sample) and
+    /// the reference windows (flat: r_k..r_{k+N}, ū_k..ū_{k+N−1}), with one
+    /// recomputation of the QP.
+    fn load_step(
         &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
+        measurement: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
     ) -> Result<(), MpcError>;
 
-    /// Sets the input-reference window in place: `fill(j, u)` overwrites ū_{k+j}.
-    fn load_u_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError>;
+    /// The current window r_k..r_{k+N} (j = 0..=N).
+    fn reference_at(&self, j: usize) -> Option<&[f64]>;
+
+    /// The current window ū_k..ū_{k+N−1} (j = 0..N−1).
+    fn u_reference_at(&self, j: usize) -> Option<&[f64]>;
 
     /// The solution z moved one step earlier (the warm start and the
     /// fallback plan), into `out` of the same length; allocation-free.
@@ -169,21 +171,20 @@ impl ControlledQp for MpcQp {
     fn current_qp(&self) -> &Qp {
         self.qp()
     }
-    fn load_measurement(&mut self, x: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
-        self.update_u_prev(u_prev)?;
-        self.update_x0(x)
-    }
-    fn load_references_with(
+    fn load_step(
         &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
+        x: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
     ) -> Result<(), MpcError> {
-        self.set_references_with(fill)
+        self.update_step(x, u_prev, refs, urefs)
     }
-    fn load_u_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.set_u_references_with(fill)
+    fn reference_at(&self, j: usize) -> Option<&[f64]> {
+        self.reference(j)
+    }
+    fn u_reference_at(&self, j: usize) -> Option<&[f64]> {
+        self.u_reference(j)
     }
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.shift(z, out)
@@ -200,22 +201,27 @@ impl ControlledQp for DataDrivenMpc {
     fn current_qp(&self) -> &Qp {
         self.qp()
     }
-    /// Appends the sample (u_prev, y) to the past window (see
-    /// [`DataDrivenMpc::push_sample`]).
-    fn load_measurement(&mut self, y: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
+    /// Sets the windows, then appends the sample (u_prev, y) to the past
+    /// window (see [`DataDrivenMpc::push_sample`]).
+    fn load_step(
+        &mut self,
+        y: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        let (p, m) = (self.n_outputs(), self.n_inputs());
+        self.set_references_with(&mut |j, r| r.copy_from_slice(&refs[j * p..(j + 1) * p]))?;
+        self.set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
         self.push_sample(u_prev, y)
     }
-    fn load_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.set_references_with(fill)
+    fn reference_at(&self, j: usize) -> Option<&[f64]> {
+        let p = self.n_outputs();
+        self.reference().get(j * p..(j + 1) * p)
     }
-    fn load_u_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.set_u_references_with(fill)
+    fn u_reference_at(&self, j: usize) -> Option<&[f64]> {
+        let m = self.n_inputs();
+        self.u_reference().get(j * m..(j + 1) * m)
     }
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.shift(z, out)
@@ -321,6 +327,11 @@ pub struct Controller<F: ControlledQp = MpcQp> {
     u_reference: Vec<DVector<f64>>,
     manual_reference: bool,
     manual_u_reference: bool,
+    /// The windows loaded at the next step (r_k..r_{k+N}, ū_k..ū_{k+N−1},
+    /// flat), and their scratch for the hand setters.
+    refs: Vec<f64>,
+    urefs: Vec<f64>,
+    window_scratch: Vec<f64>,
     u_lo: Vec<f64>,
     u_hi: Vec<f64>,
     du_lo: Vec<f64>,
@@ -530,6 +541,14 @@ impl<F: ControlledQp> Controller<F> {
         let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
         let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
         let u_prev = problem.u_prev.as_slice().to_vec();
+        let mut refs = Vec::with_capacity((horizon + 1) * rl);
+        for j in 0..=horizon {
+            refs.extend_from_slice(qp.reference_at(j).unwrap_or(&vec![0.0; rl]));
+        }
+        let mut urefs = Vec::with_capacity(horizon * m);
+        for j in 0..horizon {
+            urefs.extend_from_slice(qp.u_reference_at(j).unwrap_or(&vec![0.0; m]));
+        }
         Ok(Self {
             qp,
             solver,
@@ -543,6 +562,9 @@ impl<F: ControlledQp> Controller<F> {
             u_reference: problem.u_reference.clone(),
             manual_reference: false,
             manual_u_reference: false,
+            refs,
+            urefs,
+            window_scratch: vec![0.0; (horizon + 1) * rl.max(m)],
             u_lo: ub.lo,
             u_hi: ub.hi,
             du_lo: dub.lo,
@@ -592,16 +614,19 @@ impl<F: ControlledQp> Controller<F> {
         check_vec(self.measurement, x, self.n)?;
         let k = self.k;
         if !self.manual_reference {
-            let (list, rl) = (&self.reference, self.rl);
-            self.qp
-                .load_references_with(&mut |j, r| held_into(list, k + j, rl, r))?;
+            let rl = self.rl;
+            for (j, r) in self.refs.chunks_exact_mut(rl.max(1)).enumerate() {
+                held_into(&self.reference, k + j, rl, r);
+            }
         }
         if !self.manual_u_reference {
-            let (list, m) = (&self.u_reference, self.m);
-            self.qp
-                .load_u_references_with(&mut |j, u| held_into(list, k + j, m, u))?;
+            let m = self.m;
+            for (j, u) in self.urefs.chunks_exact_mut(m.max(1)).enumerate() {
+                held_into(&self.u_reference, k + j, m, u);
+            }
         }
-        self.qp.load_measurement(x, &self.u_prev)?;
+        self.qp
+            .load_step(x, &self.u_prev, &self.refs, &self.urefs)?;
 
         let (status, iterations, solve_time_s, accepted) = match self.push_and_solve() {
             Ok(summary) => {
@@ -726,26 +751,31 @@ impl<F: ControlledQp> Controller<F> {
 
     /// Sets the reference window r_k..r_{k+N} of the coming steps by hand:
     /// `window[j]` is r_{k+j} (length n for state tracking, p for output
-    /// tracking), the last entry held when fewer than N + 1 are given. The
-    /// window stays until replaced or until
+    /// tracking), the last entry held when fewer than N + 1 are given. It is
+    /// loaded by the next step (with the measurement, one recomputation of
+    /// the QP) and stays until replaced or until
     /// [`Controller::follow_reference_schedule`].
     pub fn set_reference_window(&mut self, window: &[DVector<f64>]) -> Result<(), MpcError> {
         check_window("reference window", window, self.rl)?;
         let rl = self.rl;
-        self.qp
-            .load_references_with(&mut |j, r| held_into(window, j, rl, r))?;
-        self.manual_reference = true;
-        Ok(())
+        self.set_references_with(&mut |j, r| held_into(window, j, rl, r))
     }
 
     /// Sets the reference window in place: `fill(j, r)` overwrites r_{k+j}
     /// (j = 0..=N, holding the current value); allocation-free. The window
-    /// stays like [`Controller::set_reference_window`]'s.
+    /// is loaded and stays like [`Controller::set_reference_window`]'s; on a
+    /// non-finite entry nothing changes and an error is returned.
     pub fn set_references_with(
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.qp.load_references_with(fill)?;
+        fill_window(
+            &mut self.refs,
+            &mut self.window_scratch,
+            self.rl,
+            "reference",
+            fill,
+        )?;
         self.manual_reference = true;
         Ok(())
     }
@@ -755,10 +785,7 @@ impl<F: ControlledQp> Controller<F> {
     pub fn set_u_reference_window(&mut self, window: &[DVector<f64>]) -> Result<(), MpcError> {
         check_window("u_reference window", window, self.m)?;
         let m = self.m;
-        self.qp
-            .load_u_references_with(&mut |j, u| held_into(window, j, m, u))?;
-        self.manual_u_reference = true;
-        Ok(())
+        self.set_u_references_with(&mut |j, u| held_into(window, j, m, u))
     }
 
     /// Sets the input-reference window in place (j = 0..N−1), like
@@ -767,7 +794,13 @@ impl<F: ControlledQp> Controller<F> {
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.qp.load_u_references_with(fill)?;
+        fill_window(
+            &mut self.urefs,
+            &mut self.window_scratch,
+            self.m,
+            "u_reference",
+            fill,
+        )?;
         self.manual_u_reference = true;
         Ok(())
     }
@@ -924,6 +957,29 @@ impl<F: ControlledQp> Controller<F> {
     pub fn rate_bounds(&self) -> (&[f64], &[f64]) {
         (&self.du_lo, &self.du_hi)
     }
+}
+
+/// Applies `fill(j, chunk)` to a copy of the flat window `live` (chunks of
+/// `len`), and keeps the copy only when every entry is finite.
+fn fill_window(
+    live: &mut [f64],
+    scratch: &mut [f64],
+    len: usize,
+    what: &'static str,
+    fill: &mut dyn FnMut(usize, &mut [f64]),
+) -> Result<(), MpcError> {
+    let work = &mut scratch[..live.len()];
+    work.copy_from_slice(live);
+    if len > 0 {
+        for (j, chunk) in work.chunks_exact_mut(len).enumerate() {
+            fill(j, chunk);
+        }
+    }
+    if let Some(index) = work.iter().position(|v| !v.is_finite()) {
+        return Err(MpcError::NonFinite { what, index });
+    }
+    live.copy_from_slice(work);
+    Ok(())
 }
 
 /// Writes entry `k` of `list` (last held, zeros when empty) into `out`.

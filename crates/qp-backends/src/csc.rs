@@ -203,13 +203,13 @@ impl CscMatrix {
     pub fn mul_add(&self, x: &[f64], y: &mut [f64]) {
         debug_assert_eq!(x.len(), self.ncols);
         debug_assert_eq!(y.len(), self.nrows);
-        for j in 0..self.ncols {
-            let xj = x[j];
+        for (j, &xj) in x.iter().enumerate().take(self.ncols) {
             if xj == 0.0 {
                 continue;
             }
-            for k in self.colptr[j]..self.colptr[j + 1] {
-                y[self.rowval[k]] += self.nzval[k] * xj;
+            let (a, b) = (self.colptr[j], self.colptr[j + 1]);
+            for (&i, &v) in self.rowval[a..b].iter().zip(&self.nzval[a..b]) {
+                y[i] += v * xj;
             }
         }
     }
@@ -218,12 +218,13 @@ impl CscMatrix {
     pub fn tr_mul_add(&self, x: &[f64], y: &mut [f64]) {
         debug_assert_eq!(x.len(), self.nrows);
         debug_assert_eq!(y.len(), self.ncols);
-        for j in 0..self.ncols {
+        for (j, yj) in y.iter_mut().enumerate().take(self.ncols) {
+            let (a, b) = (self.colptr[j], self.colptr[j + 1]);
             let mut acc = 0.0;
-            for k in self.colptr[j]..self.colptr[j + 1] {
-                acc += self.nzval[k] * x[self.rowval[k]];
+            for (&i, &v) in self.rowval[a..b].iter().zip(&self.nzval[a..b]) {
+                acc += v * x[i];
             }
-            y[j] += acc;
+            *yj += acc;
         }
     }
 
@@ -231,14 +232,20 @@ impl CscMatrix {
     pub fn sym_upper_mul_add(&self, x: &[f64], y: &mut [f64]) {
         debug_assert_eq!(self.nrows, self.ncols);
         for j in 0..self.ncols {
-            for k in self.colptr[j]..self.colptr[j + 1] {
-                let i = self.rowval[k];
-                let v = self.nzval[k];
-                y[i] += v * x[j];
-                if i != j {
-                    y[j] += v * x[i];
+            let (a, b) = (self.colptr[j], self.colptr[j + 1]);
+            let xj = x[j];
+            // Column j of the upper triangle is also row j: its products
+            // with x accumulate in a register.
+            let mut acc = 0.0;
+            for (&i, &v) in self.rowval[a..b].iter().zip(&self.nzval[a..b]) {
+                if i == j {
+                    acc += v * xj;
+                } else {
+                    y[i] += v * xj;
+                    acc += v * x[i];
                 }
             }
+            y[j] += acc;
         }
     }
 

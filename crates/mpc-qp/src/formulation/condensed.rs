@@ -8,7 +8,9 @@
 //! Condensing with the powers of an unstable A loses digits: the entries of
 //! `A^k B` grow like ρ(A)^k, the Hessian's conditioning like ρ(A)^{2N}, and
 //! a backend then returns inputs far from the optimum while reporting
-//! success. So **when the spectral radius of A exceeds 1** the builder
+//! success. So **when the model is unstable over the horizon** — the
+//! spectral radius of A exceeds 1 (by more than 1e-8, the rounding of an
+//! eigenvalue on the unit circle) and ρ(A)^N exceeds 10 — the builder
 //! writes `u_k = H x_k + v_k`, H the LQR gain of the stage cost
 //! (`(A, B, Qₓ, Rᵤ, S)`, [`crate::dare::solve_dare`]; with `Qₓ + I` when
 //! that DARE has no stabilizing solution), and condenses in v: the
@@ -19,10 +21,11 @@
 //! `xᵀQ̂x + 2xᵀŜv + vᵀRᵤv + 2q̂ₓᵀx + 2qᵤᵀv` with `Q̂ = Qₓ + SH + HᵀSᵀ + HᵀRᵤH`,
 //! `Ŝ = S + HᵀRᵤ`, `q̂ₓ = qₓ + Hᵀqᵤ`, and the input and rate bounds become
 //! general rows in v (their multipliers are those of the same rows in u:
-//! a change of variables leaves them unchanged). On a plant with
-//! ρ(A) ≤ 1 (stable or marginally stable) H = 0: z holds u and the input
-//! bounds stay single-entry rows, which the active-set backend treats as
-//! simple bounds. [`CondensedQp::prestabilizing_gain`] says which applies.
+//! a change of variables leaves them unchanged). Otherwise (a stable
+//! plant, or a marginally stable one — integrators, undamped oscillators,
+//! whose powers grow at most polynomially — or growth below 10 over the
+//! horizon) H = 0: z holds u and the input bounds stay single-entry rows,
+//! which the active-set backend treats as simple bounds. [`CondensedQp::prestabilizing_gain`] says which applies.
 //!
 //! # Prediction
 //! `x_k = Φ_k x₀ + Σ_{j<k} Γ_{k,j} v_j` with `Φ_k = Â^k`, `Γ_{k,j} = Â^{k−1−j}B`
@@ -119,12 +122,22 @@ struct CondensedWork {
     x_next: Vec<f64>,
 }
 
+/// A spectral radius within this of 1 is on the unit circle (integrators and
+/// undamped oscillators, whose rounded eigenvalues come out at 1 + 1e-14):
+/// their powers grow at most polynomially.
+const UNIT_CIRCLE_TOL: f64 = 1e-8;
+
+/// Pre-stabilization starts where ρ(A)^N, the growth of the prediction
+/// matrices over the horizon, exceeds this.
+const GROWTH_LIMIT: f64 = 10.0;
+
 /// The pre-stabilizing gain of `pb` (see the module docs): `Some(H)` when
-/// ρ(A) > 1 and (A, B) is stabilizable.
+/// the model is unstable over the horizon and (A, B) is stabilizable.
 fn prestabilizing_gain(pb: &MpcProblem, lq: &LqCost) -> Option<DMatrix<f64>> {
     let (a, b) = (&pb.model.a, &pb.model.b);
     let rho = spectral_radius(a)?;
-    if rho.is_nan() || rho <= 1.0 {
+    let growth = (pb.horizon as f64) * rho.ln();
+    if rho.is_nan() || rho <= 1.0 + UNIT_CIRCLE_TOL || growth <= GROWTH_LIMIT.ln() {
         return None;
     }
     let s = (lq.s.iter().any(|v| *v != 0.0)).then_some(&lq.s);
@@ -530,6 +543,16 @@ impl MpcFormulation for CondensedQp {
     }
     fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError> {
         self.sk.update_x0(x0, &mut *self.work)
+    }
+    fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        self.sk
+            .update_step(x0, u_prev, refs, urefs, &mut *self.work)
     }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.sk.update_u_prev(u_prev, &mut *self.work)

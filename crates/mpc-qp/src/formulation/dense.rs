@@ -5,19 +5,17 @@ use nalgebra::DMatrix;
 
 /// y = A x (overwrite) or y += A x, with A column-major.
 pub(crate) fn mat_vec(a: &DMatrix<f64>, x: &[f64], y: &mut [f64], accumulate: bool) {
+    let nr = a.nrows();
+    let y = &mut y[..nr];
     if !accumulate {
         y.iter_mut().for_each(|v| *v = 0.0);
     }
-    let nr = a.nrows();
-    for (j, col) in a
-        .as_slice()
-        .chunks_exact(nr.max(1))
-        .enumerate()
-        .take(a.ncols())
-    {
-        let xj = x[j];
-        for i in 0..nr {
-            y[i] += col[i] * xj;
+    if nr == 0 {
+        return;
+    }
+    for (col, &xj) in a.as_slice().chunks_exact(nr).zip(&x[..a.ncols()]) {
+        for (yi, &c) in y.iter_mut().zip(col) {
+            *yi += c * xj;
         }
     }
 }
@@ -25,16 +23,19 @@ pub(crate) fn mat_vec(a: &DMatrix<f64>, x: &[f64], y: &mut [f64], accumulate: bo
 /// y = Aᵀ x (overwrite) or y += Aᵀ x.
 pub(crate) fn mat_tr_vec(a: &DMatrix<f64>, x: &[f64], y: &mut [f64], accumulate: bool) {
     let nr = a.nrows();
-    for j in 0..a.ncols() {
-        let col = &a.as_slice()[j * nr..(j + 1) * nr];
-        let mut acc = 0.0;
-        for i in 0..nr {
-            acc += col[i] * x[i];
+    let (nc, x) = (a.ncols(), &x[..nr]);
+    if nr == 0 {
+        if !accumulate {
+            y[..nc].iter_mut().for_each(|v| *v = 0.0);
         }
+        return;
+    }
+    for (yj, col) in y[..nc].iter_mut().zip(a.as_slice().chunks_exact(nr)) {
+        let acc: f64 = col.iter().zip(x).map(|(c, xi)| c * xi).sum();
         if accumulate {
-            y[j] += acc;
+            *yj += acc;
         } else {
-            y[j] = acc;
+            *yj = acc;
         }
     }
 }
@@ -42,14 +43,13 @@ pub(crate) fn mat_tr_vec(a: &DMatrix<f64>, x: &[f64], y: &mut [f64], accumulate:
 /// eᵀ W e.
 pub(crate) fn quad(w: &DMatrix<f64>, e: &[f64]) -> f64 {
     let nr = w.nrows();
-    let mut acc = 0.0;
-    for j in 0..w.ncols() {
-        let col = &w.as_slice()[j * nr..(j + 1) * nr];
-        let mut cj = 0.0;
-        for i in 0..nr {
-            cj += col[i] * e[i];
-        }
-        acc += cj * e[j];
+    if nr == 0 {
+        return 0.0;
     }
-    acc
+    let e = &e[..nr];
+    w.as_slice()
+        .chunks_exact(nr)
+        .zip(e)
+        .map(|(col, ej)| col.iter().zip(e).map(|(c, ei)| c * ei).sum::<f64>() * ej)
+        .sum()
 }

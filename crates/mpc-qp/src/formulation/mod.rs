@@ -123,6 +123,30 @@ pub trait MpcFormulation {
     /// Sets the previous input u_prev (length m) and recomputes the rate bounds of step 0.
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError>;
 
+    /// One sample's parameters at once: x₀, u_prev and both reference
+    /// windows (flat: r_0..r_N, then ū_0..ū_{N−1}), with one recomputation of
+    /// the QP's vectors (the receding-horizon controller's per-step update;
+    /// the builders override the default, which calls the setters one by
+    /// one). On an error nothing changes.
+    fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        let (n, m, nh) = (self.n_states(), self.n_inputs(), self.horizon());
+        params::check_vec("x0", x0, n)?;
+        params::check_vec("u_prev", u_prev, m)?;
+        let rl = refs.len() / (nh + 1);
+        params::check_vec("reference", refs, (nh + 1) * rl)?;
+        params::check_vec("u_reference", urefs, nh * m)?;
+        self.set_references_with(&mut |j, r| r.copy_from_slice(&refs[j * rl..(j + 1) * rl]))?;
+        self.set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
+        self.update_u_prev(u_prev)?;
+        self.update_x0(x0)
+    }
+
     /// Sets r_k (k = 0..=N; length n for state tracking, p for output tracking).
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError>;
 
@@ -293,6 +317,15 @@ impl MpcFormulation for MpcQp {
     }
     fn inputs_into(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.inner_mut().inputs_into(z, out)
+    }
+    fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        self.inner_mut().update_step(x0, u_prev, refs, urefs)
     }
     fn first_input_into(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.inner().first_input_into(z, out)

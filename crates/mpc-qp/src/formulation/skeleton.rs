@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, DVector};
 use qp_backends::Qp;
 
 use super::cost::LqCost;
-use super::params::{check_inputs, Params};
+use super::params::{check_inputs, check_vec, Params};
 use super::rows::{BoundRow, FamilyBounds, Rows, SoftLayout};
 use crate::error::MpcError;
 use crate::model::Model;
@@ -114,6 +114,34 @@ impl Skeleton {
 
     /// Sets x₀ and recomputes the free response, l, u, q and c.
     pub fn update_x0(&mut self, x0: &[f64], k: &mut impl Refresh) -> Result<(), MpcError> {
+        self.params.set_x0(x0)?;
+        self.refresh_all(k);
+        Ok(())
+    }
+
+    /// One sample's parameters at once — the reference windows (flat:
+    /// r_0..r_N, ū_0..ū_{N−1}), u_prev and x₀ — with one recomputation of
+    /// every vector (the controller's per-step update). Every argument is
+    /// checked first: on an error nothing changes.
+    pub fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        let p = &self.params;
+        check_vec("x0", x0, p.n)?;
+        check_vec("u_prev", u_prev, p.m)?;
+        check_vec("reference", refs, (p.horizon + 1) * p.rl)?;
+        check_vec("u_reference", urefs, p.horizon * p.m)?;
+        let (rl, m) = (p.rl, p.m);
+        self.params
+            .set_references_with(&mut |j, r| r.copy_from_slice(&refs[j * rl..(j + 1) * rl]))?;
+        self.params
+            .set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
+        self.params.set_u_prev(u_prev)?;
         self.params.set_x0(x0)?;
         self.refresh_all(k);
         Ok(())

@@ -290,6 +290,15 @@ impl MpcFormulation for SparseQp {
     fn update_x0(&mut self, x0: &[f64]) -> Result<(), MpcError> {
         self.sk.update_x0(x0, &mut self.work)
     }
+    fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        self.sk.update_step(x0, u_prev, refs, urefs, &mut self.work)
+    }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.sk.update_u_prev(u_prev, &mut self.work)
     }

@@ -31,9 +31,10 @@
 //!
 //! # The runs
 //! `newton`, `newton-pd`, `subgradient` and `subgradient-pd` at iteration
-//! budgets 10, 100 and 1000 per step, `clarabel` and `osqp` (when built)
-//! at their defaults (tol 1e-8); the subgradient backends on the condensed
-//! formulation (its recommended one), the others on the sparse one. The
+//! budgets 10, 100 and 1000 per step; `active-set`, `clarabel` and `osqp`
+//! (when built) at their defaults; each backend on its preferred
+//! formulation ([`mpc_qp::Formulation::preferred_for`]: condensed for the
+//! active set and the subgradient methods, sparse for the others). The
 //! failure policy is each backend's default
 //! ([`mpc_qp::ControllerOptions::for_backend`]): a subgradient iterate at
 //! the end of its budget is applied (clipped); an interior-point solve cut
@@ -168,9 +169,10 @@ pub fn runs(budgets: &[usize], only: &[Backend]) -> Vec<(Backend, Formulation, O
             out.push((backend, formulation, Some(b)));
         }
     }
-    for backend in [Backend::Clarabel, Backend::Osqp] {
+    // The exact backends at their defaults, each on its preferred formulation.
+    for backend in [Backend::ActiveSet, Backend::Clarabel, Backend::Osqp] {
         if wanted(backend) {
-            out.push((backend, Formulation::Sparse, None));
+            out.push((backend, Formulation::preferred_for(backend), None));
         }
     }
     out

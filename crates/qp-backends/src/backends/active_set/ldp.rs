@@ -22,7 +22,7 @@
 
 use faer::{Mat, Par, Side};
 
-use super::kernels::{axpy, dot};
+use super::kernels::Kernels;
 use crate::error::SolverError;
 use crate::qp::Qp;
 use crate::rows::is_finite_bound;
@@ -54,6 +54,8 @@ pub(crate) struct Ldp {
     /// Dense normalized rows `m̂_i` of the general rows, row-major.
     mhat: Vec<f64>,
     pub rows: Vec<RowRef>,
+    /// The dense kernels.
+    pub kern: Kernels,
     /// `s_i = ‖a_i R⁻¹‖` (1 for free and zero rows).
     pub scale: Vec<f64>,
     /// Rows of A in compressed sparse row form.
@@ -81,6 +83,7 @@ impl Ldp {
         prox_weight: f64,
     ) -> Result<(Self, Curvature), SolverError> {
         let (n, m) = (qp.n(), qp.m());
+        let kern = Kernels::new();
         let mut h = Mat::<f64>::zeros(n, n);
         let p = qp.p();
         for j in 0..n {
@@ -125,7 +128,7 @@ impl Ldp {
             for k in j..n {
                 row[k] = x[(k, j)];
             }
-            let nrm = dot(row, row).sqrt();
+            let nrm = kern.dot(row, row).sqrt();
             rho[j] = nrm;
             row.iter_mut().for_each(|v| *v /= nrm);
         }
@@ -196,7 +199,7 @@ impl Ldp {
             for k in 0..n {
                 row[k] = mt[(k, g)];
             }
-            let nrm = dot(row, row).sqrt();
+            let nrm = kern.dot(row, row).sqrt();
             if nrm > 0.0 && nrm.is_finite() {
                 row.iter_mut().for_each(|v| *v /= nrm);
                 scale[i] = nrm;
@@ -220,6 +223,7 @@ impl Ldp {
                 rho,
                 mhat,
                 rows,
+                kern,
                 scale,
                 a_ptr,
                 a_col,
@@ -250,7 +254,7 @@ impl Ldp {
         if start >= self.n {
             return 0.0;
         }
-        sa * sb * dot(&a[start - oa..], &b[start - ob..])
+        sa * sb * self.kern.dot(&a[start - oa..], &b[start - ob..])
     }
 
     /// `m̂_i · x` (x of length n).
@@ -260,7 +264,7 @@ impl Ldp {
         if oa >= self.n {
             return 0.0;
         }
-        sa * dot(a, &x[oa..])
+        sa * self.kern.dot(a, &x[oa..])
     }
 
     /// `x ← x + α m̂_i`.
@@ -270,7 +274,7 @@ impl Ldp {
         if oa >= self.n {
             return;
         }
-        axpy(alpha * sa, a, &mut x[oa..]);
+        self.kern.axpy(alpha * sa, a, &mut x[oa..]);
     }
 
     /// `m̂_i · w` for every row into `out` (0 for free and zero rows):
@@ -284,11 +288,15 @@ impl Ldp {
             out[i] = match self.rows[i] {
                 RowRef::Simple { col, sign } => {
                     if rw[col].is_nan() {
-                        rw[col] = dot(&self.rinv[col * n + col..(col + 1) * n], &w[col..]);
+                        rw[col] = self
+                            .kern
+                            .dot(&self.rinv[col * n + col..(col + 1) * n], &w[col..]);
                     }
                     sign * rw[col]
                 }
-                RowRef::General { index } => dot(&self.mhat[index * n..(index + 1) * n], w),
+                RowRef::General { index } => {
+                    self.kern.dot(&self.mhat[index * n..(index + 1) * n], w)
+                }
                 RowRef::Free | RowRef::Zero => 0.0,
             };
         }
@@ -301,7 +309,8 @@ impl Ldp {
         for j in 0..n {
             let c = x[j] * self.rho[j];
             if c != 0.0 {
-                axpy(c, &self.rinv[j * n + j..(j + 1) * n], &mut out[j..]);
+                self.kern
+                    .axpy(c, &self.rinv[j * n + j..(j + 1) * n], &mut out[j..]);
             }
         }
     }
@@ -310,7 +319,7 @@ impl Ldp {
     pub fn rinv_mul(&self, x: &[f64], out: &mut [f64]) {
         let n = self.n;
         for j in 0..n {
-            out[j] = self.rho[j] * dot(&self.rinv[j * n + j..(j + 1) * n], &x[j..]);
+            out[j] = self.rho[j] * self.kern.dot(&self.rinv[j * n + j..(j + 1) * n], &x[j..]);
         }
     }
 

@@ -114,6 +114,8 @@ pub struct ActiveSetBackend {
     /// the working set was built, so that it must be rebuilt.
     stale: bool,
     have_point: bool,
+    /// ‖Pz‖∞ at the last point (the scale of the dual residual test).
+    pz_norm: f64,
     cold_restarts: usize,
     setup_time_s: f64,
 }
@@ -151,6 +153,7 @@ impl ActiveSetBackend {
             delta: vec![0.0; n],
             stale: true,
             have_point: false,
+            pz_norm: 0.0,
             cold_restarts: 0,
             setup_time_s: 0.0,
         };
@@ -246,6 +249,7 @@ impl ActiveSetBackend {
         let r1 = &mut self.work_n;
         r1.iter_mut().for_each(|x| *x = 0.0);
         self.qp.p().sym_upper_mul_add(&self.z, r1);
+        self.pz_norm = norm_inf(r1);
         for j in 0..n {
             r1[j] += e.ldp.eps * self.z[j] + self.f[j];
         }
@@ -334,6 +338,9 @@ impl ActiveSetBackend {
         false
     }
 
+    /// The summary of a solve that ended with `status` at (z, y): objective
+    /// and residuals evaluated once. A `solved` whose residuals, relative to
+    /// the data, exceed `tol` becomes `solved_inaccurate`.
     fn summary(&mut self, status: Status, iterations: usize, start: Instant) -> SolveSummary {
         let has_point =
             status.has_solution() || matches!(status, Status::MaxIterations | Status::TimeLimit);
@@ -343,6 +350,19 @@ impl ActiveSetBackend {
         } else {
             (f64::NAN, crate::qp::Residuals::NAN)
         };
+        let mut status = status;
+        if status == Status::Solved {
+            // work_m holds Az; at a KKT point ‖Aᵀy‖ = ‖Pz + q‖ ≤ ‖Pz‖ + ‖q‖.
+            let tol = self.settings.common.tol;
+            let az = norm_inf(&self.work_m);
+            let dual_scale = self.pz_norm.max(norm_inf(self.qp.q())).max(1.0);
+            let accurate = res.primal <= tol * az.max(1.0)
+                && res.dual <= tol * dual_scale
+                && objective.is_finite();
+            if !accurate {
+                status = Status::SolvedInaccurate;
+            }
+        }
         SolveSummary {
             status,
             objective,
@@ -353,27 +373,6 @@ impl ActiveSetBackend {
             dual_residual: res.dual,
             gap_bound: None,
         }
-    }
-
-    /// Whether the residuals of (z, y), relative to the data, pass `tol`.
-    fn accurate(&mut self) -> bool {
-        let tol = self.settings.common.tol;
-        let (_, res) = self
-            .qp
-            .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m);
-        // work_m holds Az; scale of the dual residual from Pz, q and Aᵀy.
-        let az = norm_inf(&self.work_m);
-        self.work_n.iter_mut().for_each(|x| *x = 0.0);
-        self.qp.p().sym_upper_mul_add(&self.z, &mut self.work_n);
-        let pz = norm_inf(&self.work_n);
-        self.work_n.iter_mut().for_each(|x| *x = 0.0);
-        self.qp.a().tr_mul_add(&self.y, &mut self.work_n);
-        let aty = norm_inf(&self.work_n);
-        let q = norm_inf(self.qp.q());
-        res.primal <= tol * az.max(1.0)
-            && res.dual <= tol * pz.max(q).max(aty).max(1.0)
-            && res.primal.is_finite()
-            && res.dual.is_finite()
     }
 
     fn max_iter(&self) -> usize {
@@ -642,8 +641,10 @@ impl QpSolver for ActiveSetBackend {
         }
         self.fill_y();
         self.have_point = true;
-        if status == Status::Solved && !self.accurate() {
-            status = Status::SolvedInaccurate;
+        if !self.settings.refine {
+            self.work_n.iter_mut().for_each(|x| *x = 0.0);
+            self.qp.p().sym_upper_mul_add(&self.z, &mut self.work_n);
+            self.pz_norm = norm_inf(&self.work_n);
         }
         Ok(self.summary(status, iters, start))
     }

@@ -15,7 +15,7 @@
 //! The factor is never recomputed from scratch inside a solve. Every buffer
 //! is sized at construction for `|W| ≤ n` (rows of W are linearly independent).
 
-use super::kernels::{axpy, dot};
+use super::kernels::Kernels;
 
 const NONE: usize = usize::MAX;
 
@@ -39,6 +39,7 @@ pub(crate) struct WorkingSet {
     pos: Vec<usize>,
     /// Scratch of the rank-one update.
     work: Vec<f64>,
+    kern: Kernels,
 }
 
 impl WorkingSet {
@@ -55,6 +56,7 @@ impl WorkingSet {
             d: vec![0.0; cap],
             pos: vec![NONE; m],
             work: vec![0.0; cap],
+            kern: Kernels::new(),
         }
     }
 
@@ -99,7 +101,7 @@ impl WorkingSet {
         let cap = self.cap;
         let mut dnew = gii;
         for r in 0..len {
-            let yr = g[r] - dot(&self.l[r * cap..r * cap + r], &y[..r]);
+            let yr = g[r] - self.kern.dot(&self.l[r * cap..r * cap + r], &y[..r]);
             y[r] = yr;
             dnew -= yr * yr / self.d[r];
         }
@@ -136,7 +138,7 @@ impl WorkingSet {
         let len = self.len;
         let cap = self.cap;
         for r in 0..len {
-            b[r] -= dot(&self.l[r * cap..r * cap + r], &b[..r]);
+            b[r] -= self.kern.dot(&self.l[r * cap..r * cap + r], &b[..r]);
         }
         for r in 0..len {
             b[r] /= self.d[r];
@@ -150,7 +152,8 @@ impl WorkingSet {
         for k in (0..self.len).rev() {
             let xk = x[k];
             if xk != 0.0 {
-                axpy(-xk, &self.l[k * cap..k * cap + k], &mut x[..k]);
+                self.kern
+                    .axpy(-xk, &self.l[k * cap..k * cap + k], &mut x[..k]);
             }
         }
     }
@@ -203,6 +206,10 @@ impl WorkingSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn dot(a: &[f64], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| x * y).sum()
+    }
 
     /// Dense reference: G = N Nᵀ for rows `rows` of `vecs`.
     fn gram(vecs: &[Vec<f64>], rows: &[usize]) -> Vec<Vec<f64>> {

@@ -1,0 +1,236 @@
+//! The `active-set` backend: every shared sample against its reference at
+//! default settings, and closed loops whose every applied input equals an
+//! independent open-loop solve (`newton-pd` on the sparse formulation at
+//! tolerance 1e-12) of the same sample.
+
+use std::path::Path;
+
+use mpc_engine::mpc_bench::commands::scenario::problems::{uav_prediction, uav_problem};
+use mpc_engine::mpc_bench::{solve_value, SolveOptions};
+use mpc_engine::mpc_qp::{build, Controller, Formulation, MpcFormulation, MpcProblem, StepOutcome};
+use mpc_engine::qp_backends::{Backend, CommonSettings, Status};
+use nalgebra::DVector;
+use serde_json::Value;
+
+fn samples() -> Vec<(String, Value, Value)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/problems");
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(&dir).expect("the samples folder exists") {
+        let path = entry.expect("readable entry").path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if !name.ends_with(".json") || name.ends_with(".ref.json") {
+            continue;
+        }
+        let stem = name.trim_end_matches(".json").to_string();
+        let read = |p: &Path| -> Value {
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+        };
+        let reference = read(&dir.join(format!("{stem}.ref.json")));
+        out.push((stem, read(&path), reference));
+    }
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1.0)
+}
+
+fn flatten(v: &Value) -> Vec<f64> {
+    match v {
+        Value::Array(a) => a.iter().flat_map(flatten).collect(),
+        Value::Number(x) => vec![x.as_f64().unwrap()],
+        other => panic!("unexpected {other}"),
+    }
+}
+
+/// Status, cost within 1e-9 relative, inputs within 1e-6 (the references'
+/// two methods agree to ~2e-7 on u), both formulations, default settings.
+#[test]
+fn active_set_meets_every_reference_at_default_settings() {
+    let mut checked = 0;
+    for (name, doc, reference) in samples() {
+        for formulation in Formulation::ALL {
+            let opts = SolveOptions {
+                backend: Backend::ActiveSet,
+                formulation,
+                settings: CommonSettings::default(),
+            };
+            let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let status = sol["status"].as_str().unwrap();
+            assert_eq!(
+                status,
+                reference["status"].as_str().unwrap(),
+                "{name} {formulation}"
+            );
+            checked += 1;
+            if status != "solved" {
+                continue;
+            }
+            let is_qp = doc["format"] == "qp/1";
+            let (key, vkey) = if is_qp {
+                ("objective", "z")
+            } else {
+                ("cost", "u")
+            };
+            let (got, want) = (sol[key].as_f64().unwrap(), reference[key].as_f64().unwrap());
+            assert!(
+                rel(got, want) <= 1e-9,
+                "{name} {formulation}: {key} {got} vs {want} ({:.1e})",
+                rel(got, want)
+            );
+            let (gv, wv) = (flatten(&sol[vkey]), flatten(&reference[vkey]));
+            assert_eq!(gv.len(), wv.len());
+            let worst = gv
+                .iter()
+                .zip(&wv)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst <= 1e-6,
+                "{name} {formulation}: {vkey} differs by {worst:.1e}"
+            );
+        }
+    }
+    assert!(checked >= 16, "{checked} sample solves");
+}
+
+/// u_0 of fresh open-loop solves of `pb` at x, u_prev and the reference
+/// window `refs`, sparse formulation, tolerance 1e-12, by Clarabel and by
+/// `newton-pd`. Neither interior point is reliably within 1e-8 of the
+/// optimum in u at that tolerance (Clarabel stops up to 7e-8 away on the
+/// UAV scenario, `newton-pd` up to 2e-7 on the masses), so an input is
+/// held to the closer of the two.
+fn independent_u0(
+    pb: &MpcProblem,
+    x: &[f64],
+    u_prev: &[f64],
+    refs: Option<&[DVector<f64>]>,
+) -> [Vec<f64>; 2] {
+    let mut fresh = pb.clone();
+    fresh.x0 = DVector::from_column_slice(x);
+    fresh.u_prev = DVector::from_column_slice(u_prev);
+    if let Some(r) = refs {
+        fresh.reference = r.to_vec();
+    }
+    let mq = build(&fresh, Formulation::Sparse).expect("build");
+    let settings = CommonSettings {
+        tol: 1e-12,
+        max_iter: Some(500),
+        ..CommonSettings::default()
+    };
+    [Backend::Clarabel, Backend::NewtonPd].map(|backend| {
+        let mut solver = backend.setup(mq.qp(), &settings).expect("setup");
+        let summary = solver.solve().expect("solve");
+        assert!(
+            summary.status.has_solution(),
+            "independent {backend} solve: {}",
+            summary.status
+        );
+        let mut u0 = vec![0.0; pb.m()];
+        mq.first_input_into(solver.solution().z, &mut u0).unwrap();
+        u0
+    })
+}
+
+/// Runs `steps` closed-loop steps of `pb` on its nominal model, the
+/// reference window from `window(k)` when given, comparing every applied
+/// input with [`independent_u0`]: (worst difference, iterations per step).
+fn closed_loop(
+    pb: &MpcProblem,
+    formulation: Formulation,
+    steps: usize,
+    window: Option<&dyn Fn(usize) -> Vec<DVector<f64>>>,
+) -> (f64, Vec<usize>) {
+    let mut ctrl = Controller::new(
+        pb,
+        formulation,
+        Backend::ActiveSet,
+        &CommonSettings::default(),
+    )
+    .expect("controller");
+    let (a, b) = (&pb.model.a, &pb.model.b);
+    let mut x = pb.x0.clone();
+    let mut worst: f64 = 0.0;
+    let mut iterations = Vec::new();
+    for k in 0..steps {
+        let refs = window.map(|w| w(k));
+        if let Some(r) = &refs {
+            ctrl.set_reference_window(r).expect("window");
+        }
+        let u_prev = ctrl.u_prev().to_vec();
+        let mut u = vec![0.0; pb.m()];
+        let report = ctrl.step_into(x.as_slice(), &mut u).expect("step");
+        assert_eq!(
+            report.outcome,
+            StepOutcome::Solved,
+            "step {k}: {}",
+            report.status
+        );
+        assert_eq!(report.status, Status::Solved, "step {k}");
+        iterations.push(report.iterations);
+        let references = independent_u0(pb, x.as_slice(), &u_prev, refs.as_deref());
+        let diff = |r: &Vec<f64>| {
+            u.iter()
+                .zip(r)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        worst = worst.max(diff(&references[0]).min(diff(&references[1])));
+        x = a * &x + b * DVector::from_column_slice(&u);
+    }
+    (worst, iterations)
+}
+
+fn median(v: &[usize]) -> usize {
+    let mut s = v.to_vec();
+    s.sort_unstable();
+    s[s.len() / 2]
+}
+
+/// The §6.2 quadrotor scenario: the target moves at 0.2 m/s, accelerates to
+/// 5 m/s from step 52; the reference window is the constant-velocity
+/// prediction; 150 steps, input and rate bounds active during the chase.
+#[test]
+fn uav_tracking_closed_loop_equals_the_exact_mpc_law() {
+    let pb = uav_problem(150).expect("scenario problem");
+    let horizon = pb.horizon;
+    let window = |k: usize| -> Vec<DVector<f64>> {
+        (0..=horizon)
+            .map(|j| DVector::from_element(1, uav_prediction(k, j)))
+            .collect()
+    };
+    for formulation in Formulation::ALL {
+        let (worst, iterations) = closed_loop(&pb, formulation, 150, Some(&window));
+        eprintln!(
+            "uav-tracking {formulation}: worst |Δu| {worst:.2e}, working-set changes per step: median {}, max {}",
+            median(&iterations),
+            iterations.iter().max().unwrap()
+        );
+        assert!(
+            worst <= 1e-8,
+            "{formulation}: applied inputs differ by {worst:.2e}"
+        );
+    }
+}
+
+/// The oscillating masses sample in closed loop from its x0 (input and
+/// state bounds), 60 steps.
+#[test]
+fn oscillating_masses_closed_loop_equals_the_exact_mpc_law() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/problems/oscillating_masses_N15.json");
+    let pb = MpcProblem::from_json_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    for formulation in Formulation::ALL {
+        let (worst, iterations) = closed_loop(&pb, formulation, 60, None);
+        eprintln!(
+            "oscillating masses {formulation}: worst |Δu| {worst:.2e}, working-set changes per step: median {}, max {}",
+            median(&iterations),
+            iterations.iter().max().unwrap()
+        );
+        assert!(
+            worst <= 1e-8,
+            "{formulation}: applied inputs differ by {worst:.2e}"
+        );
+    }
+}
