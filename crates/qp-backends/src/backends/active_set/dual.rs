@@ -31,6 +31,9 @@ use super::ldp::{Ldp, RowRef};
 use super::working_set::WorkingSet;
 use crate::rows::is_finite_bound;
 
+/// The rounding level of w relative to the multipliers' mass Σ|λ| (≈ 5 ε).
+const W_ROUNDING: f64 = 1e-15;
+
 /// The largest step along a null direction, relative to the multipliers.
 const MAX_NULL_STEP: f64 = 1e8;
 
@@ -72,6 +75,8 @@ pub(crate) struct Engine {
     pub w: Vec<f64>,
     /// m̂ᵢ · w for every row.
     mw: Vec<f64>,
+    /// The rounding level of w (see [`Engine::primal_from_dual`]).
+    w_noise: f64,
     rw: Vec<f64>,
     /// λ* of the working set.
     pub lam_star: Vec<f64>,
@@ -108,6 +113,7 @@ impl Engine {
             ptol: vec![0.0; m],
             w: vec![0.0; n],
             mw: vec![0.0; m],
+            w_noise: 0.0,
             rw: vec![0.0; n],
             lam_star: vec![0.0; n],
             g: vec![0.0; n],
@@ -163,21 +169,27 @@ impl Engine {
         self.ws.solve(&mut self.lam_star[..len]);
     }
 
-    /// w = −Σ λₖ nₖ from the current λ.
+    /// w = −Σ λₖ nₖ from the current λ, and the rounding level of its
+    /// entries (`Σ|λₖ|` times a small multiple of ε: the unit rows cancel
+    /// in w, so its absolute error grows with the multipliers, not with
+    /// ‖w‖), below which a row dependent on W is not stepped on.
     pub fn primal_from_dual(&mut self) {
         self.w.iter_mut().for_each(|v| *v = 0.0);
+        let mut mass = 0.0;
         for k in 0..self.ws.len() {
             let coef = -self.ws.lam[k] * self.ws.sigma[k];
             if coef != 0.0 {
                 self.ldp.row_axpy(self.ws.row[k], coef, &mut self.w);
+                mass += coef.abs();
             }
         }
+        self.w_noise = W_ROUNDING * mass;
     }
 
     /// The most violated row outside W and its side, when one exceeds the tolerance.
-    fn most_violated(&mut self) -> Option<(usize, f64)> {
+    fn most_violated(&mut self) -> Option<(usize, f64, f64)> {
         self.ldp.all_row_values(&self.w, &mut self.rw, &mut self.mw);
-        let mut best: Option<(usize, f64)> = None;
+        let mut best: Option<(usize, f64, f64)> = None;
         let mut worst = 0.0;
         for i in 0..self.ldp.m {
             if !self.is_active_row(i) || self.ws.contains(i) || self.skip[i] {
@@ -186,13 +198,14 @@ impl Engine {
             let v = self.mw[i];
             let up = v - self.du[i];
             let lo = self.dl[i] - v;
-            if up > worst && up > self.ptol[i] {
+            let tol = self.ptol[i];
+            if up > worst && up > tol {
                 worst = up;
-                best = Some((i, 1.0));
+                best = Some((i, 1.0, up));
             }
-            if lo > worst && lo > self.ptol[i] {
+            if lo > worst && lo > tol {
                 worst = lo;
-                best = Some((i, -1.0));
+                best = Some((i, -1.0, lo));
             }
         }
         best
@@ -205,6 +218,7 @@ impl Engine {
         &mut self,
         j: usize,
         sigma: f64,
+        violation: f64,
         tol: &Tolerances,
         bounds: (&[f64], &[f64]),
         iters: &mut usize,
@@ -213,6 +227,12 @@ impl Engine {
         loop {
             if self.try_add(j, sigma, lam_j, tol.singular) {
                 return Add::Joined;
+            }
+            if lam_j == 0.0 && violation <= self.w_noise {
+                // A combination of the members violated at the rounding
+                // level of w: it holds as well as they do (stepping along
+                // the null direction on noise can cycle).
+                return Add::Degenerate;
             }
             let len = self.ws.len();
             self.ws.dependent_coefficients(&self.y, &mut self.c);
@@ -346,9 +366,9 @@ impl Engine {
                 self.primal_from_dual();
                 match self.most_violated() {
                     None => return LdpEnd::Optimal,
-                    Some((j, sigma)) => {
+                    Some((j, sigma, violation)) => {
                         *iters += 1;
-                        match self.add_violated(j, sigma, tol, bounds, iters) {
+                        match self.add_violated(j, sigma, violation, tol, bounds, iters) {
                             Add::Joined => {}
                             Add::Infeasible => return LdpEnd::Infeasible,
                             Add::Degenerate => {

@@ -88,9 +88,13 @@ use dual::{Engine, LdpEnd, Tolerances};
 use kernels::norm_inf;
 use ldp::{Curvature, Ldp, RowRef};
 
-/// A relative rounding level of the least-distance transform (≈ 500 ε):
+/// A relative rounding level of the least-distance transform (≈ 5 ε):
 /// the violations of rows that the transform cannot resolve.
-const ROUNDING: f64 = 1e-13;
+const ROUNDING: f64 = 1e-15;
+
+/// Proximal iterations whose step has not halved in this many outer
+/// iterations have stalled at the subproblems' rounding level.
+const PROX_STALL: usize = 10;
 
 /// The dual active-set backend set up on one QP.
 pub struct ActiveSetBackend {
@@ -556,7 +560,9 @@ impl QpSolver for ActiveSetBackend {
         };
         let qmax = norm_inf(self.qp.q()).max(1.0);
         let mut status = Status::MaxIterations;
-        for _outer in 0..outer_limit {
+        // The smallest relative proximal step so far and when it was reached.
+        let (mut best_step, mut best_at) = (f64::INFINITY, 0usize);
+        for outer in 0..outer_limit {
             self.f.copy_from_slice(self.qp.q());
             if self.prox {
                 let eps = self.engine.ldp.eps;
@@ -628,7 +634,26 @@ impl QpSolver for ActiveSetBackend {
                 step = step.max((self.z[j] - self.z_center[j]).abs());
             }
             self.z_center.copy_from_slice(&self.z);
-            if eps * step <= self.settings.prox_tol * qmax {
+            if self.settings.common.verbose {
+                eprintln!(
+                    "active-set: proximal step ε‖Δz‖∞ = {:.3e} (scale {:.3e})",
+                    eps * step,
+                    qmax.max(self.pz_norm)
+                );
+            }
+            // The stationarity error the step leaves, relative to the size
+            // of the gradient terms (‖Aᵀy‖ = ‖Pz + q‖ ≤ ‖Pz‖ + ‖q‖ there).
+            let rel_step = eps * step / qmax.max(self.pz_norm);
+            if rel_step <= self.settings.prox_tol {
+                status = Status::Solved;
+                break;
+            }
+            // Steps that stopped shrinking are the rounding level of the
+            // subproblems: within `tol` the point is as good as it gets
+            // (the final residual test decides `solved`).
+            if rel_step < 0.5 * best_step {
+                (best_step, best_at) = (rel_step, outer);
+            } else if outer - best_at >= PROX_STALL && rel_step <= self.settings.common.tol {
                 status = Status::Solved;
                 break;
             }

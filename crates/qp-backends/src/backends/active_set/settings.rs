@@ -37,7 +37,8 @@ pub struct ActiveSetSettings {
     /// used only when `P` is singular (default 1e-6).
     pub prox_weight: f64,
     /// The proximal iterations stop when `ε‖z_{k+1} − z_k‖∞` (the stationarity
-    /// error it leaves) falls below `prox_tol·max(1, ‖q‖∞)` (default 1e-12).
+    /// error it leaves) falls below `prox_tol·max(1, ‖q‖∞, ‖Pz‖∞)` (default
+    /// 1e-11).
     pub prox_tol: f64,
     /// Outer proximal iterations per solve (default 1000).
     pub max_prox_iter: usize,
@@ -55,7 +56,7 @@ impl Default for ActiveSetSettings {
             singular_tol: 1e-11,
             pivot_tol: 1e-11,
             prox_weight: 1e-6,
-            prox_tol: 1e-12,
+            prox_tol: 1e-11,
             max_prox_iter: 1000,
             refine: true,
         }
