@@ -67,7 +67,7 @@ fn args(
     SimulateArgs {
         file,
         backend,
-        formulation,
+        formulation: Some(formulation),
         steps,
         plant: None,
         disturbance: 0.0,

@@ -162,6 +162,15 @@ impl Backend {
     }
 }
 
+impl Default for Backend {
+    /// The engine's default backend, `active-set`: exact (the KKT point of
+    /// its final working set) and the fastest per controller step, hot-started
+    /// across solves; it prefers the condensed formulation.
+    fn default() -> Self {
+        Backend::ActiveSet
+    }
+}
+
 impl std::fmt::Display for Backend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

@@ -15,7 +15,12 @@ use qp_backends::{QpSolver, Status};
 #[test]
 fn solves_allocate_nothing_after_setup_on_another_thread() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
-    for file in ["qp-mpc/QUADCMPC3.json", "qp-mpc/WHLIPBAL3.json", "maros/QAFIRO.json", "maros/HS118.json"] {
+    for file in [
+        "qp-mpc/QUADCMPC3.json",
+        "qp-mpc/WHLIPBAL3.json",
+        "maros/QAFIRO.json",
+        "maros/HS118.json",
+    ] {
         let text = std::fs::read_to_string(format!("{dir}/{file}")).unwrap();
         let qp = qp_from_json_str(&text).unwrap();
         let solver = ActiveSetBackend::setup(&qp, ActiveSetSettings::default()).unwrap();
@@ -55,6 +60,9 @@ fn solves_allocate_nothing_after_setup_on_another_thread() {
         .join()
         .unwrap();
         assert_eq!(count, 0, "{file}: {count} allocations");
-        assert!(statuses.iter().all(|s| *s == Status::Solved), "{file}: {statuses:?}");
+        assert!(
+            statuses.iter().all(|s| *s == Status::Solved),
+            "{file}: {statuses:?}"
+        );
     }
 }

@@ -112,6 +112,10 @@ pub struct BackendSummary {
     pub worst_gap_case: Option<String>,
     /// Median iteration count.
     pub median_iterations: Option<f64>,
+    /// Median iteration count of the warm cases (the re-solve after a
+    /// change of x₀: a hot start for the active set, which keeps its working
+    /// set, a warm start for the others); `None` without warm cases.
+    pub median_warm_iterations: Option<f64>,
 }
 
 /// The instance of a measurement: its key without the backend.
@@ -168,6 +172,11 @@ pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
                 .filter_map(|m| m.gap.map(|g| (g, m.key.clone())))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
             let iters: Vec<f64> = ms.iter().map(|m| m.iterations as f64).collect();
+            let warm_iters: Vec<f64> = ms
+                .iter()
+                .filter(|m| m.warm)
+                .map(|m| m.iterations as f64)
+                .collect();
             BackendSummary {
                 backend: b,
                 cases: ms.len(),
@@ -183,6 +192,7 @@ pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
                 worst_gap: worst.as_ref().map(|w| w.0),
                 worst_gap_case: worst.map(|w| w.1),
                 median_iterations: metrics::TimeStats::of(&iters).map(|s| s.median),
+                median_warm_iterations: metrics::TimeStats::of(&warm_iters).map(|s| s.median),
             }
         })
         .collect()
@@ -325,6 +335,8 @@ pub fn summary_table(summary: &[BackendSummary]) -> String {
                 sci(s.worst_gap),
                 s.median_iterations
                     .map_or("-".into(), |m| format!("{m:.0}")),
+                s.median_warm_iterations
+                    .map_or("-".into(), |m| format!("{m:.0}")),
             ]
         })
         .collect();
@@ -338,6 +350,7 @@ pub fn summary_table(summary: &[BackendSummary]) -> String {
             "sgm solve ms (solved by all: n)",
             "worst gap",
             "median iters",
+            "median iters (warm/hot)",
         ],
         &[false, true, true, true, true, true, true, true],
         &rows,

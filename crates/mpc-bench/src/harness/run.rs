@@ -13,8 +13,10 @@
 //!   same start before each repeat; the outcome reported is the first
 //!   re-solve's (later repeats only add timings). The scaling suite runs
 //!   cold only.
-//! * **Value**: the MPC cost J of formats.md, `problem.cost(u)` with u read
-//!   from the returned z (states rolled out exactly), or the QP objective
+//! * **Value**: the MPC cost J of formats.md on the formulation's own
+//!   trajectory (`problem.cost_of_trajectory(x, u)` with u and x read from
+//!   the returned z: the solver's states on the sparse form, the
+//!   (pre-stabilized) prediction on the condensed one), or the QP objective
 //!   ½zᵀPz + qᵀz + c. A budget-limited solve (`max_iterations`,
 //!   `time_limit`) is evaluated at its returned iterate when that is finite.
 //! * **Residuals**: recomputed from the returned (z, y) on the QP
@@ -208,7 +210,10 @@ pub fn clarabel_reference(data: &ProblemData) -> Reference {
     }
     let z = solver.solution().z;
     let value = match (data, formulated) {
-        (ProblemData::Mpc(pb), Some(f)) => f.inputs(z).ok().map(|u| pb.cost(&u)),
+        (ProblemData::Mpc(pb), Some(f)) => match (f.inputs(z), f.states(z)) {
+            (Ok(u), Ok(x)) => Some(pb.cost_of_trajectory(&x, &u)),
+            _ => None,
+        },
         _ => Some(qp.objective(z)),
     };
     Reference {
@@ -473,8 +478,8 @@ fn measure(
             dual = r.dual.is_finite().then_some(r.dual);
             match (problem, formulated) {
                 (Some(pb), Some(f)) => {
-                    if let Ok(u) = f.inputs(z) {
-                        value = Some(pb.cost(&u)).filter(|v| v.is_finite());
+                    if let (Ok(u), Ok(x)) = (f.inputs(z), f.states(z)) {
+                        value = Some(pb.cost_of_trajectory(&x, &u)).filter(|v| v.is_finite());
                         violation = Some(plan_violation(pb, &u)).filter(|v| v.is_finite());
                     }
                 }

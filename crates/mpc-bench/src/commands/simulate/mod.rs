@@ -70,12 +70,12 @@ pub struct SimulateArgs {
     /// The `mpc-problem/1` file the controller is built from (its x0 is the
     /// initial state, its u_prev the input before the first step).
     pub file: PathBuf,
-    /// The backend.
-    #[arg(long, value_enum, default_value_t = Backend::Clarabel)]
+    /// The backend (default: active-set, the engine's default).
+    #[arg(long, value_enum, default_value_t = Backend::default())]
     pub backend: Backend,
-    /// The QP formulation.
-    #[arg(long, value_enum, default_value_t = Formulation::Sparse)]
-    pub formulation: Formulation,
+    /// The QP formulation (default: the backend's preferred one).
+    #[arg(long, value_enum)]
+    pub formulation: Option<Formulation>,
     /// Number of closed-loop steps T.
     #[arg(long, default_value_t = 100)]
     pub steps: usize,
@@ -117,7 +117,9 @@ pub fn config_from_args(args: &SimulateArgs) -> Result<SimulationConfig, BenchEr
     };
     Ok(SimulationConfig {
         backend: args.backend,
-        formulation: args.formulation,
+        formulation: args
+            .formulation
+            .unwrap_or_else(|| Formulation::preferred_for(args.backend)),
         settings,
         options,
         steps: args.steps,

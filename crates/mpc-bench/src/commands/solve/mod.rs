@@ -25,12 +25,14 @@ use crate::files;
 pub struct SolveArgs {
     /// The problem file (its `format` key chooses mpc-problem/1 or qp/1).
     pub file: PathBuf,
-    /// The backend.
-    #[arg(long, value_enum, default_value_t = Backend::Clarabel)]
+    /// The backend (default: active-set, the engine's default).
+    #[arg(long, value_enum, default_value_t = Backend::default())]
     pub backend: Backend,
-    /// The formulation of an MPC problem.
-    #[arg(long, value_enum, default_value_t = mpc_qp::Formulation::Sparse)]
-    pub formulation: mpc_qp::Formulation,
+    /// The formulation of an MPC problem (default: the backend's preferred
+    /// one: condensed for active-set and the subgradient methods, sparse
+    /// for the others).
+    #[arg(long, value_enum)]
+    pub formulation: Option<mpc_qp::Formulation>,
     /// Backend settings.
     #[command(flatten)]
     pub settings: SettingsArgs,
@@ -52,7 +54,9 @@ pub fn run(args: &SolveArgs) -> Result<ExitCode, BenchError> {
     }
     let opts = SolveOptions {
         backend: args.backend,
-        formulation: args.formulation,
+        formulation: args
+            .formulation
+            .unwrap_or_else(|| mpc_qp::Formulation::preferred_for(args.backend)),
         settings,
     };
     let text = files::read_text(&args.file)?;
@@ -86,10 +90,12 @@ pub struct SolveOptions {
 }
 
 impl Default for SolveOptions {
+    /// The default backend on its preferred formulation, default settings.
     fn default() -> Self {
+        let backend = Backend::default();
         Self {
-            backend: Backend::Clarabel,
-            formulation: mpc_qp::Formulation::Sparse,
+            backend,
+            formulation: mpc_qp::Formulation::preferred_for(backend),
             settings: CommonSettings::default(),
         }
     }
