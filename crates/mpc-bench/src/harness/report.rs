@@ -402,7 +402,8 @@ pub fn markdown(
     md.push_str(&summary_table(&summary));
     md.push_str(&format!(
         "\n* gap = |value − reference| / max(1, |reference|), value = the MPC cost J of formats.md \
-         (`problem.cost(u)`, states rolled out from the returned u) or the QP objective.\n\
+         on the formulation's own trajectory (the solver's states on the sparse form, the prediction \
+         on the condensed one) or the QP objective.\n\
          * success: `solved`/`solved_inaccurate` with gap ≤ {SUCCESS_GAP:.0e}; `max_iterations`/`time_limit` \
          (the fixed-budget subgradient methods end there by design) with gap ≤ {SUCCESS_GAP:.0e} of the \
          returned iterate and constraint violation ≤ {SUCCESS_VIOLATION:.0e}; for an infeasible reference, \
