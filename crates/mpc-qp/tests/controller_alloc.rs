@@ -36,15 +36,16 @@ fn problem() -> MpcProblem {
 }
 
 /// Runs `steps` closed-loop steps (plant: the nominal model, a square-wave
-/// reference set in place every 50 steps) and returns the allocation count
-/// and the fallback count.
-fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (usize, usize) {
+/// reference set in place every 50 steps) and returns the allocation count,
+/// the fallback count and the number of polished solves.
+fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (usize, usize, usize) {
     let (n, m) = (pb.n(), pb.m());
     let (a, b) = (&pb.model.a, &pb.model.b);
     let mut x = [0.0; 3];
     let mut next = [0.0; 3];
     let mut u = [0.0; 1];
     let mut fallbacks = 0;
+    let mut polished = 0;
     let (_, count) = count_allocations(|| {
         for k in 0..steps {
             let level = if (k / 50) % 2 == 0 { 1.0 } else { -0.5 };
@@ -54,6 +55,7 @@ fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (usize, 
             if report.outcome == mpc_qp::StepOutcome::Fallback {
                 fallbacks += 1;
             }
+            polished += ctrl.last_summary().is_some_and(|s| s.polished) as usize;
             for i in 0..n {
                 let mut v = 0.0;
                 for j in 0..n {
@@ -67,7 +69,7 @@ fn closed_loop(ctrl: &mut Controller, pb: &MpcProblem, steps: usize) -> (usize, 
             x = next;
         }
     });
-    (count, fallbacks)
+    (count, fallbacks, polished)
 }
 
 #[test]
@@ -108,11 +110,15 @@ fn step_allocates_nothing_for_the_native_backends() {
                 STEPS
             };
             let start = std::time::Instant::now();
-            let (count, fallbacks) = closed_loop(&mut ctrl, &pb, steps);
+            let (count, fallbacks, polished) = closed_loop(&mut ctrl, &pb, steps);
             eprintln!(
-                "{backend} {formulation}: {count} allocations over {steps} steps ({fallbacks} fallbacks, {:.2} s)",
+                "{backend} {formulation}: {count} allocations over {steps} steps ({fallbacks} fallbacks, {polished} polished, {:.2} s)",
                 start.elapsed().as_secs_f64()
             );
+            // Polishing (on by default) is on the counted path.
+            if matches!(backend, Backend::Newton | Backend::NewtonPd) && polished == 0 {
+                failures.push(format!("{backend} {formulation}: no step was polished"));
+            }
             if backend != Backend::Clarabel && count != 0 {
                 failures.push(format!(
                     "{backend} {formulation}: {count} allocations over {steps} steps"

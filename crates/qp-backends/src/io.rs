@@ -272,6 +272,9 @@ pub struct QpSolutionDoc {
     pub primal_residual: Option<f64>,
     /// Dual residual (∞-norm), computed by the engine.
     pub dual_residual: Option<f64>,
+    /// Whether the returned point is a polished one (an exact solve on the
+    /// guessed active set; [`SolveSummary::polished`]).
+    pub polished: bool,
     /// The subgradient certificate (54) on the optimality gap, when the
     /// backend gives one (`null` when its feasible set is unbounded).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -305,6 +308,7 @@ impl QpSolutionDoc {
             solve_time_s: summary.solve_time_s,
             primal_residual: finite(summary.primal_residual),
             dual_residual: finite(summary.dual_residual),
+            polished: summary.polished,
             gap_bound,
         }
     }

@@ -58,6 +58,7 @@ pub mod backends;
 pub mod csc;
 pub mod error;
 pub mod io;
+pub mod polish;
 pub mod qp;
 pub mod rows;
 pub mod settings;

@@ -16,7 +16,12 @@ pub struct CommonSettings {
     pub time_limit: Option<f64>,
     /// Print the solver's own log.
     pub verbose: bool,
-    /// Polish the solution when the backend can (OSQP's polishing).
+    /// Polish the solution where the backend can (default on): the
+    /// interior-point backends (`clarabel`, `newton`, `newton-pd`) refine a
+    /// solved point by an exact solve on its active set ([`crate::polish`]),
+    /// kept only when it passes the optimality checks at `tol`; OSQP runs
+    /// its own polishing. The other backends ignore it. Whether a returned
+    /// point is polished is [`crate::SolveSummary::polished`].
     pub polish: bool,
 }
 
@@ -27,7 +32,7 @@ impl Default for CommonSettings {
             max_iter: None,
             time_limit: None,
             verbose: false,
-            polish: false,
+            polish: true,
         }
     }
 }

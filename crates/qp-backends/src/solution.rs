@@ -97,6 +97,10 @@ pub struct SolveSummary {
     /// An a-posteriori bound on the optimality gap, when the method provides
     /// one (the subgradient certificate (54)); `None` otherwise.
     pub gap_bound: Option<f64>,
+    /// The returned point is a polished one ([`crate::polish`], or OSQP's
+    /// own polishing): an exact solve on the guessed active set replaced the
+    /// iterate, after passing the optimality checks at the tolerance.
+    pub polished: bool,
 }
 
 impl SolveSummary {
@@ -113,6 +117,7 @@ impl SolveSummary {
             primal_residual: f64::NAN,
             dual_residual: f64::NAN,
             gap_bound: None,
+            polished: false,
         }
     }
 }

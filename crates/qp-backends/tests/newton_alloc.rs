@@ -1,7 +1,8 @@
 //! `solve()` of both Newton backends allocates nothing after setup: a
 //! counting global allocator over repeated update → solve cycles, on the
-//! dense and on the sparse KKT path. One test in this file, since the
-//! allocator is global.
+//! dense and on the sparse KKT path, polishing included (on by default, and
+//! asserted to have run). One test in this file, since the allocator is
+//! global.
 
 #[path = "../../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
@@ -51,6 +52,7 @@ fn solve_allocates_nothing_after_setup() {
                     s.solve().expect("solve")
                 });
                 assert_eq!(r.status, Status::Solved, "{label}");
+                assert!(r.polished, "{label}: step {step} was not polished");
                 assert_eq!(allocs, 0, "{label}: step {step} allocated {allocs} times");
             }
         }

@@ -6,7 +6,7 @@ use qp_backends::CommonSettings;
 
 use crate::error::BenchError;
 
-/// `--tol`, `--max-iter`, `--time-limit`, `--polish`, `--verbose`: the
+/// `--tol`, `--max-iter`, `--time-limit`, `--no-polish`, `--verbose`: the
 /// fields of [`CommonSettings`]; an argument not given keeps its default.
 #[derive(Debug, Clone, Default, PartialEq, clap::Args)]
 pub struct SettingsArgs {
@@ -19,9 +19,11 @@ pub struct SettingsArgs {
     /// Time limit per solve in seconds (default: none).
     #[arg(long, allow_negative_numbers = true)]
     pub time_limit: Option<f64>,
-    /// Polish the solution where the backend can (OSQP).
+    /// Do not polish: by default the interior-point backends (clarabel,
+    /// newton, newton-pd) refine a solved point by an exact solve on its
+    /// active set, and OSQP runs its own polishing.
     #[arg(long)]
-    pub polish: bool,
+    pub no_polish: bool,
     /// Print the backend's own log (Clarabel and OSQP print it on stdout).
     #[arg(long)]
     pub verbose: bool,
@@ -34,7 +36,9 @@ impl SettingsArgs {
     /// use mpc_bench::commands::settings::SettingsArgs;
     /// let args = SettingsArgs { tol: Some(1e-10), max_iter: Some(50), ..SettingsArgs::default() };
     /// let s = args.settings().unwrap();
-    /// assert_eq!((s.tol, s.max_iter, s.time_limit), (1e-10, Some(50), None));
+    /// assert_eq!((s.tol, s.max_iter, s.time_limit, s.polish), (1e-10, Some(50), None, true));
+    /// let raw = SettingsArgs { no_polish: true, ..SettingsArgs::default() };
+    /// assert!(!raw.settings().unwrap().polish);
     /// let bad = SettingsArgs { tol: Some(-1.0), ..SettingsArgs::default() };
     /// assert!(bad.settings().unwrap_err().to_string().contains("tol"));
     /// ```
@@ -45,7 +49,7 @@ impl SettingsArgs {
             max_iter: self.max_iter,
             time_limit: self.time_limit,
             verbose: self.verbose,
-            polish: self.polish,
+            polish: !self.no_polish,
         };
         settings
             .validate()

@@ -21,6 +21,13 @@
 //! frozen at setup: an update that makes an infinite side finite (or turns
 //! an equality into an inequality) is refused with an error.
 //!
+//! # Polishing
+//! With [`CommonSettings::polish`] (the default) a point Clarabel returns
+//! as solved, almost solved or at its iteration limit is polished
+//! ([`crate::polish`]): an exact solve on its active set, kept only when it
+//! passes the optimality checks at `tol`; a kept point is reported as
+//! `solved` with [`SolveSummary::polished`] set.
+//!
 //! # Warm start
 //! Clarabel is an interior-point method and takes no starting point:
 //! `warm_start` returns [`SolverError::Unsupported`].
@@ -34,6 +41,7 @@ use clarabel::solver::{
 
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::SolverError;
+use crate::polish::{PolishOutcome, Polisher};
 use crate::qp::Qp;
 use crate::rows::{RowClassification, RowKind};
 use crate::settings::CommonSettings;
@@ -43,7 +51,8 @@ use crate::solution::{SolutionView, SolveSummary, Status};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClarabelSettings {
     /// The shared block: `tol` sets Clarabel's `tol_gap_abs`, `tol_gap_rel`
-    /// and `tol_feas`; `max_iter` defaults to 200.
+    /// and `tol_feas` and the acceptance test of polishing; `max_iter`
+    /// defaults to 200; `polish` polishes a solved point (see the module docs).
     pub common: CommonSettings,
     /// Ruiz equilibration of the data (Clarabel's default: on).
     pub equilibrate: bool,
@@ -107,6 +116,10 @@ pub struct ClarabelBackend {
     y: Vec<f64>,
     work_n: Vec<f64>,
     work_m: Vec<f64>,
+    /// The polishing workspace (`None` with polishing off).
+    polisher: Option<Polisher>,
+    tol: f64,
+    verbose: bool,
     setup_time_s: f64,
 }
 
@@ -189,6 +202,11 @@ impl ClarabelBackend {
                 backend: Backend::Clarabel,
                 message: e.to_string(),
             })?;
+        let polisher = if settings.common.polish {
+            Some(Polisher::setup(qp)?)
+        } else {
+            None
+        };
         Ok(Self {
             qp: qp.clone(),
             solver,
@@ -205,6 +223,9 @@ impl ClarabelBackend {
             y: vec![0.0; m],
             work_n: vec![0.0; n],
             work_m: vec![0.0; m],
+            polisher,
+            tol: settings.common.tol,
+            verbose: settings.common.verbose,
             setup_time_s: start.elapsed().as_secs_f64(),
         })
     }
@@ -308,9 +329,8 @@ impl QpSolver for ClarabelBackend {
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         let start = Instant::now();
         self.solver.solve();
-        let solve_time_s = start.elapsed().as_secs_f64();
         let sol = &self.solver.solution;
-        let status = map_status(sol.status);
+        let mut status = map_status(sol.status);
         self.z.copy_from_slice(&sol.x);
         for i in 0..self.y.len() {
             let mut yi = 0.0;
@@ -326,6 +346,23 @@ impl QpSolver for ClarabelBackend {
             self.y[i] = yi;
         }
         let iterations = sol.iterations as usize;
+        let mut polished = false;
+        if let Some(polisher) = self.polisher.as_mut().filter(|_| {
+            matches!(
+                status,
+                Status::Solved | Status::SolvedInaccurate | Status::MaxIterations
+            )
+        }) {
+            let outcome = polisher.polish(&self.qp, self.tol, &mut self.z, &mut self.y);
+            if self.verbose {
+                eprintln!("clarabel: polishing: {outcome:?}");
+            }
+            if outcome == PolishOutcome::Accepted {
+                status = Status::Solved;
+                polished = true;
+            }
+        }
+        let solve_time_s = start.elapsed().as_secs_f64();
         let (objective, res) = if status.has_solution() {
             self.qp
                 .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
@@ -341,6 +378,7 @@ impl QpSolver for ClarabelBackend {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            polished,
         })
     }
 

@@ -590,6 +590,7 @@ impl QpSolver for OsqpBackend {
                 primal_residual: f64::NAN,
                 dual_residual: f64::NAN,
                 gap_bound: None,
+                polished: false,
             });
         }
         // With warm start off OSQP cold-starts by itself, but its
@@ -715,6 +716,7 @@ impl QpSolver for OsqpBackend {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            polished: has_point && info.polish == PolishOutcome::Successful,
         })
     }
 

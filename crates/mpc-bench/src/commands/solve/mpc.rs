@@ -42,6 +42,9 @@ pub struct MpcSolutionDoc {
     pub primal_residual: Option<f64>,
     /// Dual residual of the QP the backend solved (∞-norm).
     pub dual_residual: Option<f64>,
+    /// Whether the backend's point is a polished one (an exact solve on the
+    /// guessed active set; [`qp_backends::SolveSummary::polished`]).
+    pub polished: bool,
     /// The subgradient certificate on the QP's optimality gap (subgradient backends only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gap_bound: Option<Option<f64>>,
@@ -99,6 +102,7 @@ pub fn solve_problem(
         solve_time_s: summary.solve_time_s,
         primal_residual: finite(summary.primal_residual),
         dual_residual: finite(summary.dual_residual),
+        polished: summary.polished,
         gap_bound: gap_bound_key(opts.backend, summary.gap_bound),
     })
 }

@@ -352,6 +352,7 @@ impl ActiveSetBackend {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            polished: false,
         }
     }
 

@@ -86,6 +86,7 @@ use std::time::Instant;
 
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::SolverError;
+use crate::polish::Polisher;
 use crate::qp::Qp;
 use crate::solution::{SolutionView, SolveSummary, Status};
 
@@ -124,6 +125,8 @@ fn at_most(a: f64, b: f64) -> bool {
 pub struct NewtonBackend {
     core: Core,
     settings: NewtonSettings,
+    /// The polishing workspace (`None` with polishing off).
+    polisher: Option<Polisher>,
     setup_time_s: f64,
 }
 
@@ -134,9 +137,15 @@ impl NewtonBackend {
         let start = Instant::now();
         settings.validate()?;
         let core = Core::setup(qp, settings.equilibrate, settings.kkt)?;
+        let polisher = if settings.common.polish {
+            Some(Polisher::setup(qp)?)
+        } else {
+            None
+        };
         Ok(Self {
             core,
             settings,
+            polisher,
             setup_time_s: start.elapsed().as_secs_f64(),
         })
     }
@@ -492,10 +501,20 @@ impl QpSolver for NewtonBackend {
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         let start = Instant::now();
         let (status, iterations) = self.run(&start);
+        let common = self.settings.common;
+        let (status, polished) = self.core.polish(
+            self.polisher.as_mut(),
+            status,
+            common.tol,
+            common.verbose,
+            NAME,
+        );
         let solve_time_s = start.elapsed().as_secs_f64();
-        Ok(self
+        let mut summary = self
             .core
-            .summary(status, iterations, self.setup_time_s, solve_time_s))
+            .summary(status, iterations, self.setup_time_s, solve_time_s);
+        summary.polished = polished;
+        Ok(summary)
     }
 
     fn solution(&self) -> SolutionView<'_> {

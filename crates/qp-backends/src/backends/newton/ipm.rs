@@ -23,6 +23,7 @@
 use crate::backend::Backend;
 use crate::csc::CscMatrix;
 use crate::error::SolverError;
+use crate::polish::{PolishOutcome, Polisher};
 use crate::qp::Qp;
 use crate::rows::RowClassification;
 pub(crate) use crate::rows::RowKind;
@@ -813,6 +814,38 @@ impl Core {
         Status::NumericalError
     }
 
+    /// Polishes the returned point ([`crate::polish`]) when there is a
+    /// polisher and the status has a point worth polishing (`solved`,
+    /// `solved_inaccurate`, `max_iterations`); an accepted point makes the
+    /// status `solved`. Returns the status and whether the point was polished.
+    pub fn polish(
+        &mut self,
+        polisher: Option<&mut Polisher>,
+        status: Status,
+        tol: f64,
+        verbose: bool,
+        backend: Backend,
+    ) -> (Status, bool) {
+        let Some(polisher) = polisher else {
+            return (status, false);
+        };
+        if !matches!(
+            status,
+            Status::Solved | Status::SolvedInaccurate | Status::MaxIterations
+        ) {
+            return (status, false);
+        }
+        let outcome = polisher.polish(&self.qp, tol, &mut self.z_out, &mut self.y_out);
+        if verbose {
+            eprintln!("{backend}: polishing: {outcome:?}");
+        }
+        if outcome == PolishOutcome::Accepted {
+            (Status::Solved, true)
+        } else {
+            (status, false)
+        }
+    }
+
     /// The summary of a solve that ended with `status`: objective and
     /// residuals from our own code at the unscaled `(z, y)` when the status
     /// has a solution, NaN otherwise.
@@ -838,6 +871,7 @@ impl Core {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            polished: false,
         }
     }
 }

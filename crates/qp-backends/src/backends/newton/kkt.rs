@@ -373,7 +373,7 @@ impl Kkt {
     }
 
     /// `out = b − K x` with K the unregularized matrix.
-    fn residual(&self, x: &[f64], b: &[f64], out: &mut [f64]) {
+    pub fn residual(&self, x: &[f64], b: &[f64], out: &mut [f64]) {
         out.copy_from_slice(b);
         let cp = self.pattern.col_ptr();
         let ri = self.pattern.row_idx();
@@ -393,6 +393,13 @@ impl Kkt {
     /// Solves `K x = b` in place (b in, x out) with iterative refinement
     /// against the unregularized matrix. Returns the final relative residual.
     pub fn solve(&mut self, x: &mut [f64]) -> f64 {
+        self.solve_to(x, REFINE_TOL)
+    }
+
+    /// [`Kkt::solve`], refining until the relative residual is at most
+    /// `refine_tol` (0: until a step stops helping), at most
+    /// `REFINE_STEPS` steps.
+    pub fn solve_to(&mut self, x: &mut [f64], refine_tol: f64) -> f64 {
         let mut rhs = std::mem::take(&mut self.rhs);
         let mut res = std::mem::take(&mut self.res);
         rhs.copy_from_slice(x);
@@ -412,7 +419,7 @@ impl Kkt {
                 break;
             }
             rel = new_rel;
-            if rel <= REFINE_TOL || step == REFINE_STEPS {
+            if rel <= refine_tol || step == REFINE_STEPS {
                 break;
             }
             self.solve_factored(&mut res);

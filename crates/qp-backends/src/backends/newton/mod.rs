@@ -28,6 +28,11 @@
 //! are finite or which rows are equalities is refused. Neither method takes
 //! a warm start.
 //!
+//! With [`crate::CommonSettings::polish`] (the default) a returned point is
+//! polished ([`crate::polish`]): an exact solve on its active set, kept only
+//! when it passes the optimality checks at `tol`; a kept point is reported
+//! `solved` with [`crate::SolveSummary::polished`] set.
+//!
 //! ```
 //! use qp_backends::backends::newton::{NewtonPdBackend, NewtonPdSettings};
 //! use qp_backends::{CscMatrix, Qp, QpSolver, Status};
@@ -44,9 +49,9 @@
 
 pub mod barrier;
 mod ipm;
-mod kkt;
+pub(crate) mod kkt;
 pub mod pdip;
-mod scaling;
+pub(crate) mod scaling;
 mod settings;
 
 pub use barrier::NewtonBackend;

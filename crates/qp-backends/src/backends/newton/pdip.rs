@@ -51,6 +51,7 @@ use std::time::Instant;
 
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::SolverError;
+use crate::polish::Polisher;
 use crate::qp::Qp;
 use crate::solution::{SolutionView, SolveSummary, Status};
 
@@ -69,6 +70,8 @@ pub struct NewtonPdBackend {
     aff_sl: Vec<f64>,
     aff_lu: Vec<f64>,
     aff_ll: Vec<f64>,
+    /// The polishing workspace (`None` with polishing off).
+    polisher: Option<Polisher>,
     setup_time_s: f64,
 }
 
@@ -79,6 +82,11 @@ impl NewtonPdBackend {
         let start = Instant::now();
         settings.validate()?;
         let core = Core::setup(qp, settings.equilibrate, settings.kkt)?;
+        let polisher = if settings.common.polish {
+            Some(Polisher::setup(qp)?)
+        } else {
+            None
+        };
         let m = core.m;
         Ok(Self {
             core,
@@ -87,6 +95,7 @@ impl NewtonPdBackend {
             aff_sl: vec![0.0; m],
             aff_lu: vec![0.0; m],
             aff_ll: vec![0.0; m],
+            polisher,
             setup_time_s: start.elapsed().as_secs_f64(),
         })
     }
@@ -287,10 +296,20 @@ impl QpSolver for NewtonPdBackend {
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         let start = Instant::now();
         let (status, iterations) = self.run(&start);
+        let common = self.settings.common;
+        let (status, polished) = self.core.polish(
+            self.polisher.as_mut(),
+            status,
+            common.tol,
+            common.verbose,
+            NAME,
+        );
         let solve_time_s = start.elapsed().as_secs_f64();
-        Ok(self
+        let mut summary = self
             .core
-            .summary(status, iterations, self.setup_time_s, solve_time_s))
+            .summary(status, iterations, self.setup_time_s, solve_time_s);
+        summary.polished = polished;
+        Ok(summary)
     }
 
     fn solution(&self) -> SolutionView<'_> {

@@ -11,9 +11,10 @@ use super::kkt::KktMethod;
 pub struct NewtonSettings {
     /// The shared block: `tol` is the relative tolerance of the primal and
     /// dual residuals, of the complementarity `sᵀν` and of the primal–dual
-    /// objective gap; `max_iter` counts Newton steps (default 500; the MPC
-    /// samples take 20–65 at `tol = 1e-9`, the small Maros–Meszaros problems
-    /// up to ~150).
+    /// objective gap (and of polishing's checks); `max_iter` counts Newton
+    /// steps (default 500; the MPC samples take
+    /// 20–65 at `tol = 1e-9`, the small Maros–Meszaros problems up to ~150);
+    /// `polish` polishes the returned point (see [`super`]).
     pub common: CommonSettings,
     /// Ruiz equilibration of the data (default on).
     pub equilibrate: bool,
@@ -61,6 +62,17 @@ fn open_unit(what: &'static str, x: f64) -> Result<(), SolverError> {
     }
 }
 
+fn positive(what: &'static str, x: f64) -> Result<(), SolverError> {
+    if x > 0.0 && x.is_finite() {
+        Ok(())
+    } else {
+        Err(SolverError::InvalidSettings {
+            what,
+            reason: format!("must be a positive finite number, got {x}"),
+        })
+    }
+}
+
 impl NewtonSettings {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SolverError> {
@@ -85,7 +97,9 @@ impl NewtonSettings {
 pub struct NewtonPdSettings {
     /// The shared block: `tol` is the relative tolerance of the primal and
     /// dual residuals, of the complementarity `sᵀλ` and of the primal–dual
-    /// objective gap; `max_iter` counts iterations (default 100).
+    /// objective gap (and of polishing's checks); `max_iter` counts
+    /// iterations (default 100); `polish` polishes the returned point (see
+    /// [`super`]).
     pub common: CommonSettings,
     /// Ruiz equilibration of the data (default on).
     pub equilibrate: bool,
@@ -115,15 +129,7 @@ impl NewtonPdSettings {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SolverError> {
         self.common.validate()?;
-        if !(self.infeasibility_tol > 0.0 && self.infeasibility_tol.is_finite()) {
-            return Err(SolverError::InvalidSettings {
-                what: "infeasibility_tol",
-                reason: format!(
-                    "must be a positive finite number, got {}",
-                    self.infeasibility_tol
-                ),
-            });
-        }
+        positive("infeasibility_tol", self.infeasibility_tol)?;
         open_unit("step_fraction", self.step_fraction)
     }
 }

@@ -382,6 +382,7 @@ impl Engine {
             primal_residual: eval.res.primal,
             dual_residual: eval.res.dual,
             gap_bound: self.cert.best(),
+            polished: false,
         }
     }
 
@@ -399,6 +400,7 @@ impl Engine {
             primal_residual: f64::NAN,
             dual_residual: f64::NAN,
             gap_bound: None,
+            polished: false,
         }
     }
 
