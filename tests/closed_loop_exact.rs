@@ -47,11 +47,13 @@ fn exact_input(
         polish: false,
         ..CommonSettings::default()
     };
-    let mut solver = Backend::Clarabel
-        .setup(qp.qp(), &settings)
-        .expect("setup");
+    let mut solver = Backend::Clarabel.setup(qp.qp(), &settings).expect("setup");
     let summary = solver.solve().expect("solve");
-    assert_eq!(summary.status, Status::Solved, "reference solve at step {k}");
+    assert_eq!(
+        summary.status,
+        Status::Solved,
+        "reference solve at step {k}"
+    );
     qp.first_input(solver.solution().z)
         .expect("first input")
         .to_vec()

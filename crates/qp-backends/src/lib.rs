@@ -25,7 +25,7 @@
 //! | --- | --- | --- | --- | --- | --- |
 //! | `clarabel` | interior point on the zero and nonnegative cones | no | yes | no | sparse |
 //! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes | no | sparse |
-//! | `newton` | classical log-barrier Newton, infeasible start | no | no | no | sparse |
+//! | `newton` | classical log-barrier Newton, infeasible start, phase I on failure | no | yes | no | sparse |
 //! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes | no | sparse |
 //! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no | yes | dense |
 //! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no | yes | dense |

@@ -425,16 +425,53 @@ fn newton_pd_reports_dual_infeasible() {
     assert_eq!(r.status, Status::DualInfeasible, "{r:?}");
 }
 
+/// `z₀ + z₁ = 3` with `0 ≤ z ≤ 1`: an equality row against a box.
+fn equality_against_box() -> Qp {
+    let a =
+        CscMatrix::from_triplets("A", 3, 2, &[0, 0, 1, 2], &[0, 1, 0, 1], &[1.0; 4]).expect("A");
+    bounds_qp(
+        CscMatrix::identity(2),
+        vec![1.0, -1.0],
+        a,
+        vec![3.0, 0.0, 0.0],
+        vec![3.0, 1.0, 1.0],
+    )
+}
+
 #[test]
-fn the_barrier_method_does_not_claim_infeasibility() {
-    let mut s =
-        NewtonBackend::setup(&two_row_infeasible(), NewtonSettings::default()).expect("setup");
-    let r = s.solve().expect("solve");
-    assert!(
-        !r.status.has_solution() && r.status != Status::PrimalInfeasible,
-        "{r:?}"
-    );
-    assert!(!s.capabilities().detects_infeasibility);
+fn the_barrier_method_certifies_infeasibility_by_its_phase_one() {
+    assert!(Backend::Newton.capabilities().detects_infeasibility);
+    for (name, qp) in [
+        ("two rows", two_row_infeasible()),
+        ("equality against a box", equality_against_box()),
+        ("double integrator", infeasible_double_integrator()),
+    ] {
+        for kkt in [KktMethod::Dense, KktMethod::Sparse] {
+            let settings = NewtonSettings {
+                kkt: Some(kkt),
+                ..NewtonSettings::default()
+            };
+            let mut s = NewtonBackend::setup(&qp, settings).expect("setup");
+            let r = s.solve().expect("solve");
+            assert_eq!(r.status, Status::PrimalInfeasible, "{name} {kkt:?}: {r:?}");
+            assert!(r.objective.is_nan(), "{name}");
+            assert_farkas(&qp, s.solution().y);
+        }
+    }
+    // The phase-I problem follows bound updates: with the position bounds
+    // widened the double integrator is feasible and solved.
+    let qp = infeasible_double_integrator();
+    let mut s = NewtonBackend::setup(&qp, NewtonSettings::default()).expect("setup");
+    let m = qp.m();
+    let (mut l, mut u) = (qp.l().to_vec(), qp.u().to_vec());
+    for i in m - 10..m {
+        l[i] = -100.0;
+        u[i] = 100.0;
+    }
+    s.update_bounds(&l, &u).expect("update");
+    assert_eq!(s.solve().expect("solve").status, Status::Solved);
+    s.update_bounds(qp.l(), qp.u()).expect("update");
+    assert_eq!(s.solve().expect("solve").status, Status::PrimalInfeasible);
 }
 
 #[test]

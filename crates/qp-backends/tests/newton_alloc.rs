@@ -1,8 +1,9 @@
 //! `solve()` of both Newton backends allocates nothing after setup: a
 //! counting global allocator over repeated update → solve cycles, on the
 //! dense and on the sparse KKT path, polishing included (on by default, and
-//! asserted to have run). One test in this file, since the allocator is
-//! global.
+//! asserted to have run), and on an infeasible QP, whose barrier solve
+//! ends in the phase-I problem and its certificate. One test in this file,
+//! since the allocator is global.
 
 #[path = "../../../tests/support/counting_alloc.rs"]
 mod counting_alloc;
@@ -13,7 +14,7 @@ use qp_backends::backends::newton::{
     KktMethod, NewtonBackend, NewtonPdBackend, NewtonPdSettings, NewtonSettings,
 };
 use qp_backends::io::qp_from_json_str;
-use qp_backends::{QpSolver, Status};
+use qp_backends::{CscMatrix, Qp, QpSolver, Status};
 
 #[test]
 fn solve_allocates_nothing_after_setup() {
@@ -56,5 +57,27 @@ fn solve_allocates_nothing_after_setup() {
                 assert_eq!(allocs, 0, "{label}: step {step} allocated {allocs} times");
             }
         }
+    }
+    // z₀ + z₁ = 3 with 0 ≤ z ≤ 1: infeasible; the barrier method certifies
+    // it through its phase I.
+    let a =
+        CscMatrix::from_triplets("A", 3, 2, &[0, 0, 1, 2], &[0, 1, 0, 1], &[1.0; 4]).expect("A");
+    let qp = Qp::new(
+        CscMatrix::identity(2),
+        vec![1.0, -1.0],
+        0.0,
+        a,
+        vec![3.0, 0.0, 0.0],
+        vec![3.0, 1.0, 1.0],
+    )
+    .expect("qp");
+    let mut s = NewtonBackend::setup(&qp, NewtonSettings::default()).expect("setup");
+    for step in 0..3 {
+        let (r, allocs) = count_allocations(|| s.solve().expect("solve"));
+        assert_eq!(r.status, Status::PrimalInfeasible);
+        assert_eq!(
+            allocs, 0,
+            "infeasible: step {step} allocated {allocs} times"
+        );
     }
 }

@@ -46,7 +46,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
         Backend::Newton => Capabilities {
             matrix_updates: true,
             warm_start: false,
-            detects_infeasibility: false,
+            detects_infeasibility: true,
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,

@@ -13,7 +13,8 @@
 //! — a smooth problem with linear equality constraints only, which the
 //! slacks make trivially satisfiable by an interior point. It is solved by
 //! the **infeasible-start Newton method** (Boyd & Vandenberghe, §10.3 and
-//! §11.3): no phase I and no strictly feasible start are needed. With
+//! §11.3): no phase I and no strictly feasible start are needed to solve a
+//! feasible problem (a phase I certifies an infeasible one, see below). With
 //! multipliers ν of `Gz + s = h` and y of the equality rows, the residual is
 //! `r = (Pz + q + Gᵀν + A_eqᵀy, ν − μ/s, Gz + s − h, A_eq z − b)`; the Newton
 //! step solves its linearization. The barrier Hessian `μ/s²` is the only
@@ -74,9 +75,26 @@
 //! (KKT solves). At the step or time limit, or when the line search
 //! stalls, the same test with `√tol` gives `solved_inaccurate`.
 //!
-//! # Infeasibility
-//! The barrier method does not detect it: an infeasible problem ends with
-//! `max_iterations` or `numerical_error` (`detects_infeasibility` is false).
+//! # Infeasibility: phase I on failure
+//! The infeasible-start method needs no phase I to solve a feasible
+//! problem, and cannot tell an infeasible one from a hard one: its linear
+//! residuals stop decreasing and the line search stalls. So when a solve
+//! ends without a solution (a stall or a breakdown, with Newton steps and
+//! time left), the backend solves the **phase-I problem** of the classical
+//! method, the sum of infeasibilities
+//! `min 1ᵀe s.t. l_i ≤ A_i z − e_i⁺ + e_i⁻ ≤ u_i, e ≥ 0` (Boyd &
+//! Vandenberghe §11.4.1; one elastic per finite side, both for an equality
+//! row), by the same barrier method, polished, on the rest of the budget.
+//! Its optimal multipliers y of the rows satisfy `Aᵀy = 0` and
+//! `σ(y) = Σ u_i y_i⁺ + Σ l_i y_i⁻ = −1ᵀe* < 0` exactly when the rows are
+//! inconsistent: the Farkas certificate is then checked on the QP by the
+//! test of `newton-pd` (right signs, `σ(y) < 0`,
+//! `‖Aᵀy‖∞ ≤ ε·(−σ(y))` with ε = `infeasibility_tol`, 1e-8) and only then
+//! reported as `primal_infeasible`, with the normalized certificate in `y`.
+//! A feasible phase-I optimum (or a certificate that does not check) keeps
+//! the original status. `iterations` counts the steps of both phases; the
+//! phase-I LP is set up with the QP (and follows its updates), so the solve
+//! allocates nothing.
 //!
 //! # Warm start
 //! Not supported (the method starts from its own interior point):
@@ -92,10 +110,13 @@ use crate::solution::{SolutionView, SolveSummary, Status};
 
 use super::ipm::{Core, RowKind};
 use super::kkt::KktMethod;
+use super::phase_one::PhaseOne;
 use super::settings::NewtonSettings;
 
 const NAME: Backend = Backend::Newton;
 
+/// Default limit on Newton steps (phase I included).
+const MAX_ITER: usize = 500;
 /// Armijo constant of the line search.
 const ARMIJO: f64 = 0.01;
 /// The penalty weight ρ is at least this multiple of the largest multiplier.
@@ -127,6 +148,9 @@ pub struct NewtonBackend {
     settings: NewtonSettings,
     /// The polishing workspace (`None` with polishing off).
     polisher: Option<Polisher>,
+    /// The phase-I problem that certifies infeasibility (`None` without
+    /// constraint rows, and in the phase-I solver itself).
+    phase_one: Option<PhaseOne>,
     setup_time_s: f64,
 }
 
@@ -134,6 +158,22 @@ impl NewtonBackend {
     /// Validates, equilibrates, assembles the KKT pattern, runs the symbolic
     /// factorization and allocates the whole workspace.
     pub fn setup(qp: &Qp, settings: NewtonSettings) -> Result<Self, SolverError> {
+        Self::setup_inner(qp, settings, true)
+    }
+
+    /// The setup of the phase-I solver: the same, without a phase I of its own.
+    pub(crate) fn setup_without_phase_one(
+        qp: &Qp,
+        settings: NewtonSettings,
+    ) -> Result<Self, SolverError> {
+        Self::setup_inner(qp, settings, false)
+    }
+
+    fn setup_inner(
+        qp: &Qp,
+        settings: NewtonSettings,
+        phase_one: bool,
+    ) -> Result<Self, SolverError> {
         let start = Instant::now();
         settings.validate()?;
         let core = Core::setup(qp, settings.equilibrate, settings.kkt)?;
@@ -142,12 +182,25 @@ impl NewtonBackend {
         } else {
             None
         };
+        let phase_one = if phase_one {
+            PhaseOne::setup(qp, settings)?
+        } else {
+            None
+        };
         Ok(Self {
             core,
             settings,
             polisher,
+            phase_one,
             setup_time_s: start.elapsed().as_secs_f64(),
         })
+    }
+
+    /// Sets the iteration and time limits of the next solves (the phase-I
+    /// solver runs on what is left of the budget of the QP's solve).
+    pub(crate) fn set_budget(&mut self, max_iter: usize, time_limit: Option<f64>) {
+        self.settings.common.max_iter = Some(max_iter.max(1));
+        self.settings.common.time_limit = time_limit;
     }
 
     /// Which KKT factorization the setup chose.
@@ -280,7 +333,7 @@ impl NewtonBackend {
     fn run(&mut self, start: &Instant) -> (Status, usize) {
         let tol = self.settings.common.tol;
         let inacc_tol = tol.sqrt().max(tol);
-        let max_iter = self.settings.common.max_iter_or(500);
+        let max_iter = self.settings.common.max_iter_or(MAX_ITER);
         let time_limit = self.settings.common.time_limit;
         let verbose = self.settings.common.verbose;
         let (mu_factor, cent_tol, beta, tau) = (
@@ -480,7 +533,11 @@ impl QpSolver for NewtonBackend {
     }
 
     fn update_bounds(&mut self, l: &[f64], u: &[f64]) -> Result<(), SolverError> {
-        self.core.update_bounds(l, u, NAME)
+        self.core.update_bounds(l, u, NAME)?;
+        match self.phase_one.as_mut() {
+            Some(p1) => p1.update_bounds(l, u),
+            None => Ok(()),
+        }
     }
 
     fn update_p_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
@@ -488,7 +545,11 @@ impl QpSolver for NewtonBackend {
     }
 
     fn update_a_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
-        self.core.update_a_values(values)
+        self.core.update_a_values(values)?;
+        match self.phase_one.as_mut() {
+            Some(p1) => p1.update_a_values(values),
+            None => Ok(()),
+        }
     }
 
     fn warm_start(&mut self, _z: &[f64], _y: &[f64]) -> Result<(), SolverError> {
@@ -500,7 +561,43 @@ impl QpSolver for NewtonBackend {
 
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         let start = Instant::now();
-        let (status, iterations) = self.run(&start);
+        let (mut status, mut iterations) = self.run(&start);
+        let budget = self
+            .settings
+            .common
+            .max_iter_or(MAX_ITER)
+            .saturating_sub(iterations);
+        let time_left = self
+            .settings
+            .common
+            .time_limit
+            .map(|t| t - start.elapsed().as_secs_f64());
+        let has_time = time_left.is_none_or(|t| t > 0.0);
+        if !status.has_solution() && budget > 0 && has_time {
+            // Phase I: is the QP infeasible? Only its checked certificate says so.
+            if let Some(p1) = self.phase_one.as_mut() {
+                let (candidate, steps) = p1.solve(budget, time_left);
+                iterations += steps;
+                if self.settings.common.verbose {
+                    eprintln!(
+                        "{NAME}: phase I after {status}: {steps} steps, {}",
+                        if candidate.is_some() {
+                            "solved"
+                        } else {
+                            "not solved"
+                        }
+                    );
+                }
+                if let Some(y) = candidate {
+                    if self
+                        .core
+                        .primal_certificate_of(y, self.settings.infeasibility_tol)
+                    {
+                        status = Status::PrimalInfeasible;
+                    }
+                }
+            }
+        }
         let common = self.settings.common;
         let (status, polished) = self.core.polish(
             self.polisher.as_mut(),

@@ -101,6 +101,8 @@ pub(crate) struct Core {
     // Direction.
     pub dz: Vec<f64>,
     pub dy: Vec<f64>,
+    /// A multiplier vector to test as a certificate (scaled).
+    cand: Vec<f64>,
     pub dsu: Vec<f64>,
     pub dsl: Vec<f64>,
     pub dlu: Vec<f64>,
@@ -199,6 +201,7 @@ impl Core {
             ll: vec![0.0; m],
             dz: vec![0.0; n],
             dy: vec![0.0; m],
+            cand: vec![0.0; m],
             dsu: vec![0.0; m],
             dsl: vec![0.0; m],
             dlu: vec![0.0; m],
@@ -676,6 +679,7 @@ impl Core {
         let v = match which {
             Which::Iterate => &self.y,
             Which::Direction => &self.dy,
+            Which::Candidate => &self.cand,
         };
         let mut sigma = 0.0;
         for i in 0..self.m {
@@ -720,6 +724,16 @@ impl Core {
         true
     }
 
+    /// [`Core::primal_certificate`] of multipliers `y` in the units of the
+    /// problem (OSQP's sign convention), found outside the iteration (the
+    /// phase-I problem of the barrier method).
+    pub fn primal_certificate_of(&mut self, y: &[f64], eps: f64) -> bool {
+        for i in 0..self.m {
+            self.cand[i] = self.sc.c * y[i] / self.sc.e[i];
+        }
+        self.primal_certificate(Which::Candidate, eps)
+    }
+
     /// Whether `x` (the scaled primal iterate or direction) certifies dual
     /// infeasibility: `qᵀx < 0`, `‖Px‖∞ ≤ ε·(−qᵀx)`, and Ax in the recession
     /// cone of the bounds up to `ε·(−qᵀx)` (`(Ax)_i ≤` it on a finite upper
@@ -730,6 +744,8 @@ impl Core {
         let x = match which {
             Which::Iterate => &self.z,
             Which::Direction => &self.dz,
+            // Only multipliers are handed in from outside.
+            Which::Candidate => return false,
         };
         let c = self.sc.c;
         let mut qx = 0.0;
@@ -883,4 +899,6 @@ pub(crate) enum Which {
     Iterate,
     /// The last Newton direction (Δy or Δz).
     Direction,
+    /// Multipliers handed in by [`Core::primal_certificate_of`] (primal test only).
+    Candidate,
 }

@@ -10,8 +10,9 @@
 //! is evaluated in the original units.
 //!
 //! * [`barrier`]: the classical method — μ-centering problems solved by the
-//!   infeasible-start Newton method (no phase I), backtracking line search
-//!   strictly inside `s > 0`, μ decreased geometrically.
+//!   infeasible-start Newton method, backtracking line search strictly
+//!   inside `s > 0`, μ decreased geometrically; a phase-I problem (sum of
+//!   infeasibilities) certifies an infeasible QP.
 //! * [`pdip`]: the improved method — Mehrotra predictor–corrector on the
 //!   primal–dual system, fraction-to-boundary rule, infeasibility detection
 //!   by checked Farkas / recession certificates.
@@ -51,6 +52,7 @@ pub mod barrier;
 mod ipm;
 pub(crate) mod kkt;
 pub mod pdip;
+mod phase_one;
 pub(crate) mod scaling;
 mod settings;
 

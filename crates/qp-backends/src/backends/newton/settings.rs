@@ -12,7 +12,7 @@ pub struct NewtonSettings {
     /// The shared block: `tol` is the relative tolerance of the primal and
     /// dual residuals, of the complementarity `sᵀν` and of the primal–dual
     /// objective gap (and of polishing's checks); `max_iter` counts Newton
-    /// steps (default 500; the MPC samples take
+    /// steps, the phase I's included (default 500; the MPC samples take
     /// 20–65 at `tol = 1e-9`, the small Maros–Meszaros problems up to ~150);
     /// `polish` polishes the returned point (see [`super`]).
     pub common: CommonSettings,
@@ -33,6 +33,10 @@ pub struct NewtonSettings {
     /// slack shrinks at most to the next centre; 0.99 leaves the active
     /// slacks far below it and costs ~50% more steps).
     pub step_fraction: f64,
+    /// Tolerance ε of the infeasibility certificate taken from the phase-I
+    /// problem (the test of `newton-pd`, see [`super::barrier`]), positive
+    /// (default 1e-8).
+    pub infeasibility_tol: f64,
     /// Force the dense or sparse KKT factorization (`None`: automatic).
     pub kkt: Option<KktMethod>,
 }
@@ -46,6 +50,7 @@ impl Default for NewtonSettings {
             centering_tol: 0.25,
             backtrack: 0.5,
             step_fraction: 0.9,
+            infeasibility_tol: 1e-8,
             kkt: None,
         }
     }
@@ -88,7 +93,8 @@ impl NewtonSettings {
             });
         }
         open_unit("backtrack", self.backtrack)?;
-        open_unit("step_fraction", self.step_fraction)
+        open_unit("step_fraction", self.step_fraction)?;
+        positive("infeasibility_tol", self.infeasibility_tol)
     }
 }
 
