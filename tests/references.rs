@@ -1,8 +1,15 @@
 //! Every shared sample against its trusted reference (`*.ref.json`), through
-//! the same path as `mpc-bench solve`: Clarabel, both formulations.
+//! the same path as `mpc-bench solve`: the exact backends (Clarabel, the
+//! classical and the primal–dual Newton methods) in both formulations **at
+//! their default settings** (polishing on), the subgradient and OSQP
+//! backends at theirs or at stated settings.
 //!
-//! Held to: the reference status; cost (objective) within 1e-6 relative;
-//! inputs within 1e-5 (the references' own two methods agree to ~2e-7 on u).
+//! The exact backends are held to: the reference status (`primal_infeasible`
+//! on the infeasible sample, every one of them certifying it); a polished
+//! point; cost (objective) within 1e-8 relative; inputs within 1e-6. The
+//! references' own two methods agree to ≤ 3.5e-11 relative on the cost and
+//! to ≤ 1.9e-7 on u (aircraft; 5.8e-8 on the oscillating masses), which is
+//! what these tolerances leave room for.
 
 use std::path::Path;
 
@@ -41,14 +48,15 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 /// Checks one backend on every sample: status, then cost within `cost_tol`
-/// relative and inputs within `u_tol`. A backend that does not certify
-/// infeasibility (`newton`) must still not claim a solution of an infeasible sample.
+/// relative and inputs within `u_tol`, and (with `polished`) that every
+/// solved point is a polished one.
 fn check(
     backend: Backend,
     formulation: Formulation,
     settings: CommonSettings,
     cost_tol: f64,
     u_tol: f64,
+    polished: bool,
 ) {
     for (name, doc, reference) in samples() {
         let opts = SolveOptions {
@@ -59,19 +67,19 @@ fn check(
         let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
         let status = sol["status"].as_str().unwrap();
         let want_status = reference["status"].as_str().unwrap();
-        if want_status == "primal_infeasible" && backend == Backend::Newton {
-            assert!(
-                !status.starts_with("solved"),
-                "{name}: newton claims {status} on an infeasible problem"
-            );
-            continue;
-        }
         assert_eq!(
             status, want_status,
             "{name} ({backend}, {formulation:?}): status"
         );
         if status != "solved" {
             continue;
+        }
+        if polished {
+            assert_eq!(
+                sol["polished"],
+                Value::Bool(true),
+                "{name} ({backend}, {formulation:?}): not polished"
+            );
         }
         let is_qp = doc["format"] == "qp/1";
         let key = if is_qp { "objective" } else { "cost" };
@@ -105,42 +113,65 @@ fn flatten(v: &Value) -> Vec<f64> {
     }
 }
 
-fn tight() -> CommonSettings {
-    CommonSettings {
-        tol: 1e-9,
-        ..CommonSettings::default()
-    }
-}
+/// Relative cost accuracy of the exact backends at their defaults.
+const EXACT_COST: f64 = 1e-8;
+/// Input accuracy of the exact backends at their defaults.
+const EXACT_U: f64 = 1e-6;
 
 #[test]
 fn clarabel_sparse_meets_every_reference() {
-    check(Backend::Clarabel, Formulation::Sparse, tight(), 1e-6, 1e-5);
+    let defaults = CommonSettings::default();
+    check(
+        Backend::Clarabel,
+        Formulation::Sparse,
+        defaults,
+        EXACT_COST,
+        EXACT_U,
+        true,
+    );
 }
 
 #[test]
 fn clarabel_condensed_meets_every_reference() {
+    let defaults = CommonSettings::default();
     check(
         Backend::Clarabel,
         Formulation::Condensed,
-        tight(),
-        1e-6,
-        1e-5,
+        defaults,
+        EXACT_COST,
+        EXACT_U,
+        true,
     );
 }
 
-/// The improved Newton method (primal–dual interior point): 1e-6 relative on the cost.
+/// The improved Newton method (primal–dual interior point).
 #[test]
 fn newton_pd_meets_every_reference() {
     for f in Formulation::ALL {
-        check(Backend::NewtonPd, f, tight(), 1e-6, 1e-5);
+        check(
+            Backend::NewtonPd,
+            f,
+            CommonSettings::default(),
+            EXACT_COST,
+            EXACT_U,
+            true,
+        );
     }
 }
 
-/// The classical (barrier) Newton method: 1e-5 relative on the cost.
+/// The classical (barrier) Newton method; its phase I certifies the
+/// infeasible sample.
 #[test]
 fn newton_meets_every_reference() {
     for f in Formulation::ALL {
-        check(Backend::Newton, f, tight(), 1e-5, 1e-4);
+        check(
+            Backend::Newton,
+            f,
+            CommonSettings::default(),
+            EXACT_COST,
+            EXACT_U,
+            true,
+        );
     }
 }
 
@@ -239,6 +270,6 @@ fn osqp_meets_every_reference() {
         ..CommonSettings::default()
     };
     for f in Formulation::ALL {
-        check(Backend::Osqp, f, settings, 1e-6, 1e-4);
+        check(Backend::Osqp, f, settings, 1e-6, 1e-4, false);
     }
 }
