@@ -115,6 +115,8 @@ fn settings() -> OsqpSettings {
         common: CommonSettings {
             tol: 1e-6,
             polish: false,
+            // The raw settings' limit (the default at this tolerance is larger).
+            max_iter: Some(4000),
             ..CommonSettings::default()
         },
         ..OsqpSettings::default()

@@ -258,15 +258,14 @@ fn subgradient_nonsmooth_condensed_within_1e_3() {
     );
 }
 
-/// OSQP at tol 1e-9 with polishing: 1e-6 relative on the cost of every MPC
-/// sample (its advertised accuracy once polished), the status of every one.
+/// OSQP at `--tol 1e-9` and otherwise its defaults (polishing on, the
+/// iteration limit of a tight tolerance): 1e-6 relative on the cost of
+/// every sample, the status of every one.
 #[cfg(feature = "osqp")]
 #[test]
 fn osqp_meets_every_reference() {
     let settings = CommonSettings {
         tol: 1e-9,
-        polish: true,
-        max_iter: Some(100_000),
         ..CommonSettings::default()
     };
     for f in Formulation::ALL {

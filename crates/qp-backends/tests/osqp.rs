@@ -26,7 +26,7 @@
 use std::path::PathBuf;
 
 use qp_backends::backends::osqp::{
-    OsqpBackend, OsqpSettings, OsqpStatus, PolishOutcome, OSQP_DEFAULT_MAX_ITER,
+    OsqpBackend, OsqpSettings, OsqpStatus, PolishOutcome, OSQP_DEFAULT_MAX_ITER, TIGHT_MAX_ITER,
 };
 use qp_backends::io::qp_from_json_str;
 use qp_backends::{Backend, CommonSettings, CscMatrix, Qp, QpSolver, SolverError, Status};
@@ -736,6 +736,37 @@ fn iteration_and_time_limits_give_their_status() {
     assert_eq!(s.solve().expect("solve").status, Status::Solved);
 }
 
+/// The iteration limit a tolerance gets when none is set: OSQP's 4 000,
+/// 100 000 from `tol = 1e-6` down; a limit that is set is used as it is.
+#[test]
+fn a_tight_tolerance_gets_a_larger_iteration_limit() {
+    let at = |tol: f64, max_iter: Option<usize>| OsqpSettings {
+        common: CommonSettings {
+            tol,
+            max_iter,
+            ..CommonSettings::default()
+        },
+        ..OsqpSettings::default()
+    };
+    assert_eq!(at(1e-5, None).default_max_iter(), OSQP_DEFAULT_MAX_ITER);
+    assert_eq!(at(1e-6, None).default_max_iter(), TIGHT_MAX_ITER);
+    assert_eq!(at(1e-9, None).default_max_iter(), TIGHT_MAX_ITER);
+    // GOULDQP2 at 1e-9 needs about 9 000 ADMM iterations: with the tight
+    // default it is solved, with OSQP's limit set by hand it stops.
+    let qp = read_qp("maros/GOULDQP2.json");
+    let sum = OsqpBackend::setup(&qp, at(1e-9, None))
+        .expect("setup")
+        .solve()
+        .expect("solve");
+    assert_eq!(sum.status, Status::Solved, "{sum:?}");
+    assert!(sum.iterations > OSQP_DEFAULT_MAX_ITER, "{sum:?}");
+    let sum = OsqpBackend::setup(&qp, at(1e-9, Some(OSQP_DEFAULT_MAX_ITER)))
+        .expect("setup")
+        .solve()
+        .expect("solve");
+    assert_eq!(sum.status, Status::MaxIterations);
+}
+
 #[test]
 fn nonconvex_p_is_an_error() {
     // P = diag(−1, 1): the KKT factorization at setup shows it.
@@ -826,6 +857,10 @@ fn bad_input_is_an_error_not_a_panic() {
     let bad = [
         OsqpSettings { alpha: 2.0, ..base },
         OsqpSettings { rho: 0.0, ..base },
+        OsqpSettings {
+            adaptive_rho_tolerance: 1.0,
+            ..base
+        },
         OsqpSettings {
             sigma: f64::NAN,
             ..base

@@ -28,10 +28,21 @@
 //!   MIN_SCALING`) as infinite when it classifies rows, so with every finite
 //!   side below 10²⁰ it classifies them as the rest of the engine does.
 //! * Settings: `tol` → `eps_abs = eps_rel = tol`; `max_iter` → OSQP's
-//!   `max_iter` (default 4000, OSQP's own); `time_limit` → OSQP's
+//!   `max_iter` (default 4000, OSQP's own, and 100 000 at `tol ≤ 1e-6`,
+//!   where ADMM needs tens of thousands of iterations on ill-conditioned
+//!   MPC problems: see [`TIGHT_MAX_ITER`]); `time_limit` → OSQP's
 //!   `time_limit` (on the first solve OSQP counts its setup time against
-//!   it); `verbose`, `polish` → the same OSQP switches. See
+//!   it); `verbose`, `polish` (on by default) → the same OSQP switches. See
 //!   [`OsqpSettings`] for the rest.
+//!
+//! # Tight tolerances
+//! With polishing on (the default) and the iteration limit above, `tol =
+//! 1e-9` reaches every shared sample to 1e-6 relative cost (the reference
+//! test). ρ adaptation stays as it is (every 25 iterations, a new ρ taken
+//! when it differs by a factor 5, [`OsqpSettings::adaptive_rho_tolerance`]):
+//! measured on the built-in problems at 1e-7 and 1e-9, an interval of 50 or
+//! 100 saves only 7–9 % of the iterations, and a factor 2 makes the
+//! condensed AFTI-16 stall at the limit.
 //! * Statuses: solved, solved inaccurate, iteration and time limit map to
 //!   the same [`Status`]; primal / dual infeasible (accurate or inaccurate)
 //!   to [`Status::PrimalInfeasible`] / [`Status::DualInfeasible`]; OSQP's
@@ -92,8 +103,19 @@ pub use ::osqp as osqp_crate;
 /// (the rule of [`crate::rows`]) reaches the library as `±OSQP_INFTY`.
 pub const OSQP_INFTY: f64 = 1e30;
 
-/// OSQP's default iteration limit (`MAX_ITER` in its `constants.h`).
+/// OSQP's default iteration limit (`MAX_ITER` in its `constants.h`), the
+/// default here for `tol` above [`TIGHT_TOL`].
 pub const OSQP_DEFAULT_MAX_ITER: usize = 4000;
+
+/// From this `tol` down, a tight tolerance for a first-order method: the
+/// default iteration limit is [`TIGHT_MAX_ITER`].
+pub const TIGHT_TOL: f64 = 1e-6;
+
+/// The default iteration limit at `tol ≤` [`TIGHT_TOL`]. At `tol = 1e-9`
+/// the built-in MPC problems of the bench suites take up to ~8 000 ADMM
+/// iterations on the sparse form and ~40 000 on the condensed AFTI-16 at
+/// N = 40; OSQP's 4 000 stopped every AFTI-16 solve at `max_iterations`.
+pub const TIGHT_MAX_ITER: usize = 100_000;
 
 /// The largest integer setting passed to OSQP (its `c_int` may be 32 bits).
 const MAX_INT_SETTING: usize = i32::MAX as usize;
@@ -104,8 +126,9 @@ const MAX_INT_SETTING: usize = i32::MAX as usize;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OsqpSettings {
     /// The shared block: `tol` sets `eps_abs = eps_rel = tol`; `max_iter`
-    /// defaults to [`OSQP_DEFAULT_MAX_ITER`]; `time_limit`, `verbose`,
-    /// `polish` map to OSQP's switches of the same names.
+    /// defaults to [`OsqpSettings::default_max_iter`] ([`OSQP_DEFAULT_MAX_ITER`],
+    /// [`TIGHT_MAX_ITER`] at `tol ≤ 1e-6`); `time_limit`, `verbose`, `polish`
+    /// (on by default) map to OSQP's switches of the same names.
     pub common: CommonSettings,
     /// Initial ADMM step ρ (OSQP default 0.1); positive, finite.
     pub rho: f64,
@@ -120,6 +143,9 @@ pub struct OsqpSettings {
     /// run to run); the default `Some(25)` (one termination check) is
     /// reproducible. Must be at least 1 when set.
     pub adaptive_rho_interval: Option<usize>,
+    /// ρ is changed only when the new estimate is at least this factor
+    /// larger or smaller than the current one (OSQP's default 5); above 1.
+    pub adaptive_rho_tolerance: f64,
     /// Ruiz scaling iterations (OSQP default 10); 0 turns scaling off.
     pub scaling: usize,
     /// Primal infeasibility tolerance; `None` takes
@@ -151,6 +177,7 @@ impl Default for OsqpSettings {
             alpha: 1.6,
             adaptive_rho: true,
             adaptive_rho_interval: Some(25),
+            adaptive_rho_tolerance: 5.0,
             scaling: 10,
             eps_prim_inf: None,
             eps_dual_inf: None,
@@ -191,6 +218,16 @@ fn int_setting(what: &'static str, x: usize, min: usize) -> Result<u32, SolverEr
 }
 
 impl OsqpSettings {
+    /// The iteration limit used when `common.max_iter` is `None`:
+    /// [`OSQP_DEFAULT_MAX_ITER`], or [`TIGHT_MAX_ITER`] at `tol ≤` [`TIGHT_TOL`].
+    pub fn default_max_iter(&self) -> usize {
+        if self.common.tol <= TIGHT_TOL {
+            TIGHT_MAX_ITER
+        } else {
+            OSQP_DEFAULT_MAX_ITER
+        }
+    }
+
     /// The infeasibility tolerance used when `eps_prim_inf` / `eps_dual_inf`
     /// are `None`.
     pub fn default_eps_inf(&self) -> f64 {
@@ -206,7 +243,7 @@ impl OsqpSettings {
     fn osqp_settings(&self) -> Result<osqp::Settings, SolverError> {
         let c = &self.common;
         c.validate()?;
-        let max_iter = int_setting("max_iter", c.max_iter_or(OSQP_DEFAULT_MAX_ITER), 1)?;
+        let max_iter = int_setting("max_iter", c.max_iter_or(self.default_max_iter()), 1)?;
         let rho = positive_finite("rho", self.rho)?;
         let sigma = positive_finite("sigma", self.sigma)?;
         let delta = positive_finite("delta", self.delta)?;
@@ -217,6 +254,16 @@ impl OsqpSettings {
             ));
         }
         let scaling = int_setting("scaling", self.scaling, 0)?;
+        if !(self.adaptive_rho_tolerance > 1.0 && self.adaptive_rho_tolerance.is_finite()) {
+            return Err(invalid(
+                "adaptive_rho_tolerance",
+                format!(
+                    "must be a finite number above 1, got {}",
+                    self.adaptive_rho_tolerance
+                ),
+            ));
+        }
+        let rho_tolerance = self.adaptive_rho_tolerance;
         let interval = match self.adaptive_rho_interval {
             None => None,
             Some(k) => Some(int_setting("adaptive_rho_interval", k, 1)?),
@@ -249,6 +296,7 @@ impl OsqpSettings {
             .alpha(self.alpha)
             .delta(delta)
             .adaptive_rho(self.adaptive_rho)
+            .adaptive_rho_tolerance(rho_tolerance)
             .adaptive_rho_interval(interval)
             .scaling(if scaling == 0 { None } else { Some(scaling) })
             .polish_refine_iter(refine)
