@@ -2,8 +2,8 @@
 //! its errors on bad input.
 
 use mpc_bench::harness::metrics::{
-    fit_power_law, gap, performance_profile, performance_ratios, shifted_geometric_mean, success,
-    TimeStats,
+    fit_power_law, gap, instances_run, max_finite_ratio, performance_profile, performance_ratios,
+    shifted_geometric_mean, success, ProfileEntry, TimeStats,
 };
 use mpc_bench::harness::regress::{status_rank, status_regressed};
 use mpc_bench::harness::run::{perturbed_x0, RunConfig};
@@ -71,22 +71,34 @@ fn power_law_fit_matches_hand_values() {
 
 #[test]
 fn performance_profile_matches_hand_values() {
-    // Instances × solvers; None = failure.
-    let times = vec![
-        vec![Some(1.0), Some(2.0)], // ratios 1, 2
-        vec![Some(3.0), Some(1.0)], // ratios 3, 1
-        vec![None, Some(4.0)],      // ratios ∞, 1
-        vec![None, None],           // ratios ∞, ∞ (counts in the denominator)
+    use ProfileEntry::{Failed, NotRun, Solved};
+    // Instances × solvers.
+    let table = vec![
+        vec![Solved(1.0), Solved(2.0)], // ratios 1, 2
+        vec![Solved(3.0), Solved(1.0)], // ratios 3, 1
+        vec![Failed, Solved(4.0)],      // ratios ∞, 1
+        vec![Failed, Failed],           // ratios ∞, ∞ (counts in both denominators)
     ];
-    let r = performance_ratios(&times);
-    assert_eq!(r[0], vec![1.0, 2.0]);
-    assert_eq!(r[1], vec![3.0, 1.0]);
-    assert_eq!(r[2], vec![f64::INFINITY, 1.0]);
-    assert!(r[3].iter().all(|x| x.is_infinite()));
+    let r = performance_ratios(&table);
+    assert_eq!(r[0], vec![Some(1.0), Some(2.0)]);
+    assert_eq!(r[1], vec![Some(3.0), Some(1.0)]);
+    assert_eq!(r[2], vec![Some(f64::INFINITY), Some(1.0)]);
+    assert!(r[3].iter().all(|x| x.is_some_and(|v| v.is_infinite())));
     let taus = [1.0, 2.0, 2.9, 3.0, 100.0];
-    let p = performance_profile(&times, 2, &taus);
+    let p = performance_profile(&table, 2, &taus);
     assert_eq!(p[0], vec![0.25, 0.25, 0.25, 0.5, 0.5]);
     assert_eq!(p[1], vec![0.5, 0.75, 0.75, 0.75, 0.75]);
+    // Two more instances only solver 1 ran (warm-start cases, say): solver
+    // 0's denominator stays 4, solver 1's becomes 6, and an instance it did
+    // not run is no failure of solver 0.
+    let mut table = table;
+    table.push(vec![NotRun, Solved(2.0)]);
+    table.push(vec![NotRun, Failed]);
+    assert_eq!(instances_run(&table, 2), vec![4, 6]);
+    let p = performance_profile(&table, 2, &taus);
+    assert_eq!(p[0], vec![0.25, 0.25, 0.25, 0.5, 0.5]);
+    assert_eq!(p[1], vec![0.5, 4.0 / 6.0, 4.0 / 6.0, 4.0 / 6.0, 4.0 / 6.0]);
+    assert_eq!(max_finite_ratio(&table), 3.0);
 }
 
 #[test]

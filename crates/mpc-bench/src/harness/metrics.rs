@@ -206,68 +206,99 @@ pub fn fit_power_law(points: &[(f64, f64)]) -> Option<PowerFit> {
     })
 }
 
-/// Performance ratios r_{p,s} = t_{p,s} / min_s t_{p,s} of a table of times
-/// (`times[p][s]`, instance p, solver s; `None` for a failure, whose ratio
-/// is +∞, as is every ratio of an instance no solver solved).
-pub fn performance_ratios(times: &[Vec<Option<f64>>]) -> Vec<Vec<f64>> {
-    times
+/// What one solver did on one instance of a performance-profile table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ProfileEntry {
+    /// It did not run the instance (a warm-start case of a backend without
+    /// warm start, a backend left out of a suite): the instance is not in
+    /// this solver's denominator.
+    NotRun,
+    /// It ran the instance and did not succeed.
+    Failed,
+    /// It succeeded, in this many seconds.
+    Solved(f64),
+}
+
+/// Performance ratios r_{p,s} = t_{p,s} / min t_{p,·} of a table
+/// (`table[p][s]`, instance p, solver s), the minimum over the solvers that
+/// solved p: `None` where s did not run p, +∞ where it failed (and for every
+/// solver of an instance no one solved).
+pub fn performance_ratios(table: &[Vec<ProfileEntry>]) -> Vec<Vec<Option<f64>>> {
+    table
         .iter()
         .map(|row| {
             let best = row
                 .iter()
-                .flatten()
-                .copied()
-                .filter(|t| t.is_finite() && *t >= 0.0)
+                .filter_map(|e| match e {
+                    ProfileEntry::Solved(t) if t.is_finite() && *t >= 0.0 => Some(*t),
+                    _ => None,
+                })
                 .fold(f64::INFINITY, f64::min);
             row.iter()
-                .map(|t| match t {
-                    Some(t) if t.is_finite() && best.is_finite() => {
-                        if best > 0.0 {
+                .map(|e| match e {
+                    ProfileEntry::NotRun => None,
+                    ProfileEntry::Solved(t) if t.is_finite() && best.is_finite() => {
+                        Some(if best > 0.0 {
                             t / best
                         } else if *t == 0.0 {
                             1.0
                         } else {
                             f64::INFINITY
-                        }
+                        })
                     }
-                    _ => f64::INFINITY,
+                    _ => Some(f64::INFINITY),
                 })
                 .collect()
         })
         .collect()
 }
 
-/// The Dolan–Moré performance profile: for each solver s and each τ in
-/// `taus`, the fraction of instances with r_{p,s} ≤ τ (`profile[s][j]` at
-/// `taus[j]`). Every instance counts in the denominator, solved by someone
-/// or not. `solvers` is the number of columns of `times`.
+/// The Dolan–Moré performance profile with per-solver denominators: for
+/// each solver s and each τ in `taus`, the fraction of **the instances s
+/// ran** with r_{p,s} ≤ τ (`profile[s][j]` at `taus[j]`; 0 for a solver
+/// that ran none). An instance s did not run counts neither for nor against
+/// it, so the plateau of s (τ at or above every finite ratio) is its
+/// success rate over the instances it ran. `solvers` is the number of
+/// columns of `table`.
 pub fn performance_profile(
-    times: &[Vec<Option<f64>>],
+    table: &[Vec<ProfileEntry>],
     solvers: usize,
     taus: &[f64],
 ) -> Vec<Vec<f64>> {
-    let ratios = performance_ratios(times);
-    let np = ratios.len().max(1) as f64;
+    let ratios = performance_ratios(table);
     (0..solvers)
         .map(|s| {
+            let ran: Vec<f64> = ratios
+                .iter()
+                .filter_map(|row| row.get(s).copied().flatten())
+                .collect();
+            let denominator = ran.len().max(1) as f64;
             taus.iter()
-                .map(|&tau| {
-                    ratios
-                        .iter()
-                        .filter(|row| row.get(s).is_some_and(|r| *r <= tau))
-                        .count() as f64
-                        / np
-                })
+                .map(|&tau| ran.iter().filter(|r| **r <= tau).count() as f64 / denominator)
                 .collect()
+        })
+        .collect()
+}
+
+/// The number of instances each solver ran (the denominators of
+/// [`performance_profile`]).
+pub fn instances_run(table: &[Vec<ProfileEntry>], solvers: usize) -> Vec<usize> {
+    (0..solvers)
+        .map(|s| {
+            table
+                .iter()
+                .filter(|row| row.get(s).is_some_and(|e| *e != ProfileEntry::NotRun))
+                .count()
         })
         .collect()
 }
 
 /// The largest finite performance ratio (1 when there is none): where a
 /// profile stops changing.
-pub fn max_finite_ratio(times: &[Vec<Option<f64>>]) -> f64 {
-    performance_ratios(times)
+pub fn max_finite_ratio(table: &[Vec<ProfileEntry>]) -> f64 {
+    performance_ratios(table)
         .iter()
+        .flatten()
         .flatten()
         .copied()
         .filter(|r| r.is_finite())

@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use qp_backends::Backend;
 
-use super::metrics;
+use super::metrics::{self, ProfileEntry};
 use super::report::{instance_key, scaling_fits};
 use super::run::RunResults;
 use crate::error::BenchError;
@@ -16,10 +16,12 @@ fn err(path: &Path, e: impl std::fmt::Display) -> BenchError {
     BenchError::Input(format!("{}: cannot draw the plot: {e}", path.display()))
 }
 
-/// The solve-time table of the performance profile: one row per instance
-/// (a case without its backend), one column per backend; `None` where the
-/// backend did not succeed.
-pub fn profile_table(results: &RunResults) -> (Vec<Backend>, Vec<Vec<Option<f64>>>) {
+/// The table of the performance profile: one row per instance (a case
+/// without its backend), one column per backend: the median solve time of a
+/// success (the summary's rule, [`crate::harness::run::Measurement::success`]),
+/// a failure, or not run (no measurement of that backend for that instance:
+/// e.g. a warm-start case of a backend without warm start).
+pub fn profile_table(results: &RunResults) -> (Vec<Backend>, Vec<Vec<ProfileEntry>>) {
     let backends: Vec<Backend> = results
         .measurements
         .iter()
@@ -27,16 +29,15 @@ pub fn profile_table(results: &RunResults) -> (Vec<Backend>, Vec<Vec<Option<f64>
         .collect::<BTreeSet<_>>()
         .into_iter()
         .collect();
-    let mut rows: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
+    let mut rows: BTreeMap<String, Vec<ProfileEntry>> = BTreeMap::new();
     for m in &results.measurements {
         let row = rows
             .entry(instance_key(m))
-            .or_insert_with(|| vec![None; backends.len()]);
+            .or_insert_with(|| vec![ProfileEntry::NotRun; backends.len()]);
         if let Some(j) = backends.iter().position(|b| *b == m.backend) {
-            row[j] = if m.success {
-                m.solve_time.map(|t| t.median)
-            } else {
-                None
+            row[j] = match (m.success, m.solve_time) {
+                (true, Some(t)) => ProfileEntry::Solved(t.median),
+                _ => ProfileEntry::Failed,
             };
         }
     }
@@ -61,17 +62,18 @@ pub fn write_all(results: &RunResults, dir: &Path) -> Result<Vec<String>, BenchE
 }
 
 fn performance_profile(results: &RunResults, path: &Path) -> Result<(), BenchError> {
-    let (backends, times) = profile_table(results);
-    let tau_max = (metrics::max_finite_ratio(&times) * 1.5).max(2.0);
+    let (backends, table) = profile_table(results);
+    let tau_max = (metrics::max_finite_ratio(&table) * 1.5).max(2.0);
     let taus: Vec<f64> = (0..=300).map(|i| tau_max.powf(i as f64 / 300.0)).collect();
-    let profile = metrics::performance_profile(&times, backends.len(), &taus);
+    let profile = metrics::performance_profile(&table, backends.len(), &taus);
+    let ran = metrics::instances_run(&table, backends.len());
     let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!(
-                "Performance profile ({} instances; solve time, successes only)",
-                times.len()
+                "Performance profile: each backend over the instances it ran (of {}); successes as in the summary",
+                table.len()
             ),
             ("sans-serif", 18),
         )
@@ -83,7 +85,7 @@ fn performance_profile(results: &RunResults, path: &Path) -> Result<(), BenchErr
     chart
         .configure_mesh()
         .x_desc("τ (time ratio to the best backend)")
-        .y_desc("fraction of instances")
+        .y_desc("fraction of the instances the backend ran")
         .draw()
         .map_err(|e| err(path, e))?;
     for (s, b) in backends.iter().enumerate() {
@@ -94,7 +96,7 @@ fn performance_profile(results: &RunResults, path: &Path) -> Result<(), BenchErr
                 color.stroke_width(2),
             ))
             .map_err(|e| err(path, e))?
-            .label(b.name())
+            .label(format!("{} ({} instances)", b.name(), ran[s]))
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
             });

@@ -505,7 +505,7 @@ pub fn markdown(
         md.push('\n');
     }
     md.push_str(
-        "## Plots\n\n* `performance_profile.svg`: fraction of instances solved within τ × the best time.\n\
+        "## Plots\n\n* `performance_profile.svg`: for each backend, the fraction of the instances it ran that it solved (the summary's success rule) within τ × the best time; its plateau is its success rate.\n\
          * `time_vs_n.svg`: solve time against N (scaling suite), log–log.\n\
          * `gap_per_backend.svg`: every case's gap, per backend.\n",
     );

@@ -142,7 +142,9 @@ pub struct Measurement {
     pub solve_time: Option<TimeStats>,
     /// Whether a per-solve time limit was set.
     pub time_limited: bool,
-    /// The summary's success rule ([`metrics::success`]).
+    /// The summary's success rule ([`metrics::success`]), with a measured
+    /// solve time: what the summary table and the performance profile count
+    /// as solved.
     pub success: bool,
     /// A setup or solve error, reported as `numerical_error`.
     pub error: Option<String>,
@@ -492,7 +494,11 @@ fn measure(
         None
     };
     let gap = metrics::gap(value, ref_value);
-    let success = metrics::success(status, status == reference.status, ref_has, gap, violation);
+    let solve_time = TimeStats::of(&solved.solve);
+    // A success has a solve time: the summary and the performance profile
+    // count the same cases.
+    let success = metrics::success(status, status == reference.status, ref_has, gap, violation)
+        && solve_time.is_some();
     let form_name = form.map_or("qp", |f| f.name()).to_string();
     let key = format!(
         "{}/{}/{}/{}/{}",
@@ -525,7 +531,7 @@ fn measure(
         violation,
         iterations: solved.summary.iterations,
         setup_time: TimeStats::of(&solved.setup),
-        solve_time: TimeStats::of(&solved.solve),
+        solve_time,
         time_limited,
         success,
         error: solved.error.clone(),
