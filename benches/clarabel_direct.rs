@@ -2,8 +2,10 @@
 //! (the cone form our backend builds: equality rows in the zero cone, finite
 //! sides in the nonnegative cone), on the sparse MPC QPs of the quadrotor and
 //! the 12-state oscillating masses. Both sides solve the same data from the
-//! same settings; the ratio of medians measures our wrapper (the mapping of
-//! duals back, our own residuals and objective). Goal: ratio ≤ 1.1.
+//! same settings, polishing off; the ratio of medians measures our wrapper
+//! (the mapping of duals back, our own residuals and objective). Goal:
+//! ratio ≤ 1.1. A third series, `polished`, is our backend at its defaults
+//! (polishing on): its ratio to `ours` is the cost of polishing.
 
 use std::time::Duration;
 
@@ -76,12 +78,24 @@ fn bench(c: &mut Criterion) {
     for (family, text) in [("quadrotor", UAV), ("masses", MASSES)] {
         for n in [10usize, 30, 100] {
             let mpc = build(&with_horizon(text, n), Formulation::Sparse).expect("builds");
+            let unpolished = CommonSettings {
+                polish: false,
+                ..CommonSettings::default()
+            };
             let mut ours = Backend::Clarabel
-                .setup(mpc.qp(), &CommonSettings::default())
+                .setup(mpc.qp(), &unpolished)
                 .expect("setup");
             group.bench_with_input(BenchmarkId::new(format!("{family}/ours"), n), &n, |b, _| {
                 b.iter(|| ours.solve().expect("solve"))
             });
+            let mut polished = Backend::Clarabel
+                .setup(mpc.qp(), &CommonSettings::default())
+                .expect("setup");
+            group.bench_with_input(
+                BenchmarkId::new(format!("{family}/polished"), n),
+                &n,
+                |b, _| b.iter(|| polished.solve().expect("solve")),
+            );
             let mut theirs = direct(mpc.qp());
             group.bench_with_input(
                 BenchmarkId::new(format!("{family}/direct"), n),
