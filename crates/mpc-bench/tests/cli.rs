@@ -86,6 +86,34 @@ fn solves_a_qp_and_writes_to_a_file() {
     );
 }
 
+/// Polishing is on by default and reported; `--no-polish` turns it off.
+#[test]
+fn polished_is_reported_and_no_polish_turns_it_off() {
+    for (file, newton) in [
+        ("qp_tiny.json", "newton"),
+        ("formats_example.json", "newton-pd"),
+    ] {
+        let path = sample(file);
+        for backend in ["clarabel", newton] {
+            let polished = |extra: &[&str]| {
+                let mut args = vec!["solve", path.to_str().unwrap(), "--backend", backend];
+                args.extend_from_slice(extra);
+                let o = run(&args);
+                assert!(o.status.success(), "{}", stderr(&o));
+                let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+                assert_eq!(doc["status"], "solved", "{file} {backend} {extra:?}");
+                doc["polished"].clone()
+            };
+            assert_eq!(polished(&[]), Value::Bool(true), "{file} {backend}");
+            assert_eq!(
+                polished(&["--no-polish"]),
+                Value::Bool(false),
+                "{file} {backend}"
+            );
+        }
+    }
+}
+
 #[test]
 fn infeasible_is_a_document_with_exit_zero() {
     let o = run(&[

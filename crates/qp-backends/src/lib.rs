@@ -18,6 +18,10 @@
 //! * Residuals are computed here ([`Qp::residuals_with`]) from the returned
 //!   `(z, y)`, never copied from a solver, so backends are compared on one
 //!   measure.
+//! * [`polish`] refines an interior-point answer by an exact solve on its
+//!   active set, kept only when it passes the optimality checks; the
+//!   interior-point backends call it by default ([`CommonSettings::polish`],
+//!   reported as [`SolveSummary::polished`]).
 //!
 //! The backends ([`backends`], one module each):
 //!

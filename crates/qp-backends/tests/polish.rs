@@ -80,7 +80,7 @@ fn failures_at_defaults(set: &[(String, Qp, f64)]) -> Vec<String> {
                 .expect("setup");
             let r = s.solve().expect("solve");
             let err = rel(r.objective, *fref);
-            if r.status != Status::Solved || !r.polished || !(err <= COST_TOL) {
+            if r.status != Status::Solved || !r.polished || err.is_nan() || err > COST_TOL {
                 failures.push(format!(
                     "{backend} {name}: status {}, polished {}, objective {} vs {fref} (rel {err:.1e})",
                     r.status, r.polished, r.objective
