@@ -18,6 +18,10 @@
 //! * Residuals are computed here ([`Qp::residuals_with`]) from the returned
 //!   `(z, y)`, never copied from a solver, so backends are compared on one
 //!   measure.
+//! * [`polish`] refines an interior-point answer by an exact solve on its
+//!   active set, kept only when it passes the optimality checks; the
+//!   interior-point backends call it by default ([`CommonSettings::polish`],
+//!   reported as [`SolveSummary::polished`]).
 //!
 //! The backends ([`backends`], one module each):
 //!
@@ -25,7 +29,7 @@
 //! | --- | --- | --- | --- | --- | --- |
 //! | `clarabel` | interior point on the zero and nonnegative cones | no | yes | no | sparse |
 //! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes | no | sparse |
-//! | `newton` | classical log-barrier Newton, infeasible start | no | no | no | sparse |
+//! | `newton` | classical log-barrier Newton, infeasible start, phase I on failure | no | yes | no | sparse |
 //! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes | no | sparse |
 //! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no | yes | dense |
 //! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no | yes | dense |
@@ -58,6 +62,7 @@ pub mod backends;
 pub mod csc;
 pub mod error;
 pub mod io;
+pub mod polish;
 pub mod qp;
 pub mod rows;
 pub mod settings;

@@ -23,6 +23,7 @@
 use crate::backend::Backend;
 use crate::csc::CscMatrix;
 use crate::error::SolverError;
+use crate::polish::{PolishOutcome, Polisher};
 use crate::qp::Qp;
 use crate::rows::RowClassification;
 pub(crate) use crate::rows::RowKind;
@@ -100,6 +101,8 @@ pub(crate) struct Core {
     // Direction.
     pub dz: Vec<f64>,
     pub dy: Vec<f64>,
+    /// A multiplier vector to test as a certificate (scaled).
+    cand: Vec<f64>,
     pub dsu: Vec<f64>,
     pub dsl: Vec<f64>,
     pub dlu: Vec<f64>,
@@ -198,6 +201,7 @@ impl Core {
             ll: vec![0.0; m],
             dz: vec![0.0; n],
             dy: vec![0.0; m],
+            cand: vec![0.0; m],
             dsu: vec![0.0; m],
             dsl: vec![0.0; m],
             dlu: vec![0.0; m],
@@ -675,6 +679,7 @@ impl Core {
         let v = match which {
             Which::Iterate => &self.y,
             Which::Direction => &self.dy,
+            Which::Candidate => &self.cand,
         };
         let mut sigma = 0.0;
         for i in 0..self.m {
@@ -719,6 +724,16 @@ impl Core {
         true
     }
 
+    /// [`Core::primal_certificate`] of multipliers `y` in the units of the
+    /// problem (OSQP's sign convention), found outside the iteration (the
+    /// phase-I problem of the barrier method).
+    pub fn primal_certificate_of(&mut self, y: &[f64], eps: f64) -> bool {
+        for i in 0..self.m {
+            self.cand[i] = self.sc.c * y[i] / self.sc.e[i];
+        }
+        self.primal_certificate(Which::Candidate, eps)
+    }
+
     /// Whether `x` (the scaled primal iterate or direction) certifies dual
     /// infeasibility: `qᵀx < 0`, `‖Px‖∞ ≤ ε·(−qᵀx)`, and Ax in the recession
     /// cone of the bounds up to `ε·(−qᵀx)` (`(Ax)_i ≤` it on a finite upper
@@ -729,6 +744,8 @@ impl Core {
         let x = match which {
             Which::Iterate => &self.z,
             Which::Direction => &self.dz,
+            // Only multipliers are handed in from outside.
+            Which::Candidate => return false,
         };
         let c = self.sc.c;
         let mut qx = 0.0;
@@ -813,6 +830,38 @@ impl Core {
         Status::NumericalError
     }
 
+    /// Polishes the returned point ([`crate::polish`]) when there is a
+    /// polisher and the status has a point worth polishing (`solved`,
+    /// `solved_inaccurate`, `max_iterations`); an accepted point makes the
+    /// status `solved`. Returns the status and whether the point was polished.
+    pub fn polish(
+        &mut self,
+        polisher: Option<&mut Polisher>,
+        status: Status,
+        tol: f64,
+        verbose: bool,
+        backend: Backend,
+    ) -> (Status, bool) {
+        let Some(polisher) = polisher else {
+            return (status, false);
+        };
+        if !matches!(
+            status,
+            Status::Solved | Status::SolvedInaccurate | Status::MaxIterations
+        ) {
+            return (status, false);
+        }
+        let outcome = polisher.polish(&self.qp, tol, &mut self.z_out, &mut self.y_out);
+        if verbose {
+            eprintln!("{backend}: polishing: {outcome:?}");
+        }
+        if outcome == PolishOutcome::Accepted {
+            (Status::Solved, true)
+        } else {
+            (status, false)
+        }
+    }
+
     /// The summary of a solve that ended with `status`: objective and
     /// residuals from our own code at the unscaled `(z, y)` when the status
     /// has a solution, NaN otherwise.
@@ -838,6 +887,7 @@ impl Core {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            polished: false,
         }
     }
 }
@@ -849,4 +899,6 @@ pub(crate) enum Which {
     Iterate,
     /// The last Newton direction (Δy or Δz).
     Direction,
+    /// Multipliers handed in by [`Core::primal_certificate_of`] (primal test only).
+    Candidate,
 }
