@@ -80,8 +80,8 @@ fn per_step(c: &mut Criterion) {
         group.throughput(Throughput::Elements(sc.steps as u64));
         for backend in [Backend::ActiveSet, Backend::NewtonPd, Backend::Clarabel] {
             let formulation = Formulation::preferred_for(backend);
-            let mut ctrl = Controller::new(&sc.problem, formulation, backend, &settings)
-                .expect("controller");
+            let mut ctrl =
+                Controller::new(&sc.problem, formulation, backend, &settings).expect("controller");
             let iterations = closed_loop(&mut ctrl, &sc);
             eprintln!(
                 "{} {backend} ({formulation}): {:.2} iterations per step",

@@ -54,8 +54,8 @@ fn exact_input(
         Status::Solved,
         "reference solve at step {k}"
     );
-    qp.first_input(solver.solution().z)
-        .expect("first input")
+    qp.inputs(solver.solution().z).expect("inputs")[0]
+        .as_slice()
         .to_vec()
 }
 
