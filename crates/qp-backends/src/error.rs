@@ -69,6 +69,18 @@ pub enum QpError {
         /// Its upper bound.
         upper: f64,
     },
+    /// P is not positive semidefinite: the QP is not convex, and no backend
+    /// may report a point of it as solved ([`crate::convexity`]).
+    #[error("{what}: the QP is not convex: {failure}")]
+    NotConvex {
+        /// The matrix (`P`).
+        what: &'static str,
+        /// The evidence of the definiteness test.
+        failure: crate::convexity::DefinitenessFailure,
+    },
+    /// The QP has no variables (n = 0): there is nothing to solve.
+    #[error("n: the QP has no variables (n = 0); there is nothing to solve")]
+    NoVariables,
     /// A JSON document is malformed or does not follow its format.
     #[error("{key}: {reason}")]
     Format {

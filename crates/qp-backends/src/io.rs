@@ -3,14 +3,18 @@
 //! `qp/1` (see `docs/formats.md`): `format`, optional `name`, `n`, `m`, `P` and
 //! `A` as 0-based triplets `{rows, cols, vals}` with duplicates summed (`P`
 //! upper triangle only), `q`, optional `c` (default 0), and bound vectors `l`,
-//! `u` whose `null` entries mean unbounded. Every malformed input is an error
-//! that names the key.
+//! `u` whose `null` entries mean unbounded, and the free metadata
+//! `description` (a string) and `meta` (any object). Every other key is
+//! refused, at the top level and inside `P` and `A`; the text is read by
+//! [`crate::json::parse_document`] (duplicate keys refused, invalid JSON
+//! located by key). Every malformed input is an error that names the key.
 
 use serde::Serialize;
 use serde_json::{Map, Value};
 
 use crate::csc::CscMatrix;
 use crate::error::QpError;
+use crate::json::{parse_document, quote, DOCUMENT_KEY};
 use crate::qp::Qp;
 use crate::solution::{SolveSummary, Status};
 
@@ -26,34 +30,85 @@ fn err(key: impl Into<String>, reason: impl Into<String>) -> QpError {
     }
 }
 
-/// Reads a `qp/1` document from JSON text.
+/// The keys a `qp/1` document accepts.
+pub const QP_KEYS: &[&str] = &[
+    "format",
+    "name",
+    "description",
+    "meta",
+    "n",
+    "m",
+    "P",
+    "q",
+    "c",
+    "A",
+    "l",
+    "u",
+];
+
+/// The keys of a triplet matrix (`P`, `A`).
+const TRIPLET_KEYS: &[&str] = &["rows", "cols", "vals"];
+
+/// Reads a `qp/1` document from JSON text (through
+/// [`crate::json::parse_document`]: duplicate keys refused, invalid JSON
+/// located by key).
 pub fn qp_from_json_str(text: &str) -> Result<Qp, QpError> {
-    let v: Value = serde_json::from_str(text)
-        .map_err(|e| err("<document>", format!("not valid JSON: {e}")))?;
-    qp_from_json(&v)
+    qp_from_json(&parse_document(text)?)
+}
+
+/// An error naming the first key of `obj` outside `allowed`.
+fn refuse_unknown(
+    obj: &Map<String, Value>,
+    parent: &str,
+    allowed: &[&str],
+) -> Result<(), QpError> {
+    match obj.keys().find(|k| !allowed.contains(&k.as_str())) {
+        None => Ok(()),
+        Some(extra) => {
+            let key = crate::json::key_text(extra);
+            let (path, owner) = if parent.is_empty() {
+                (key, "a qp/1 document".to_string())
+            } else {
+                (format!("{parent}.{key}"), parent.to_string())
+            };
+            Err(err(
+                path,
+                format!("unknown key; {owner} accepts {}", allowed.join(", ")),
+            ))
+        }
+    }
 }
 
 /// Reads a `qp/1` document from a parsed JSON value.
 pub fn qp_from_json(v: &Value) -> Result<Qp, QpError> {
     let obj = v
         .as_object()
-        .ok_or_else(|| err("<document>", "expected a JSON object"))?;
+        .ok_or_else(|| err(DOCUMENT_KEY, "expected a JSON object"))?;
     match obj.get("format") {
         Some(Value::String(s)) if s == QP_FORMAT => {}
         Some(Value::String(s)) => {
             return Err(err(
                 "format",
-                format!("unknown format \"{s}\", expected \"{QP_FORMAT}\""),
+                format!("unknown format {}, expected \"{QP_FORMAT}\"", quote(s)),
             ))
         }
         Some(_) => return Err(err("format", "expected a string")),
         None => return Err(err("format", "missing required key")),
     }
+    refuse_unknown(obj, "", QP_KEYS)?;
     let name = match obj.get("name") {
         None | Some(Value::Null) => String::new(),
         Some(Value::String(s)) => s.clone(),
         Some(_) => return Err(err("name", "expected a string")),
     };
+    match obj.get("description") {
+        None | Some(Value::Null) | Some(Value::String(_)) => {}
+        Some(_) => return Err(err("description", "expected a string (free text)")),
+    }
+    match obj.get("meta") {
+        None | Some(Value::Null) | Some(Value::Object(_)) => {}
+        Some(_) => return Err(err("meta", "expected an object (free metadata)")),
+    }
     let n = get_usize(obj, "n")?;
     let m = get_usize(obj, "m")?;
     let q = get_number_vec(obj, "q", Some(n))?;
@@ -184,6 +239,7 @@ fn get_triplets(
                 "expected an object {\"rows\": [...], \"cols\": [...], \"vals\": [...]}",
             )
         })?;
+    refuse_unknown(t, key, TRIPLET_KEYS)?;
     let rows = get_index_vec(t, key, "rows")?;
     let cols = get_index_vec(t, key, "cols")?;
     let vals = get_number_vec(t, "vals", None).map_err(|e| match e {
@@ -330,6 +386,15 @@ mod tests {
     }
 
     #[test]
+    fn metadata_is_accepted_and_ignored() {
+        let text = TINY.replace(
+            "\"c\": 0",
+            "\"c\": 0, \"description\": \"the tiny QP\", \"meta\": {\"source\": [1, {}]}",
+        );
+        assert_eq!(qp_from_json_str(&text).unwrap(), qp_from_json_str(TINY).unwrap());
+    }
+
+    #[test]
     fn errors_name_the_key() {
         let cases = [
             (TINY.replace("\"qp/1\"", "\"qp/2\""), "format"),
@@ -351,6 +416,17 @@ mod tests {
                 TINY.replace("\"u\": [1, 0.7, 0.7]", "\"u\": [1, \"x\", 0.7]"),
                 "u[1]",
             ),
+            // unknown keys, at the top level and inside a matrix
+            (TINY.replace("\"c\": 0", "\"c\": 0, \"cc\": 1"), "cc"),
+            (
+                TINY.replace("\"vals\": [4, 1, 2]", "\"vals\": [4, 1, 2], \"val\": []"),
+                "P.val",
+            ),
+            // duplicate keys, and JSON that cannot hold a number
+            (TINY.replace("\"c\": 0", "\"c\": 0, \"q\": [1, 1]"), "q"),
+            (TINY.replace("\"q\": [1, 1]", "\"q\": [1, NaN]"), "q[1]"),
+            (TINY.replace("\"c\": 0", "\"c\": 1e999"), "c"),
+            (TINY.replace("\"c\": 0", "\"meta\": 3"), "meta"),
         ];
         for (text, key) in cases {
             match qp_from_json_str(&text) {

@@ -55,9 +55,11 @@
 
 pub mod backend;
 pub mod backends;
+pub mod convexity;
 pub mod csc;
 pub mod error;
 pub mod io;
+pub mod json;
 pub mod qp;
 pub mod rows;
 pub mod settings;

@@ -16,6 +16,7 @@
 //! residuals below read it so. A lower bound `≥ 10²⁰` or an upper bound
 //! `≤ −10²⁰` is refused ([`QpError::BoundAtInfinity`]); see [`crate::rows`].
 
+use crate::convexity::{check_definiteness, Definiteness, QP_CONVEXITY_TOL};
 use crate::csc::CscMatrix;
 use crate::error::QpError;
 use crate::rows::{is_finite_bound, INFINITE_BOUND};
@@ -132,6 +133,22 @@ impl Qp {
             });
         }
         check_bounds(&self.l, &self.u)
+    }
+
+    /// What every backend's setup checks before it touches the data:
+    /// [`Qp::validate`], at least one variable ([`QpError::NoVariables`]),
+    /// and convexity: P positive semidefinite by the test of
+    /// [`crate::convexity`] with [`QP_CONVEXITY_TOL`] ([`QpError::NotConvex`], naming `P` and the
+    /// evidence). Costs one sparse Cholesky factorization of P (see
+    /// [`crate::convexity`]); the structural checks of [`Qp::validate`]
+    /// stay cheap and separate for the per-step path.
+    pub fn check_solvable(&self) -> Result<(), QpError> {
+        self.validate()?;
+        if self.n() == 0 {
+            return Err(QpError::NoVariables);
+        }
+        check_definiteness(&self.p, Definiteness::Semidefinite, QP_CONVEXITY_TOL)
+            .map_err(|failure| QpError::NotConvex { what: "P", failure })
     }
 
     /// Number of variables n.

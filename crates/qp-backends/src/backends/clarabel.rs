@@ -117,7 +117,7 @@ impl ClarabelBackend {
     pub fn setup(qp: &Qp, settings: ClarabelSettings) -> Result<Self, SolverError> {
         let start = Instant::now();
         settings.validate()?;
-        qp.validate()?;
+        qp.check_solvable()?;
         let cl_settings = settings.to_clarabel()?;
         let (n, m) = (qp.n(), qp.m());
         let (l, u) = (qp.l(), qp.u());

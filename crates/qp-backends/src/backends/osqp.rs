@@ -433,7 +433,7 @@ impl OsqpBackend {
     pub fn setup(qp: &Qp, settings: OsqpSettings) -> Result<Self, SolverError> {
         let start = Instant::now();
         let os = settings.osqp_settings()?;
-        qp.validate()?;
+        qp.check_solvable()?;
         let (n, m) = (qp.n(), qp.m());
         if n == 0 {
             return Err(SolverError::Backend {

@@ -127,7 +127,7 @@ impl ActiveSetBackend {
     pub fn setup(qp: &Qp, settings: ActiveSetSettings) -> Result<Self, SolverError> {
         let start = Instant::now();
         settings.validate()?;
-        qp.validate()?;
+        qp.check_solvable()?;
         let (ldp, curvature) = Ldp::build(qp, settings.pivot_tol, settings.prox_weight)?;
         let (n, m) = (qp.n(), qp.m());
         let mut engine = Engine::new(ldp);

@@ -149,7 +149,7 @@ impl Core {
         equilibrate: bool,
         kkt_method: Option<KktMethod>,
     ) -> Result<Self, SolverError> {
-        qp.validate()?;
+        qp.check_solvable()?;
         let (n, m) = (qp.n(), qp.m());
         let classes = qp.row_kinds();
         let kind = classes.kinds().to_vec();

@@ -97,7 +97,7 @@ impl Engine {
     ) -> Result<Self, SolverError> {
         let start = Instant::now();
         settings.validate()?;
-        qp.validate()?;
+        qp.check_solvable()?;
         let (n, m) = (qp.n(), qp.m());
         let split = RowSplit::new(qp);
         let rule = match settings.step_rule {
