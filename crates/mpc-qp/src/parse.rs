@@ -9,11 +9,18 @@
 //!
 //! # The rules, including those formats.md leaves open
 //!
-//! * **Keys.** Unknown *top-level* keys are accepted and ignored (the format
-//!   allows extra optional keys). Inside the known objects (`model`, `cost`,
-//!   `constraints`, `constraints.soft`, a soft family, a `{"diag": ...}`
-//!   matrix) an unknown key is an error naming it and listing the accepted
-//!   ones: a misspelt `constraints.umin` would otherwise silently drop a bound.
+//! * **Keys.** An unknown key is an error naming it and listing the accepted
+//!   ones, at the top level ([`TOP_KEYS`]) as inside the known objects
+//!   (`model`, `cost`, `constraints`, `constraints.soft`, a soft family, a
+//!   `{"diag": ...}` matrix): a misspelt `"horizn"` or `constraints.umin`, or
+//!   a feature this reader does not know, would otherwise give an answer to
+//!   a different problem. `description` (a string) and `meta` (any object)
+//!   are free metadata, checked for their type and otherwise ignored. A key
+//!   given twice in one object is an error naming it (the text is read by
+//!   [`qp_backends::json::parse_document`]).
+//! * **Messages.** Every error names the document key, stays on one line
+//!   and quotes at most [`qp_backends::json::QUOTE_LIMIT`] characters of any
+//!   value or key taken from the document (control characters escaped).
 //! * **`null`.** An optional key whose value is `null` counts as absent; a
 //!   required key whose value is `null` is missing. Inside a bound vector
 //!   `null` means unbounded; anywhere else (matrices, `x0`, references) it is
@@ -39,11 +46,13 @@
 //!   [`Model::sample_time`]. `model.D` needs `model.C`. `model.C` is required
 //!   for output tracking and for y bounds.
 //! * **Weights.** Q, R and P must be finite and symmetric within
-//!   [`SYMMETRY_REL_TOL`]·max|entry| (they are stored symmetrized, (W + Wᵀ)/2,
-//!   which leaves an exactly symmetric matrix unchanged). PSD (Q, P) means
-//!   λ_min ≥ −[`EIGEN_REL_TOL`]·max|λ|; positive definite (R) means
-//!   λ_min > [`EIGEN_REL_TOL`]·max|λ|, from a symmetric eigen-decomposition of
-//!   the matrix scaled to max|entry| = 1.
+//!   [`SYMMETRY_REL_TOL`]·max|entry| (checked as read; they are stored
+//!   symmetrized, (W + Wᵀ)/2, which leaves an exactly symmetric matrix
+//!   unchanged). PSD (Q, P) and positive definite (R) are decided once, by
+//!   [`MpcProblem::validate`], with the sparse Cholesky test of
+//!   [`qp_backends::convexity`] and the relative tolerance [`EIGEN_REL_TOL`]
+//!   (λ_min ≥ −τρ·max|W|, resp. > τρ·max|W|, ρ the Gershgorin bound of
+//!   W/max|W|): O(n²) for a diagonal weight, no eigendecomposition.
 //! * **`cost.P`.** A matrix of Q's size, `"dare"`, or absent (P = Q).
 //!   `"dare"` calls [`solve_dare`] with (A, B, Q, R) for state tracking
 //!   ([`Terminal::State`]) and with (A, B, CᵀQC, R + DᵀQD, S = CᵀQD) for
@@ -84,7 +93,7 @@ use crate::error::MpcError;
 use crate::model::Model;
 pub use crate::model::MAX_DIMENSION;
 use crate::problem::validate::{
-    check_bound_pair, check_soft, check_soft_used, check_weight, Definiteness,
+    check_bound_pair, check_soft, check_soft_used, check_symmetric, check_weight, Definiteness,
 };
 pub use crate::problem::validate::{EIGEN_REL_TOL, SYMMETRY_REL_TOL};
 use crate::problem::{
@@ -94,12 +103,25 @@ use crate::problem::{
 /// The `format` string this reader accepts.
 pub const FORMAT: &str = "mpc-problem/1";
 
-/// The key under which errors about the document as a whole are reported
-/// (not JSON, or not an object).
-pub const DOCUMENT_KEY: &str = "(document)";
+pub use qp_backends::json::DOCUMENT_KEY;
+use qp_backends::json::{key_text, quote};
 
-const TOP_KEYS_DOC: &str = "format, name, model, horizon, cost, constraints, x0, u_prev, \
-                            reference, u_reference";
+/// The keys an `mpc-problem/1` document accepts at its top level; any other
+/// is an error naming it. `name`, `description` and `meta` are metadata.
+pub const TOP_KEYS: &[&str] = &[
+    "format",
+    "name",
+    "description",
+    "meta",
+    "model",
+    "horizon",
+    "cost",
+    "constraints",
+    "x0",
+    "u_prev",
+    "reference",
+    "u_reference",
+];
 const MODEL_KEYS: &[&str] = &["time", "sample_time", "A", "B", "C", "D"];
 const COST_KEYS: &[&str] = &["track", "Q", "R", "P"];
 const CONSTRAINT_KEYS: &[&str] = &[
@@ -111,15 +133,16 @@ const SOFT_WEIGHT_KEYS: &[&str] = &["l1", "l2"];
 impl MpcProblem {
     /// Parses an `mpc-problem/1` document (formats.md §1) and validates it.
     ///
-    /// Text that is not JSON is an [`MpcError::Invalid`] whose key is the
-    /// dotted path of the value where the JSON reader stopped (`x0[1]` for
-    /// `"x0": [0, 1e999]`, a number out of the range of f64, or for `NaN`),
+    /// Text that is not JSON, or has a key twice in one object, is an
+    /// [`MpcError::Invalid`] whose key is the dotted path of the value where
+    /// the JSON reader stopped (`x0[1]` for `"x0": [0, 1e999]`, a number out
+    /// of the range of f64, or for `NaN`; `cost.Q` for a second `"Q"`),
     /// [`DOCUMENT_KEY`] when that is outside every value; everything else is
     /// as [`MpcProblem::from_json`].
     pub fn from_json_str(text: &str) -> Result<Self, MpcError> {
-        let value: Value = serde_json::from_str(text).map_err(|e| MpcError::Invalid {
-            key: json_path_at(text, e.line(), e.column()),
-            reason: format!("not a valid JSON document: {e}"),
+        let value = qp_backends::json::parse_document(text).map_err(|e| match e {
+            qp_backends::QpError::Format { key, reason } => MpcError::Invalid { key, reason },
+            other => MpcError::Qp(other),
         })?;
         Self::from_json(&value)
     }
@@ -129,7 +152,7 @@ impl MpcProblem {
     pub fn from_json(value: &Value) -> Result<Self, MpcError> {
         let top = value.as_object().ok_or_else(|| MpcError::Shape {
             key: DOCUMENT_KEY.into(),
-            expected: format!("a JSON object with the keys {TOP_KEYS_DOC}"),
+            expected: format!("a JSON object with the keys {}", TOP_KEYS.join(", ")),
             got: describe(value),
         })?;
 
@@ -137,13 +160,29 @@ impl MpcProblem {
         if format != FORMAT {
             return Err(MpcError::Invalid {
                 key: "format".into(),
-                reason: format!("unknown format {format:?}; this reader accepts {FORMAT:?}"),
+                reason: format!(
+                    "unknown format {}; this reader accepts {FORMAT:?}",
+                    quote(format)
+                ),
             });
         }
+        refuse_unknown(top, "", TOP_KEYS)?;
         let name = match optional(top, "name") {
             Some(v) => string(v, "name")?.to_owned(),
             None => "unnamed".to_owned(),
         };
+        if let Some(v) = optional(top, "description") {
+            string(v, "description")?;
+        }
+        if let Some(v) = optional(top, "meta") {
+            if !v.is_object() {
+                return Err(MpcError::Shape {
+                    key: "meta".into(),
+                    expected: "an object (free metadata, ignored)".into(),
+                    got: describe(v),
+                });
+            }
+        }
 
         let model = parse_model(required(top, "", "model")?)?;
         let (n, m, p) = (model.n(), model.m(), model.p());
@@ -172,11 +211,13 @@ impl MpcProblem {
                 (p, "p×p")
             }
         };
+        // Symmetry is checked as read (the weights are stored symmetrized);
+        // definiteness once, by `validate` below.
         let q = sized(required(cost, "cost", "Q")?, "cost.Q", q_dim, q_dim, q_sym)?;
-        check_weight("cost.Q", &q, Definiteness::Semidefinite)?;
+        check_symmetric("cost.Q", &q)?;
         let q = symmetrized(&q);
         let r = sized(required(cost, "cost", "R")?, "cost.R", m, m, "m×m")?;
-        check_weight("cost.R", &r, Definiteness::Definite)?;
+        check_symmetric("cost.R", &r)?;
         let r = symmetrized(&r);
 
         let terminal = match optional(cost, "P") {
@@ -184,7 +225,12 @@ impl MpcProblem {
                 Tracking::State => Terminal::State { p: q.clone() },
                 Tracking::Output => Terminal::Output { p: q.clone() },
             },
-            Some(Value::String(s)) if s == "dare" => dare_terminal(&model, track, &q, &r)?,
+            Some(Value::String(s)) if s == "dare" => {
+                // the DARE needs its weights checked first
+                check_weight("cost.Q", &q, Definiteness::Semidefinite)?;
+                check_weight("cost.R", &r, Definiteness::Definite)?;
+                dare_terminal(&model, track, &q, &r)?
+            }
             Some(Value::String(s)) => {
                 return Err(unknown_value(
                     "cost.P",
@@ -194,7 +240,7 @@ impl MpcProblem {
             }
             Some(v) => {
                 let pm = sized(v, "cost.P", q_dim, q_dim, q_sym)?;
-                check_weight("cost.P", &pm, Definiteness::Semidefinite)?;
+                check_symmetric("cost.P", &pm)?;
                 let pm = symmetrized(&pm);
                 match track {
                     Tracking::State => Terminal::State { p: pm },
@@ -541,13 +587,31 @@ fn object<'a>(
         expected: format!("an object with the keys {}", allowed.join(", ")),
         got: describe(value),
     })?;
-    if let Some(extra) = obj.keys().find(|k| !allowed.contains(&k.as_str())) {
-        return Err(MpcError::Invalid {
-            key: join(key, extra),
-            reason: format!("unknown key; {key} accepts {}", allowed.join(", ")),
-        });
-    }
+    refuse_unknown(obj, key, allowed)?;
     Ok(obj)
+}
+
+/// An error naming the first key of `obj` (inside `parent`, "" at the top
+/// level) that is not in `allowed`, with the list of the accepted ones.
+fn refuse_unknown(
+    obj: &Map<String, Value>,
+    parent: &str,
+    allowed: &[&str],
+) -> Result<(), MpcError> {
+    match obj.keys().find(|k| !allowed.contains(&k.as_str())) {
+        None => Ok(()),
+        Some(extra) => {
+            let owner = if parent.is_empty() {
+                "an mpc-problem/1 document"
+            } else {
+                parent
+            };
+            Err(MpcError::Invalid {
+                key: join(parent, &key_text(extra)),
+                reason: format!("unknown key; {owner} accepts {}", allowed.join(", ")),
+            })
+        }
+    }
 }
 
 fn string<'a>(value: &'a Value, key: &str) -> Result<&'a str, MpcError> {
@@ -561,7 +625,7 @@ fn string<'a>(value: &'a Value, key: &str) -> Result<&'a str, MpcError> {
 fn unknown_value(key: &str, got: &str, accepted: &str) -> MpcError {
     MpcError::Invalid {
         key: key.into(),
-        reason: format!("unknown value {got:?}; accepted: {accepted}"),
+        reason: format!("unknown value {}; accepted: {accepted}", quote(got)),
     }
 }
 
@@ -797,85 +861,17 @@ fn sized(
     Ok(raw.dense())
 }
 
-/// The dotted path (`model.A[0][1]`) of the innermost value open at the
-/// 1-based `line`/`column` (in bytes, as serde_json reports them) of `text`;
-/// [`DOCUMENT_KEY`] outside every value. A scan of the text up to that point
-/// with an explicit stack: no recursion, no panic on any input.
-fn json_path_at(text: &str, line: usize, column: usize) -> String {
-    enum Frame {
-        Object(Option<String>),
-        Array(usize),
-    }
-    let bytes = text.as_bytes();
-    let mut start = 0;
-    for _ in 1..line {
-        match bytes[start..].iter().position(|&b| b == b'\n') {
-            Some(i) => start += i + 1,
-            None => break,
-        }
-    }
-    let end = start.saturating_add(column).min(bytes.len());
-    let mut stack: Vec<Frame> = Vec::new();
-    let mut i = 0;
-    while i < end {
-        match bytes[i] {
-            b'{' => stack.push(Frame::Object(None)),
-            b'[' => stack.push(Frame::Array(0)),
-            b'}' | b']' => {
-                stack.pop();
-            }
-            b',' => match stack.last_mut() {
-                Some(Frame::Array(k)) => *k += 1,
-                Some(Frame::Object(key)) => *key = None,
-                None => {}
-            },
-            b'"' => {
-                let from = i + 1;
-                let mut j = from;
-                while j < bytes.len() && bytes[j] != b'"' {
-                    j += if bytes[j] == b'\\' { 2 } else { 1 };
-                }
-                let to = j.min(bytes.len());
-                if let Some(Frame::Object(key @ None)) = stack.last_mut() {
-                    *key = Some(String::from_utf8_lossy(&bytes[from..to]).into_owned());
-                }
-                i = j;
-            }
-            _ => {}
-        }
-        i += 1;
-    }
-    let mut path = String::new();
-    for frame in &stack {
-        match frame {
-            Frame::Object(Some(key)) => {
-                if !path.is_empty() {
-                    path.push('.');
-                }
-                path.push_str(key);
-            }
-            Frame::Object(None) => break,
-            Frame::Array(k) => path.push_str(&format!("[{k}]")),
-        }
-    }
-    if path.is_empty() {
-        DOCUMENT_KEY.into()
-    } else {
-        path
-    }
-}
-
 /// A short description of a JSON value for error messages.
 fn describe(value: &Value) -> String {
     match value {
         Value::Null => "null".into(),
         Value::Bool(b) => format!("boolean {b}"),
         Value::Number(n) => format!("number {n}"),
-        Value::String(s) if s.chars().count() <= 40 => format!("string {s:?}"),
+        Value::String(s) if s.chars().count() <= 40 => format!("string {}", quote(s)),
         Value::String(_) => "a string".into(),
         Value::Array(a) => format!("array of {} entries", a.len()),
         Value::Object(o) if o.len() <= 6 => {
-            let keys: Vec<&str> = o.keys().map(String::as_str).collect();
+            let keys: Vec<String> = o.keys().map(|k| key_text(k)).collect();
             format!("object with keys {{{}}}", keys.join(", "))
         }
         Value::Object(o) => format!("object with {} keys", o.len()),

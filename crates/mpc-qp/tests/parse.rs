@@ -299,9 +299,18 @@ fn rejects_missing_or_unknown_format() {
 }
 
 #[test]
-fn accepts_unknown_top_level_keys_and_rejects_unknown_nested_keys() {
-    let doc = with("comment", Some(json!({"anything": [1, "x", null]})));
-    MpcProblem::from_json(&doc).expect("extra top-level keys are ignored");
+fn rejects_unknown_keys_at_every_level() {
+    // a misspelt key, free text under a made-up key, a feature this reader does not know
+    for key in ["horizn", "comment", "warm_start", "Horizon"] {
+        rejects(
+            &with(key, Some(json!({"anything": [1, "x", null]}))),
+            key,
+            &[
+                "unknown key",
+                "accepts format, name, description, meta, model",
+            ],
+        );
+    }
     rejects(
         &with("model.E", Some(json!([[1]]))),
         "model.E",
@@ -322,6 +331,71 @@ fn accepts_unknown_top_level_keys_and_rejects_unknown_nested_keys() {
         "cost.R.off",
         &["diag"],
     );
+}
+
+#[test]
+fn metadata_keys_are_typed_and_ignored() {
+    let mut doc = base();
+    set(&mut doc, "description", Some(json!("a triple integrator")));
+    set(
+        &mut doc,
+        "meta",
+        Some(json!({"source": [1, {"x": null}], "by": "me"})),
+    );
+    let with_meta = MpcProblem::from_json(&doc).expect("metadata is accepted");
+    assert_eq!(with_meta, MpcProblem::from_json(&base()).unwrap());
+    rejects(
+        &with("description", Some(json!(3))),
+        "description",
+        &["a string"],
+    );
+    rejects(&with("meta", Some(json!([1]))), "meta", &["an object"]);
+}
+
+#[test]
+fn rejects_duplicate_keys_naming_them() {
+    let text = base().to_string();
+    let cases = [
+        // the first Q is invalid, the last valid: a plain reader would keep the last
+        (
+            text.replacen("\"Q\":", "\"Q\":{\"diag\":[-1,1,1]},\"Q\":", 1),
+            "cost.Q",
+        ),
+        (
+            text.replacen("\"horizon\":5", "\"horizon\":5,\"horizon\":6", 1),
+            "horizon",
+        ),
+        (
+            text.replacen("\"u_min\":[-1]", "\"u_min\":[-1],\"u_min\":[-1]", 1),
+            "constraints.u_min",
+        ),
+    ];
+    for (doc, key) in cases {
+        assert_ne!(doc, text, "the edit applies");
+        let err = MpcProblem::from_json_str(&doc).unwrap_err();
+        assert_eq!(key_of(&err), key, "{err}");
+        assert!(err.to_string().contains("duplicate key"), "{err}");
+    }
+}
+
+#[test]
+fn messages_stay_on_one_line_and_short() {
+    let long = "x".repeat(1_000_000);
+    let cases = [
+        with("format", Some(json!(long.clone()))),
+        with("cost.track", Some(json!(format!("out\nput{long}")))),
+        with(&format!("hori\nzon{long}"), Some(json!(1))),
+        with("model.time", Some(json!("cont\u{7}inuous"))),
+    ];
+    for doc in cases {
+        let err = MpcProblem::from_json(&doc).unwrap_err().to_string();
+        assert!(!err.contains(char::is_control), "{err:?}");
+        assert!(
+            err.chars().count() < 400,
+            "{} characters",
+            err.chars().count()
+        );
+    }
 }
 
 #[test]

@@ -47,11 +47,11 @@
 use std::fmt;
 
 use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltError;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, SymmetricOrdering,
 };
-use faer::linalg::cholesky::llt::factor::LltError;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Mat, Par, Side};
 
@@ -222,7 +222,10 @@ pub fn check_definiteness(
         };
         let what = format!("the Cholesky factorization of W/max|W| {sign} {delta:.1e}·I");
         match pivot {
-            Some(var) => (var, format!("{what} meets a non-positive pivot at row {var}")),
+            Some(var) => (
+                var,
+                format!("{what} meets a non-positive pivot at row {var}"),
+            ),
             None => (0, format!("{what} could not be computed")),
         }
     };

@@ -57,11 +57,7 @@ pub fn qp_from_json_str(text: &str) -> Result<Qp, QpError> {
 }
 
 /// An error naming the first key of `obj` outside `allowed`.
-fn refuse_unknown(
-    obj: &Map<String, Value>,
-    parent: &str,
-    allowed: &[&str],
-) -> Result<(), QpError> {
+fn refuse_unknown(obj: &Map<String, Value>, parent: &str, allowed: &[&str]) -> Result<(), QpError> {
     match obj.keys().find(|k| !allowed.contains(&k.as_str())) {
         None => Ok(()),
         Some(extra) => {
@@ -391,7 +387,10 @@ mod tests {
             "\"c\": 0",
             "\"c\": 0, \"description\": \"the tiny QP\", \"meta\": {\"source\": [1, {}]}",
         );
-        assert_eq!(qp_from_json_str(&text).unwrap(), qp_from_json_str(TINY).unwrap());
+        assert_eq!(
+            qp_from_json_str(&text).unwrap(),
+            qp_from_json_str(TINY).unwrap()
+        );
     }
 
     #[test]

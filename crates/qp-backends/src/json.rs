@@ -45,7 +45,9 @@ pub const QUOTE_LIMIT: usize = 80;
 /// (see the module docs).
 pub fn parse_document(text: &str) -> Result<Value, QpError> {
     let mut de = serde_json::Deserializer::from_str(text);
-    let parsed = Strict.deserialize(&mut de).and_then(|v| de.end().map(|()| v));
+    let parsed = Strict
+        .deserialize(&mut de)
+        .and_then(|v| de.end().map(|()| v));
     parsed.map_err(|e| QpError::Format {
         key: path_at(text, e.line(), e.column()),
         reason: format!("not a valid JSON document: {}", one_line(&e.to_string())),
@@ -282,7 +284,10 @@ mod tests {
     #[test]
     fn quoting_is_one_line_and_short() {
         let q = quote("a\nb\tc\u{7}");
-        assert!(!q.contains('\n') && !q.contains('\t') && !q.contains('\u{7}'), "{q}");
+        assert!(
+            !q.contains('\n') && !q.contains('\t') && !q.contains('\u{7}'),
+            "{q}"
+        );
         let long = quote(&"é".repeat(10_000_000));
         assert!(long.chars().count() < 120, "{}", long.len());
         // a deep document is an error, not a stack overflow

@@ -6,7 +6,9 @@
 //! Errors use the keys of the file format (`cost.P` for the terminal
 //! weight, `constraints.u_min[1]` for a bound entry).
 
-use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use nalgebra::{DMatrix, DVector};
+use qp_backends::convexity::{check_definiteness, Definiteness as Required};
+use qp_backends::CscMatrix;
 
 use super::{MpcProblem, SoftWeights, Terminal, Tracking};
 use crate::error::MpcError;
@@ -16,10 +18,10 @@ use crate::model::{check_finite, shape};
 /// |W_ij − W_ji| ≤ `SYMMETRY_REL_TOL`·max|W|.
 pub const SYMMETRY_REL_TOL: f64 = 1e-12;
 
-/// Relative tolerance of the definiteness tests: PSD is
-/// λ_min ≥ −`EIGEN_REL_TOL`·max|λ|, positive definite is
-/// λ_min > `EIGEN_REL_TOL`·max|λ|.
-pub const EIGEN_REL_TOL: f64 = 1e-12;
+/// Relative tolerance τ of the definiteness tests (the sparse Cholesky
+/// test of [`qp_backends::convexity`]): PSD is λ_min ≥ −τρ·max|W|, positive
+/// definite is λ_min > τρ·max|W|, ρ ≥ λ_max(W/max|W|) the Gershgorin bound.
+pub const EIGEN_REL_TOL: f64 = qp_backends::convexity::WEIGHT_TOL;
 
 impl MpcProblem {
     /// Checks every invariant a parsed problem has, for problems built in
@@ -114,28 +116,15 @@ pub(crate) enum Definiteness {
     Definite,
 }
 
-/// Finite, symmetric within `SYMMETRY_REL_TOL`, and PSD or PD within
-/// `EIGEN_REL_TOL` (on the matrix scaled to max|entry| = 1).
-pub(crate) fn check_weight(
-    key: &str,
-    w: &DMatrix<f64>,
-    kind: Definiteness,
-) -> Result<(), MpcError> {
+/// Square, finite and symmetric within `SYMMETRY_REL_TOL`·max|W|: the
+/// checks of a weight as it is read, before it is stored symmetrized.
+pub(crate) fn check_symmetric(key: &str, w: &DMatrix<f64>) -> Result<(), MpcError> {
     let dim = w.nrows();
     if w.ncols() != dim {
         return Err(shape(key, "a square matrix".into(), w));
     }
     check_finite(key, w)?;
     let scale = w.amax();
-    if scale == 0.0 {
-        return match kind {
-            Definiteness::Semidefinite => Ok(()),
-            Definiteness::Definite => Err(MpcError::Invalid {
-                key: key.into(),
-                reason: "expected a symmetric positive definite matrix, got the zero matrix".into(),
-            }),
-        };
-    }
     for i in 0..dim {
         for j in (i + 1)..dim {
             let (a, b) = (w[(i, j)], w[(j, i)]);
@@ -150,37 +139,48 @@ pub(crate) fn check_weight(
             }
         }
     }
-    let scaled = super::symmetrized(&(w / scale));
-    let max_iter = 1000 + 100 * dim;
-    let Some(eig) = SymmetricEigen::try_new(scaled, f64::EPSILON, max_iter) else {
-        return Err(MpcError::Invalid {
-            key: key.into(),
-            reason: "the symmetric eigen-decomposition did not converge".into(),
-        });
-    };
-    let lambda_min = eig.eigenvalues.min();
-    let lambda_abs = eig.eigenvalues.amax();
-    let tol = EIGEN_REL_TOL * lambda_abs;
-    match kind {
-        Definiteness::Semidefinite if lambda_min < -tol => Err(MpcError::Invalid {
-            key: key.into(),
-            reason: format!(
-                "expected a positive semidefinite matrix, but its smallest eigenvalue is {:e} \
-                 (below −{EIGEN_REL_TOL:e}·max|λ|)",
-                lambda_min * scale
-            ),
-        }),
-        Definiteness::Definite if lambda_min <= tol => Err(MpcError::Invalid {
-            key: key.into(),
-            reason: format!(
-                "expected a positive definite matrix, but its smallest eigenvalue is {:e} \
-                 (not above {EIGEN_REL_TOL:e}·max|λ| = {:e})",
-                lambda_min * scale,
-                tol * scale
-            ),
-        }),
-        _ => Ok(()),
+    Ok(())
+}
+
+/// [`check_symmetric`], then PSD or PD by the sparse Cholesky test of
+/// [`qp_backends::convexity`] with [`EIGEN_REL_TOL`] on the upper triangle
+/// (nonzeros only: O(n²) to gather, then the factorization of the pattern —
+/// O(n) for a diagonal weight).
+pub(crate) fn check_weight(
+    key: &str,
+    w: &DMatrix<f64>,
+    kind: Definiteness,
+) -> Result<(), MpcError> {
+    check_symmetric(key, w)?;
+    let dim = w.nrows();
+    let (mut colptr, mut rowval, mut nzval) = (Vec::with_capacity(dim + 1), vec![], vec![]);
+    colptr.push(0);
+    for j in 0..dim {
+        for i in 0..=j {
+            let v = w[(i, j)];
+            if v != 0.0 {
+                rowval.push(i);
+                // the symmetrized value, as stored
+                nzval.push(if i == j { v } else { 0.5 * v + 0.5 * w[(j, i)] });
+            }
+        }
+        colptr.push(rowval.len());
     }
+    let upper = CscMatrix {
+        nrows: dim,
+        ncols: dim,
+        colptr,
+        rowval,
+        nzval,
+    };
+    let required = match kind {
+        Definiteness::Semidefinite => Required::Semidefinite,
+        Definiteness::Definite => Required::Definite,
+    };
+    check_definiteness(&upper, required, EIGEN_REL_TOL).map_err(|f| MpcError::Invalid {
+        key: key.into(),
+        reason: f.to_string(),
+    })
 }
 
 pub(crate) fn check_bound_pair(

@@ -27,9 +27,9 @@
 use std::time::Instant;
 
 use super::kernels::norm_inf;
-use crate::rows::is_finite_bound;
 use super::ldp::{Ldp, RowRef};
 use super::working_set::WorkingSet;
+use crate::rows::is_finite_bound;
 
 /// The largest step along a null direction, relative to the multipliers.
 const MAX_NULL_STEP: f64 = 1e8;
