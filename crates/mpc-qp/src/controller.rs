@@ -224,6 +224,10 @@ pub struct ControllerOptions {
     /// Warm-start the backend from the shifted previous plan when it takes
     /// a warm start; default `true`.
     pub warm_start: bool,
+    /// The memory budget of the QP build and the backend's setup, in bytes
+    /// ([`crate::formulation::budget`]); default
+    /// [`crate::DEFAULT_MAX_MEMORY`].
+    pub max_memory: u64,
 }
 
 impl Default for ControllerOptions {
@@ -231,6 +235,7 @@ impl Default for ControllerOptions {
         Self {
             accept_budget_exhausted: false,
             warm_start: true,
+            max_memory: crate::DEFAULT_MAX_MEMORY,
         }
     }
 }
@@ -242,7 +247,7 @@ impl ControllerOptions {
     pub fn for_backend(backend: Backend) -> Self {
         Self {
             accept_budget_exhausted: backend.capabilities().budget_iterate_usable,
-            warm_start: true,
+            ..Self::default()
         }
     }
 }
@@ -396,7 +401,10 @@ impl Controller<MpcQp> {
     where
         F: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
     {
-        let qp = MpcQp::build(problem, formulation)?;
+        let build = crate::BuildOptions {
+            max_memory: options.max_memory,
+        };
+        let qp = MpcQp::build_with(problem, formulation, &build)?;
         let y_blocks = qp.row_blocks().to_vec();
         Self::from_parts(qp, factory, options, problem, "x", problem.n(), y_blocks)
     }

@@ -38,6 +38,23 @@ pub enum MpcError {
         /// Why (unstabilizable mode, unobservable mode on the unit circle, no convergence).
         reason: String,
     },
+    /// The QP a formulation would build is over the memory budget
+    /// ([`crate::formulation::budget`]); nothing was allocated.
+    #[error(
+        "{key}: {what} (about {}); the limit is {}",
+        crate::formulation::budget::human_bytes(*bytes),
+        crate::formulation::budget::human_bytes(*limit as f64)
+    )]
+    TooLarge {
+        /// The key that sets the size (`horizon`, or `model.A`).
+        key: String,
+        /// What it gives, in words (variables, rows, nonzeros).
+        what: String,
+        /// The estimated bytes.
+        bytes: f64,
+        /// The budget in bytes.
+        limit: u64,
+    },
     /// A runtime argument has the wrong length.
     #[error("{what}: expected length {expected}, got {got}")]
     DimensionMismatch {

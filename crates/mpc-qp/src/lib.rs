@@ -80,7 +80,10 @@ pub use controller::{
     ControlledQp, Controller, ControllerOptions, DataDrivenController, StepOutcome, StepReport,
 };
 pub use error::MpcError;
-pub use formulation::{build, condensed, sparse, Formulation, MpcFormulation, MpcQp};
+pub use formulation::{
+    build, condensed, sparse, BuildOptions, Formulation, MemoryEstimate, MpcFormulation, MpcQp,
+    DEFAULT_MAX_MEMORY,
+};
 pub use model::Model;
 pub use problem::{Constraints, MpcProblem, SoftWeights, Terminal, Tracking};
 pub use riccati::{solve_riccati, RiccatiSolution};

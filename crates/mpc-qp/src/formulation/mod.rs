@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::MpcError;
 use crate::problem::MpcProblem;
 
+pub mod budget;
 pub mod condensed;
 mod cost;
 mod dense;
@@ -40,6 +41,7 @@ pub(crate) mod rows;
 mod skeleton;
 pub mod sparse;
 
+pub use budget::{BuildOptions, MemoryEstimate, DEFAULT_MAX_MEMORY};
 pub use condensed::CondensedQp;
 pub(crate) use cost::LqCost;
 pub use sparse::SparseQp;
@@ -189,17 +191,29 @@ pub enum MpcQp {
     Condensed(CondensedQp),
 }
 
-/// Builds the QP of `problem` in the chosen formulation.
+/// Builds the QP of `problem` in the chosen formulation, within the
+/// default memory budget ([`budget`]).
 pub fn build(problem: &MpcProblem, formulation: Formulation) -> Result<MpcQp, MpcError> {
     MpcQp::build(problem, formulation)
 }
 
 impl MpcQp {
-    /// Builds the QP of `problem` in the chosen formulation.
+    /// Builds the QP of `problem` in the chosen formulation, within the
+    /// default memory budget ([`budget`]).
     pub fn build(problem: &MpcProblem, formulation: Formulation) -> Result<Self, MpcError> {
+        Self::build_with(problem, formulation, &BuildOptions::default())
+    }
+
+    /// Builds the QP of `problem` in the chosen formulation with `options`
+    /// (the memory budget, checked before anything is allocated).
+    pub fn build_with(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        options: &BuildOptions,
+    ) -> Result<Self, MpcError> {
         Ok(match formulation {
-            Formulation::Sparse => MpcQp::Sparse(SparseQp::build(problem)?),
-            Formulation::Condensed => MpcQp::Condensed(CondensedQp::build(problem)?),
+            Formulation::Sparse => MpcQp::Sparse(SparseQp::build_with(problem, options)?),
+            Formulation::Condensed => MpcQp::Condensed(CondensedQp::build_with(problem, options)?),
         })
     }
 

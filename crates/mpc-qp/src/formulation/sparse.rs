@@ -48,7 +48,7 @@ use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
 use super::rows::{refresh_bounds, shift_blocks, Family, FamilyBounds, Rows, Shift, SoftLayout};
 use super::skeleton::{Refresh, Skeleton};
-use super::{Formulation, LqCost, MpcFormulation};
+use super::{BuildOptions, Formulation, LqCost, MpcFormulation};
 use crate::error::MpcError;
 use crate::problem::MpcProblem;
 
@@ -73,9 +73,20 @@ impl SparseQp {
     /// Builds the sparse QP of `problem`.
     ///
     /// Errors: a shape or value the builder cannot use, or a lower bound
-    /// above its upper bound.
+    /// above its upper bound; [`MpcError::TooLarge`] over the default
+    /// memory budget ([`super::budget`]).
     pub fn build(problem: &MpcProblem) -> Result<Self, MpcError> {
+        Self::build_with(problem, &BuildOptions::default())
+    }
+
+    /// Builds the sparse QP of `problem` with `options`: the problem is
+    /// validated, its estimated memory checked against the budget and
+    /// its numerical range checked ([`crate::problem::range`]) before
+    /// anything is allocated.
+    pub fn build_with(problem: &MpcProblem, options: &BuildOptions) -> Result<Self, MpcError> {
         problem.validate()?;
+        problem.check_memory(Formulation::Sparse, options.max_memory)?;
+        problem.check_numerical_range()?;
         let pb = problem;
         let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
         let (a, b) = (&pb.model.a, &pb.model.b);

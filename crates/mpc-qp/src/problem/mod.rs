@@ -10,6 +10,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::model::Model;
 
+pub mod range;
 pub mod validate;
 
 /// What the stage cost tracks.
