@@ -48,6 +48,7 @@ fn improved_newton_needs_several_times_fewer_steps() {
                         backend,
                         formulation,
                         settings,
+                        ..SolveOptions::default()
                     },
                 )
                 .unwrap();

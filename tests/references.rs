@@ -55,6 +55,7 @@ fn check(
             backend,
             formulation,
             settings,
+            ..SolveOptions::default()
         };
         let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
         let status = sol["status"].as_str().unwrap();
@@ -158,6 +159,7 @@ fn solve_cost(name: &str, backend: Backend, settings: CommonSettings) -> (Value,
         backend,
         formulation: Formulation::Condensed,
         settings,
+        ..SolveOptions::default()
     };
     let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
     let cost = sol["cost"]

@@ -12,8 +12,9 @@ pub enum BenchError {
     /// A backend could not be set up or failed.
     #[error(transparent)]
     Solver(#[from] qp_backends::SolverError),
-    /// An MPC problem could not be formulated.
-    #[error(transparent)]
+    /// An MPC problem could not be formulated (over the memory budget: the
+    /// message says how to raise it).
+    #[error("{}", mpc_message(.0))]
     Mpc(#[from] mpc_qp::MpcError),
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
@@ -32,5 +33,14 @@ impl BenchError {
             qp_backends::SolverError::Qp(q) => BenchError::Input(q.to_string()),
             other => BenchError::Solver(other),
         }
+    }
+}
+
+fn mpc_message(e: &mpc_qp::MpcError) -> String {
+    match e {
+        mpc_qp::MpcError::TooLarge { .. } => {
+            format!("{e}{}", crate::commands::settings::MEMORY_HINT)
+        }
+        other => other.to_string(),
     }
 }

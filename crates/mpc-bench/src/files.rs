@@ -24,12 +24,13 @@ pub fn read_text(path: &Path) -> Result<String, BenchError> {
     std::fs::read_to_string(path).map_err(|source| io_error(path, source))
 }
 
-/// The JSON document in the file at `path`; invalid JSON is an input error
-/// naming the file.
+/// The JSON document in the file at `path`, read by
+/// [`qp_backends::json::parse_document`] (duplicate keys refused); invalid
+/// JSON is an input error naming the file and the key.
 pub fn read_json(path: &Path) -> Result<Value, BenchError> {
     let text = read_text(path)?;
-    serde_json::from_str(&text)
-        .map_err(|e| BenchError::Input(format!("{}: not valid JSON: {e}", path.display())))
+    qp_backends::json::parse_document(&text)
+        .map_err(|e| BenchError::Input(format!("{}: {e}", path.display())))
 }
 
 /// The `mpc-problem/1` problem in the file at `path`; an invalid problem is
@@ -67,6 +68,20 @@ pub fn write_out(path: Option<&Path>, text: &str) -> Result<(), BenchError> {
     }
 }
 
+/// Writes `text` to stdout as it is, ignoring a failed write (a reader that
+/// closed the pipe early, as `head` does): progress lines never panic.
+pub fn say(text: &str) {
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes());
+}
+
+/// Writes `text` and a newline to stderr, ignoring a failed write (a closed
+/// pipe): a message about the run must never stop it or panic.
+pub fn note(text: &str) {
+    let mut err = std::io::stderr().lock();
+    let _ = writeln!(err, "{text}");
+}
+
 /// Creates the folder `dir` and its parents (nothing to do when it exists).
 pub fn create_dir(dir: &Path) -> Result<(), BenchError> {
     std::fs::create_dir_all(dir).map_err(|source| io_error(dir, source))
@@ -93,7 +108,7 @@ mod tests {
         write_text(&bad, "{ not json").unwrap();
         let e = read_json(&bad).unwrap_err().to_string();
         assert!(
-            e.contains("bad.json") && e.contains("not valid JSON"),
+            e.contains("bad.json") && e.contains("not a valid JSON document"),
             "{e}"
         );
         let e = read_problem(&bad).unwrap_err().to_string();

@@ -54,7 +54,9 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e}");
+            // one line, written even if stderr is a closed pipe (no panic)
+            let message = e.to_string().replace(['\n', '\r'], " ");
+            mpc_bench::files::note(&format!("error: {message}"));
             ExitCode::from(2)
         }
     }

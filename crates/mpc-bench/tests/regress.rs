@@ -53,7 +53,7 @@ fn regress_passes_on_a_fresh_baseline_and_names_the_regressed_case() {
     // Fresh baseline: no regression, three times over.
     let tol = Tolerances::default();
     for _ in 0..3 {
-        let (_, rep) = regress(&read, None, None, &tol, false).unwrap();
+        let (_, rep) = regress(&read, None, None, &tol, false, mpc_qp::DEFAULT_MAX_MEMORY).unwrap();
         assert!(rep.regressions.is_empty(), "{:?}", rep.regressions);
         assert_eq!(rep.checked, baseline.cases.len());
     }
@@ -86,7 +86,7 @@ fn regress_passes_on_a_fresh_baseline_and_names_the_regressed_case() {
         .expect("a fixed-budget solve ends at max_iterations");
     let mut edited = baseline.clone();
     edited.cases.get_mut(key).unwrap().status = Status::Solved;
-    let (_, rep) = regress(&edited, None, None, &tol, false).unwrap();
+    let (_, rep) = regress(&edited, None, None, &tol, false, mpc_qp::DEFAULT_MAX_MEMORY).unwrap();
     assert_eq!(rep.regressions.len(), 1, "{:?}", rep.regressions);
     assert_eq!(&rep.regressions[0].key, key);
     assert!(rep.regressions[0]

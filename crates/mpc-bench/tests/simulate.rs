@@ -79,6 +79,7 @@ fn args(
         },
         accept_budget_exhausted: None,
         no_plots: false,
+        memory: Default::default(),
     }
 }
 
@@ -279,6 +280,7 @@ fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usi
             tol: 1e-10,
             ..CommonSettings::default()
         },
+        ..SolveOptions::default()
     };
     let mut u_prev = pb.u_prev.as_slice().to_vec();
     for k in 0..steps {

@@ -120,7 +120,7 @@ impl Model {
     /// The continuous data are validated first (shapes, finite entries,
     /// `ts` finite and > 0); the block matrix must have 1-norm at most
     /// [`MAX_ZOH_NORM`], and a discretization that overflows is an error
-    /// naming `model` rather than a model with infinite entries.
+    /// naming `model.sample_time` rather than a model with infinite entries.
     ///
     /// ```
     /// use mpc_qp::Model;
@@ -158,19 +158,20 @@ impl Model {
         let norm = one_norm(&block);
         if !(norm.is_finite() && norm <= MAX_ZOH_NORM) {
             return Err(MpcError::Invalid {
-                key: "model".into(),
+                key: "model.sample_time".into(),
                 reason: format!(
-                    "zero-order hold: the 1-norm of [[A, B], [0, 0]]·sample_time is {norm:e}, \
-                     above the limit {MAX_ZOH_NORM:e} for an accurate matrix exponential"
+                    "zero-order hold: the 1-norm of [[A, B], [0, 0]]·sample_time (model.A, \
+                     model.B) is {norm:e}, above the limit {MAX_ZOH_NORM:e} for an accurate \
+                     matrix exponential"
                 ),
             });
         }
         let e = block.exp();
         if e.iter().any(|v| !v.is_finite()) {
             return Err(MpcError::Invalid {
-                key: "model".into(),
+                key: "model.sample_time".into(),
                 reason: "zero-order hold: exp([[A, B], [0, 0]]·sample_time) overflows \
-                         (the model grows beyond the range of f64 within one sample)"
+                         (model.A grows beyond the range of f64 within one sample)"
                     .into(),
             });
         }
@@ -405,13 +406,13 @@ mod tests {
         let err =
             Model::continuous_zoh(dmatrix![1e300], dmatrix![1.0], None, None, 1.0).unwrap_err();
         assert!(
-            matches!(&err, MpcError::Invalid { key, .. } if key == "model"),
+            matches!(&err, MpcError::Invalid { key, .. } if key == "model.sample_time"),
             "{err}"
         );
         // an unstable mode that overflows within one sample
         let err = Model::continuous_zoh(dmatrix![1e4], dmatrix![1.0], None, None, 1.0).unwrap_err();
         assert!(
-            matches!(&err, MpcError::Invalid { key, .. } if key == "model"),
+            matches!(&err, MpcError::Invalid { key, .. } if key == "model.sample_time"),
             "{err}"
         );
     }

@@ -328,6 +328,10 @@ pub struct QpSolutionDoc {
     /// backend gives one (`null` when its feasible set is unbounded).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gap_bound: Option<Option<f64>>,
+    /// Why the status was downgraded to `numerical_error` (a returned point
+    /// or objective that is not finite); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
 }
 
 impl QpSolutionDoc {
@@ -342,13 +346,25 @@ impl QpSolutionDoc {
         gap_bound: Option<Option<f64>>,
     ) -> Self {
         // Budget-limited solves keep their best iterate (reported with its status).
-        let has = summary.status.has_usable_point(z);
+        let mut has = summary.status.has_usable_point(z);
         let finite = |x: f64| if x.is_finite() { Some(x) } else { None };
+        let mut status = summary.status;
+        let mut message = None;
+        // never a solved status with a non-finite objective or point
+        let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if has && !(summary.objective.is_finite() && all_finite(z) && all_finite(y)) {
+            message = Some(format!(
+                "the backend returned {} with a non-finite objective, point or multiplier",
+                summary.status.as_str()
+            ));
+            status = Status::NumericalError;
+            has = false;
+        }
         Self {
             format: QP_SOLUTION_FORMAT,
             problem: qp.name().to_string(),
             backend: backend.to_string(),
-            status: summary.status,
+            status,
             objective: if has { finite(summary.objective) } else { None },
             z: has.then(|| z.to_vec()),
             y: has.then(|| y.to_vec()),
@@ -358,6 +374,7 @@ impl QpSolutionDoc {
             primal_residual: finite(summary.primal_residual),
             dual_residual: finite(summary.dual_residual),
             gap_bound,
+            message,
         }
     }
 }

@@ -79,6 +79,10 @@ pub struct BenchArgs {
     /// Do not draw the SVG plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// The memory budget of each case (a case over it is recorded as a
+    /// formulation error and the run goes on).
+    #[command(flatten)]
+    pub memory: crate::commands::settings::MemoryArgs,
 }
 
 /// The run configuration of `bench` arguments.
@@ -106,6 +110,15 @@ pub fn config(args: &BenchArgs) -> Result<RunConfig, BenchError> {
         c.time_limit = Some(10.0);
     }
     if let Some(s) = &args.sizes {
+        if let Some(&big) = s
+            .iter()
+            .find(|&&k| k == 0 || k > mpc_qp::parse::MAX_DIMENSION)
+        {
+            return Err(BenchError::Input(format!(
+                "--sizes: {big} is outside 1..={} (the largest dimension of a model)",
+                mpc_qp::parse::MAX_DIMENSION
+            )));
+        }
         c.suite_options.sizes = s.clone();
     }
     if let Some(h) = &args.horizons {
@@ -143,6 +156,7 @@ pub fn config(args: &BenchArgs) -> Result<RunConfig, BenchError> {
     }
     c.repeats = args.repeats;
     c.warm = !args.no_warm;
+    c.max_memory = args.memory.max_memory;
     Ok(c)
 }
 
@@ -180,21 +194,21 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
     if let Some(path) = &args.save_baseline {
         Baseline::from_results(&config, &results).write(path)?;
     }
-    println!(
-        "mpc-bench: {} measurements in {:.1} s on {} ({} cores)\n",
+    crate::files::say(&format!(
+        "mpc-bench: {} measurements in {:.1} s on {} ({} cores)\n\n",
         results.measurements.len(),
         results.wall_time_s,
         machine.cpu,
         machine.cores
-    );
-    print!("{}", report::summary_table(&report::summarize(&results)));
-    println!(
-        "\nwrote {}/report.md, results.csv, results.json{}",
+    ));
+    crate::files::say(&report::summary_table(&report::summarize(&results)));
+    crate::files::say(&format!(
+        "\nwrote {}/report.md, results.csv, results.json{}\n",
         args.out.display(),
         plots.iter().map(|p| format!(", {p}")).collect::<String>()
-    );
+    ));
     if let Some(path) = &args.save_baseline {
-        println!("wrote the baseline {}", path.display());
+        crate::files::say(&format!("wrote the baseline {}\n", path.display()));
     }
     Ok(ExitCode::SUCCESS)
 }

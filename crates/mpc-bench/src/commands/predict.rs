@@ -63,6 +63,9 @@ pub struct PredictArgs {
     /// Output folder for prediction.json and prediction.svg.
     #[arg(long, default_value = "prediction")]
     pub out: PathBuf,
+    /// The memory budget (the data sets, the Hankel matrices and their factorizations).
+    #[command(flatten)]
+    pub memory: crate::commands::settings::MemoryArgs,
 }
 
 /// What `predict` computed and where it wrote it.
@@ -101,6 +104,23 @@ pub fn run(args: &PredictArgs) -> Result<ExitCode, BenchError> {
 /// Simulates, fits, validates, writes the JSON document and the plot; returns the figures.
 pub fn run_predict(args: &PredictArgs) -> Result<PredictReport, BenchError> {
     let problem = read_problem(&args.file)?;
+    // two data sets of `samples` samples; Hankel matrices of (L + N)(m + p)
+    // rows and about `samples` columns, with their least-squares factors
+    let (n, m, p) = (
+        problem.n() as f64,
+        problem.m() as f64,
+        problem.p().max(1) as f64,
+    );
+    let rows = (args.past as f64 + args.future as f64) * (m + p);
+    let cols = args.samples as f64;
+    args.memory.check(
+        8.0 * (6.0 * cols * (n + m + p) + 6.0 * rows * cols + 4.0 * rows * rows) + 1e6,
+        "--samples",
+        &format!(
+            "{} samples with windows L = {}, N = {} give Hankel matrices of {rows:.1e} × {cols:.1e}",
+            args.samples, args.past, args.future
+        ),
+    )?;
     let model = observed_model(&problem);
     let sim = |seed: u64| SimulationOptions {
         samples: args.samples,
@@ -289,6 +309,7 @@ mod tests {
             amplitude: 0.1,
             lambda: 0.0,
             out: out_dir("noise-free"),
+            memory: Default::default(),
         };
         let report = run_predict(&args).unwrap();
         // the sample file has no C: the 7 states are the outputs
@@ -322,6 +343,7 @@ mod tests {
             amplitude: 0.1,
             lambda: 0.0,
             out: out_dir("rejected"),
+            memory: Default::default(),
         };
         let e = run_predict(&args).unwrap_err().to_string();
         assert!(e.contains("not enough samples"), "{e}");

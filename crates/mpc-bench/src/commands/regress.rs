@@ -31,6 +31,9 @@ pub struct RegressArgs {
     /// Also fail when a median solve time exceeds this factor × the baseline's.
     #[arg(long)]
     pub time_factor: Option<f64>,
+    /// The memory budget of each case.
+    #[command(flatten)]
+    pub memory: crate::commands::settings::MemoryArgs,
 }
 
 /// Runs `regress`: exit 1 when anything regressed, each regression printed with its case.
@@ -65,23 +68,24 @@ pub fn run(args: &RegressArgs) -> Result<ExitCode, BenchError> {
         args.data.clone(),
         &tol,
         true,
+        args.memory.max_memory,
     )?;
     for r in &rep.regressions {
-        println!("{r}");
+        crate::files::say(&format!("{r}\n"));
     }
     for s in &rep.skipped {
-        println!("skipped {s}");
+        crate::files::say(&format!("skipped {s}\n"));
     }
     for n in &rep.new_cases {
-        println!("new case (not in the baseline) {n}");
+        crate::files::say(&format!("new case (not in the baseline) {n}\n"));
     }
-    println!(
-        "regress: {} cases checked against {} in {:.1} s, {} regression(s)",
+    crate::files::say(&format!(
+        "regress: {} cases checked against {} in {:.1} s, {} regression(s)\n",
         rep.checked,
         args.baseline.display(),
         results.wall_time_s,
         rep.regressions.len()
-    );
+    ));
     Ok(if rep.regressions.is_empty() {
         ExitCode::SUCCESS
     } else {

@@ -53,3 +53,96 @@ impl SettingsArgs {
         Ok(settings)
     }
 }
+
+/// `--max-memory BYTES`, on every command: the budget of what a command
+/// may build (QP, factorizations, simulation records, dense analysis
+/// matrices), estimated from the sizes before anything is allocated; over
+/// it, the command stops with exit 2 and a message naming the key that sets
+/// the size (`horizon`, `--steps`, ...). Default 2 GiB
+/// ([`mpc_qp::DEFAULT_MAX_MEMORY`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::Args)]
+pub struct MemoryArgs {
+    /// Memory budget of the command: bytes, or a number with a unit
+    /// (kB, MB, GB, TB, KiB, MiB, GiB, TiB), e.g. `8GiB`.
+    #[arg(long, value_name = "BYTES", value_parser = parse_bytes, default_value = "2GiB")]
+    pub max_memory: u64,
+}
+
+impl Default for MemoryArgs {
+    fn default() -> Self {
+        Self {
+            max_memory: mpc_qp::DEFAULT_MAX_MEMORY,
+        }
+    }
+}
+
+impl MemoryArgs {
+    /// An input error when `bytes` (an estimate) is over the budget: `key:
+    /// what (about …); the limit is … (set --max-memory to raise it)`.
+    pub fn check(&self, bytes: f64, key: &str, what: &str) -> Result<(), BenchError> {
+        if bytes.is_finite() && bytes <= self.max_memory as f64 {
+            return Ok(());
+        }
+        Err(BenchError::Input(format!(
+            "{key}: {what} (about {}); the limit is {}{MEMORY_HINT}",
+            human_bytes(bytes),
+            human_bytes(self.max_memory as f64)
+        )))
+    }
+
+    /// The budget as the library's build options.
+    pub fn build_options(&self) -> mpc_qp::BuildOptions {
+        mpc_qp::BuildOptions {
+            max_memory: self.max_memory,
+        }
+    }
+}
+
+/// What every over-budget message ends with.
+pub const MEMORY_HINT: &str = " (set --max-memory to raise it)";
+
+use mpc_qp::formulation::budget::human_bytes;
+
+/// Parses a byte count: an integer or a float (`1e9`), optionally followed
+/// by a unit (`B`, `kB`, `MB`, `GB`, `TB` in powers of 1000; `KiB`, `MiB`,
+/// `GiB`, `TiB` in powers of 1024), case-insensitive, spaces allowed.
+///
+/// ```
+/// use mpc_bench::commands::settings::parse_bytes;
+/// assert_eq!(parse_bytes("2GiB"), Ok(2 << 30));
+/// assert_eq!(parse_bytes("1.5 kB"), Ok(1500));
+/// assert_eq!(parse_bytes("1e9"), Ok(1_000_000_000));
+/// assert!(parse_bytes("-1").is_err() && parse_bytes("lots").is_err());
+/// ```
+pub fn parse_bytes(text: &str) -> Result<u64, String> {
+    let t = text.trim();
+    let split = t
+        .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let value: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a number of bytes, e.g. 2GiB or 500MB, got {text:?}"))?;
+    let scale = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1.0,
+        "kb" => 1e3,
+        "mb" => 1e6,
+        "gb" => 1e9,
+        "tb" => 1e12,
+        "kib" => 1024.0,
+        "mib" => 1024.0 * 1024.0,
+        "gib" => 1024.0 * 1024.0 * 1024.0,
+        "tib" => 1024.0 * 1024.0 * 1024.0 * 1024.0,
+        other => {
+            return Err(format!(
+                "unknown unit {other:?}; use B, kB, MB, GB, TB, KiB, MiB, GiB or TiB"
+            ))
+        }
+    };
+    let bytes = value * scale;
+    if !(bytes.is_finite() && bytes >= 1.0 && bytes < u64::MAX as f64) {
+        return Err(format!("expected a positive number of bytes, got {text:?}"));
+    }
+    Ok(bytes.round() as u64)
+}

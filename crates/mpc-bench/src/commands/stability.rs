@@ -24,12 +24,15 @@ pub struct StabilityArgs {
     /// Write the document here instead of stdout.
     #[arg(long)]
     pub output: Option<PathBuf>,
+    /// The memory budget (the dense n×n and 2n×2n matrices of the analysis).
+    #[command(flatten)]
+    pub memory: crate::commands::settings::MemoryArgs,
 }
 
 /// Reads a gain matrix document (see the module docs).
 pub fn parse_gain(text: &str) -> Result<DMatrix<f64>, BenchError> {
-    let v: Value = serde_json::from_str(text)
-        .map_err(|e| BenchError::Input(format!("gain: not valid JSON: {e}")))?;
+    let v: Value = qp_backends::json::parse_document(text)
+        .map_err(|e| BenchError::Input(format!("gain: {e}")))?;
     let m = match &v {
         Value::Object(o) => o.get("gain").ok_or_else(|| {
             BenchError::Input("gain: missing key `gain` (an m×n row-major matrix)".into())
@@ -70,6 +73,17 @@ pub fn run(args: &StabilityArgs) -> Result<ExitCode, BenchError> {
 /// Runs the analysis and returns the `mpc-stability/1` document.
 pub fn document(args: &StabilityArgs) -> Result<Value, BenchError> {
     let problem = read_problem(&args.file)?;
+    // the DARE, Lyapunov and LMI computations hold a few dozen dense n×n
+    // matrices and the (2n + m)-sized blocks of (31)
+    let (n, m) = (problem.n() as f64, problem.m() as f64);
+    args.memory.check(
+        8.0 * (64.0 * n * n + 16.0 * (2.0 * n + m) * (2.0 * n + m)) + 1e6,
+        "model.A",
+        &format!(
+            "n = {} states make the dense matrices of the stability analysis",
+            problem.n()
+        ),
+    )?;
     let gain = match &args.gain {
         Some(p) => Some(parse_gain(&read_text(p)?)?),
         None => None,

@@ -329,15 +329,29 @@ pub fn compare(
     rep
 }
 
-/// Re-runs the baseline's cases (restricted to `suites` when given) and compares.
+/// Re-runs the baseline's cases (restricted to `suites` when given) and
+/// compares; each case's build is bounded by `max_memory` bytes.
 pub fn regress(
     baseline: &Baseline,
     suites: Option<&[SuiteSpec]>,
     data: Option<std::path::PathBuf>,
     tol: &Tolerances,
     progress: bool,
+    max_memory: u64,
 ) -> Result<(RunResults, RegressReport), BenchError> {
     let mut config = baseline.config(suites, data);
+    if let Some(&big) = config
+        .suite_options
+        .sizes
+        .iter()
+        .find(|&&k| k == 0 || k > mpc_qp::parse::MAX_DIMENSION)
+    {
+        return Err(BenchError::Input(format!(
+            "run.sizes: the baseline asks for size {big}, outside 1..={}",
+            mpc_qp::parse::MAX_DIMENSION
+        )));
+    }
+    config.max_memory = max_memory;
     // Times only matter with a time factor: one repeat otherwise.
     config.repeats = if tol.time_factor.is_some() {
         baseline.run.repeats.max(1)

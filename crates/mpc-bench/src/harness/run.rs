@@ -66,6 +66,9 @@ pub struct RunConfig {
     pub warm: bool,
     /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
     pub progress: bool,
+    /// The memory budget of each case's build and setup (a case over it is
+    /// recorded as a formulation error, the run goes on).
+    pub max_memory: u64,
 }
 
 impl RunConfig {
@@ -87,6 +90,7 @@ impl RunConfig {
             time_limit: None,
             warm: true,
             progress: false,
+            max_memory: mpc_qp::DEFAULT_MAX_MEMORY,
         }
     }
 }
@@ -564,7 +568,10 @@ fn run_case(
             ));
         }
         (ProblemData::Mpc(pb), Some(f)) => {
-            let mut formulated = match MpcQp::build(pb, f) {
+            let build = mpc_qp::BuildOptions {
+                max_memory: config.max_memory,
+            };
+            let mut formulated = match MpcQp::build_with(pb, f, &build) {
                 Ok(x) => x,
                 Err(e) => {
                     let solved = Solved {

@@ -102,6 +102,9 @@ pub struct ScenarioArgs {
     /// Only these backends (default: every one that is built).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub backends: Vec<Backend>,
+    /// The memory budget (the scenario's problem and the records of its steps).
+    #[command(flatten)]
+    pub memory: crate::commands::settings::MemoryArgs,
 }
 
 /// One run of a scenario.
@@ -321,10 +324,20 @@ pub fn run(args: &ScenarioArgs) -> Result<ExitCode, BenchError> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("scenario-out").join(args.name.name()));
+    if let Some(steps) = args.steps {
+        // a scenario's problem holds a reference per step, each of its runs
+        // a record per step: a few kilobytes a step for these small models
+        let runs = runs(&args.budgets, &args.backends).len().max(1) as f64;
+        args.memory.check(
+            (steps as f64 + 1.0) * 4096.0 * (runs + 1.0),
+            "--steps",
+            &format!("{steps} steps of {runs} closed-loop runs"),
+        )?;
+    }
     let (report, sims) = run_scenario(args.name, args.steps, &args.budgets, &args.backends)?;
     write_report(&report, &sims, &out, args.name)?;
-    eprintln!("{}", markdown(&report));
-    eprintln!("wrote {}", out.display());
+    crate::files::note(&markdown(&report));
+    crate::files::note(&format!("wrote {}", out.display()));
     Ok(ExitCode::SUCCESS)
 }
 

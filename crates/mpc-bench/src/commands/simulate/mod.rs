@@ -60,7 +60,7 @@ pub use closed_loop::{simulate, simulate_with, Simulation, SimulationConfig, Win
 pub use plots::{plot_inputs, plot_tracking};
 pub use record::{IterationStats, SimulationSummary, SIMULATION_FORMAT};
 
-use super::settings::SettingsArgs;
+use super::settings::{MemoryArgs, SettingsArgs};
 use crate::error::BenchError;
 use crate::files::read_problem;
 
@@ -102,6 +102,9 @@ pub struct SimulateArgs {
     /// Do not write the SVG plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// The memory budget (the controller's QP and the records of T steps).
+    #[command(flatten)]
+    pub memory: MemoryArgs,
 }
 
 /// The settings and policy of the command-line arguments.
@@ -111,6 +114,7 @@ pub fn config_from_args(args: &SimulateArgs) -> Result<SimulationConfig, BenchEr
     if let Some(a) = args.accept_budget_exhausted {
         options.accept_budget_exhausted = a;
     }
+    options.max_memory = args.memory.max_memory;
     let plant = match &args.plant {
         Some(p) => Some(read_problem(p)?.model),
         None => None,
@@ -127,14 +131,47 @@ pub fn config_from_args(args: &SimulateArgs) -> Result<SimulationConfig, BenchEr
     })
 }
 
+/// The estimated bytes of a closed loop of `cfg.steps` steps on `problem`:
+/// the controller's QP and a backend's setup, and the per-step records
+/// (states, inputs, outputs, references, statuses, times; the CSV and the
+/// plots hold them again).
+pub fn simulation_memory(problem: &mpc_qp::MpcProblem, cfg: &SimulationConfig) -> f64 {
+    let per_step = (problem.n() + problem.m() + problem.p() + problem.reference_len() + 4) as f64;
+    problem.estimated_memory(cfg.formulation).bytes + 64.0 * per_step * (cfg.steps as f64 + 1.0)
+}
+
+/// Refuses a simulation over the memory budget, naming `--steps` (or the
+/// problem's `horizon` when one step is already too large).
+pub fn check_simulation_memory(
+    problem: &mpc_qp::MpcProblem,
+    cfg: &SimulationConfig,
+    memory: &MemoryArgs,
+) -> Result<(), BenchError> {
+    problem
+        .check_memory(cfg.formulation, memory.max_memory)
+        .map_err(BenchError::Mpc)?;
+    memory.check(
+        simulation_memory(problem, cfg),
+        "--steps",
+        &format!(
+            "{} closed-loop steps of {} states, {} inputs and {} outputs",
+            cfg.steps,
+            problem.n(),
+            problem.m(),
+            problem.p()
+        ),
+    )
+}
+
 /// Runs `mpc-bench simulate` and prints a one-line summary on stderr.
 pub fn run(args: &SimulateArgs) -> Result<ExitCode, BenchError> {
     let problem = read_problem(&args.file)?;
     let cfg = config_from_args(args)?;
+    check_simulation_memory(&problem, &cfg, &args.memory)?;
     let sim = simulate(&problem, &cfg)?;
     sim.write(&args.out, !args.no_plots)?;
     let t = sim.time_stats();
-    eprintln!(
+    crate::files::note(&format!(
         "{} {} T = {}: tracking RMS {:.4e}, max violation {:.2e}, step time median {:.1} µs, p95 {:.1} µs, max {:.1} µs; statuses {:?}; wrote {}",
         sim.backend,
         sim.formulation,
@@ -146,6 +183,6 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, BenchError> {
         t.max * 1e6,
         sim.status_counts(),
         args.out.display()
-    );
+    ));
     Ok(ExitCode::SUCCESS)
 }

@@ -16,7 +16,7 @@ use std::process::ExitCode;
 use qp_backends::{Backend, CommonSettings, QpSolver, SolveSummary};
 use serde_json::Value;
 
-use super::settings::SettingsArgs;
+use super::settings::{MemoryArgs, SettingsArgs};
 use crate::error::BenchError;
 use crate::files;
 
@@ -34,6 +34,9 @@ pub struct SolveArgs {
     /// Backend settings.
     #[command(flatten)]
     pub settings: SettingsArgs,
+    /// The memory budget.
+    #[command(flatten)]
+    pub memory: MemoryArgs,
     /// Write the document here instead of stdout.
     #[arg(long)]
     pub output: Option<PathBuf>,
@@ -54,6 +57,7 @@ pub fn run(args: &SolveArgs) -> Result<ExitCode, BenchError> {
         backend: args.backend,
         formulation: args.formulation,
         settings,
+        memory: args.memory,
     };
     let text = files::read_text(&args.file)?;
     let doc = solve_text(&text, &opts)?;
@@ -83,6 +87,8 @@ pub struct SolveOptions {
     pub formulation: mpc_qp::Formulation,
     /// The common settings (tolerance, iteration limit, ...).
     pub settings: CommonSettings,
+    /// The memory budget (default 2 GiB).
+    pub memory: MemoryArgs,
 }
 
 impl Default for SolveOptions {
@@ -91,17 +97,21 @@ impl Default for SolveOptions {
             backend: Backend::Clarabel,
             formulation: mpc_qp::Formulation::Sparse,
             settings: CommonSettings::default(),
+            memory: MemoryArgs::default(),
         }
     }
 }
 
 /// Solves the problem in `text` (JSON) and returns the solution document.
 ///
-/// Errors are for unreadable or invalid input and for a backend that cannot
-/// be set up; every solver outcome, infeasible included, is a document.
+/// The text is read by [`qp_backends::json::parse_document`], the reader of
+/// both formats: duplicate keys are refused and invalid JSON (`NaN`,
+/// `Infinity`, `1e999`) is reported with the key where it stands. Errors
+/// are for unreadable or invalid input and for a backend that cannot be set
+/// up; every solver outcome, infeasible included, is a document.
 pub fn solve_text(text: &str, opts: &SolveOptions) -> Result<Value, BenchError> {
-    let doc: Value = serde_json::from_str(text)
-        .map_err(|e| BenchError::Input(format!("not valid JSON: {e}")))?;
+    let doc =
+        qp_backends::json::parse_document(text).map_err(|e| BenchError::Input(e.to_string()))?;
     solve_value(&doc, opts)
 }
 
@@ -116,7 +126,8 @@ pub fn solve_value(doc: &Value, opts: &SolveOptions) -> Result<Value, BenchError
         qp_backends::io::QP_FORMAT => qp::solve_qp(doc, opts),
         mpc_qp::parse::FORMAT => mpc::solve_mpc(doc, opts),
         other => Err(BenchError::Input(format!(
-            "format: unknown format \"{other}\", expected \"qp/1\" or \"mpc-problem/1\""
+            "format: unknown format {}, expected \"qp/1\" or \"mpc-problem/1\"",
+            qp_backends::json::quote(other)
         ))),
     }
 }

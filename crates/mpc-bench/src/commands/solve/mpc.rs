@@ -45,6 +45,10 @@ pub struct MpcSolutionDoc {
     /// The subgradient certificate on the QP's optimality gap (subgradient backends only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gap_bound: Option<Option<f64>>,
+    /// Why the status was downgraded to `numerical_error` (a returned point
+    /// whose cost or states are not finite); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
 }
 
 fn rows(v: &[DVector<f64>]) -> Vec<Vec<f64>> {
@@ -63,7 +67,8 @@ pub fn solve_problem(
     problem: &MpcProblem,
     opts: &SolveOptions,
 ) -> Result<MpcSolutionDoc, BenchError> {
-    let formulated = mpc_qp::build(problem, opts.formulation)?;
+    let formulated =
+        mpc_qp::MpcQp::build_with(problem, opts.formulation, &opts.memory.build_options())?;
     let mut solver = opts
         .backend
         .setup(formulated.qp(), &opts.settings)
@@ -84,13 +89,34 @@ pub fn solve_problem(
     } else {
         (None, None, None)
     };
+    // A point whose cost J or rolled-out states overflow is no answer,
+    // whatever the backend's status: never `solved` with a non-finite cost.
+    let states_finite = x
+        .as_ref()
+        .is_none_or(|x| x.iter().flatten().all(|v| v.is_finite()));
+    let (status, message, cost, u, x) = if has && (cost.is_none() || !states_finite) {
+        (
+            Status::NumericalError,
+            Some(format!(
+                "the backend returned {} but the cost J or the states x_k of its inputs are not \
+                 finite numbers (the model's predictions overflow; see model.A, \
+                 model.sample_time, horizon)",
+                summary.status.as_str()
+            )),
+            None,
+            None,
+            None,
+        )
+    } else {
+        (summary.status, None, cost, u, x)
+    };
     let finite = |v: f64| v.is_finite().then_some(v);
     Ok(MpcSolutionDoc {
         format: MPC_SOLUTION_FORMAT,
         problem: problem.name.clone(),
         backend: opts.backend.name().to_string(),
         formulation: opts.formulation,
-        status: summary.status,
+        status,
         cost,
         u,
         x,
@@ -100,5 +126,6 @@ pub fn solve_problem(
         primal_residual: finite(summary.primal_residual),
         dual_residual: finite(summary.dual_residual),
         gap_bound: gap_bound_key(opts.backend, summary.gap_bound),
+        message,
     })
 }
