@@ -1,6 +1,7 @@
 //! The condensed and sparse builders: the objective is J, both formulations
-//! agree with constraints, updates equal rebuilds, and (proptest) P is
-//! symmetric PSD and l ≤ u on random small problems.
+//! agree with constraints, updates equal rebuilds, and (proptest) the stored
+//! upper triangle of P is the Hessian of the cost of formats.md in the QP's
+//! variables, PSD, with l ≤ u, on random small problems.
 
 mod common;
 
@@ -125,42 +126,83 @@ fn condensed_and_sparse_agree_with_constraints() {
     }
 }
 
+/// How many entries of `v` lie within `tol` of a finite bound, and the
+/// largest violation.
+fn against(v: &DVector<f64>, lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>) -> (usize, f64) {
+    let (mut active, mut worst) = (0, 0.0_f64);
+    for i in 0..v.len() {
+        for (b, sign) in [(lo, -1.0), (hi, 1.0)] {
+            let Some(b) = b else { continue };
+            if !b[i].is_finite() {
+                continue;
+            }
+            let excess = sign * (v[i] - b[i]);
+            worst = worst.max(excess);
+            if excess.abs() <= 1e-6 {
+                active += 1;
+            }
+        }
+    }
+    (active, worst)
+}
+
+/// Every row family (inputs, rates, states, outputs with D ≠ 0) checked
+/// against its definition in formats.md on the solution of both
+/// formulations, each family with an active bound somewhere.
 #[test]
 fn hard_state_and_output_bounds_agree_and_hold() {
     let mut pb = constrained(8, false);
     pb.constraints.soft_y = None;
-    pb.constraints.y_min = Some(DVector::from_row_slice(&[-3.0, -3.0]));
-    pb.constraints.y_max = Some(DVector::from_row_slice(&[1.5, 0.6]));
+    pb.constraints.y_min = Some(DVector::from_row_slice(&[-3.0, -0.3]));
+    pb.constraints.y_max = Some(DVector::from_row_slice(&[1.5, 0.45]));
+    pb.constraints.x_min = Some(DVector::from_row_slice(&[-0.01, f64::NEG_INFINITY, -1.0]));
+    pb.constraints.x_max = Some(DVector::from_row_slice(&[1.2, f64::INFINITY, 1.0]));
+    assert!(pb.model.d.as_ref().is_some_and(|d| d.amax() > 0.0), "D ≠ 0");
+    let c = pb.constraints.clone();
     let mut costs = Vec::new();
     for f in Formulation::ALL {
         let mq = build(&pb, f).unwrap();
         let (z, _) = solve(mq.qp());
         let u = mq.inputs(&z).unwrap();
         let x = pb.rollout(&u);
-        for k in 1..=pb.horizon {
-            for i in 0..3 {
-                let (lo, hi) = (
-                    pb.constraints.x_min.as_ref().unwrap()[i],
-                    pb.constraints.x_max.as_ref().unwrap()[i],
-                );
-                assert!(
-                    x[k][i] >= lo - 1e-7 && x[k][i] <= hi + 1e-7,
-                    "{f}: x_{k}[{i}] = {}",
-                    x[k][i]
-                );
-            }
-        }
+        // [u, Δu, x, y (k < N, with D), y_N]: active bounds and the worst
+        // violation of each family
+        let mut active = [0usize; 5];
+        let mut worst = [0.0f64; 5];
+        let mut note = |fam: usize, (a, w): (usize, f64)| {
+            active[fam] += a;
+            worst[fam] = worst[fam].max(w);
+        };
         for k in 0..pb.horizon {
-            let du = &u[k]
-                - if k == 0 {
-                    pb.u_prev.clone()
-                } else {
-                    u[k - 1].clone()
-                };
+            note(0, against(&u[k], &c.u_min, &c.u_max));
+            let prev = if k == 0 {
+                pb.u_prev.clone()
+            } else {
+                u[k - 1].clone()
+            };
+            note(1, against(&(&u[k] - prev), &c.du_min, &c.du_max));
+        }
+        for k in 1..=pb.horizon {
+            note(2, against(&x[k], &c.x_min, &c.x_max));
+            let (fam, y) = if k < pb.horizon {
+                (3, pb.output(&x[k], Some(&u[k])))
+            } else {
+                (4, pb.output(&x[k], None))
+            };
+            note(fam, against(&y, &c.y_min, &c.y_max));
+        }
+        for (fam, name) in ["u", "Δu", "x", "y = Cx + Du", "y_N = Cx_N"]
+            .iter()
+            .enumerate()
+        {
             assert!(
-                du[0] >= -0.3 - 1e-7 && du[0] <= 0.3 + 1e-7,
-                "{f}: Δu_{k} = {}",
-                du[0]
+                worst[fam] <= 1e-7,
+                "{f}: {name} bounds violated by {:e}",
+                worst[fam]
+            );
+            assert!(
+                active[fam] > 0,
+                "{f}: no {name} bound is active: the test checks nothing there"
             );
         }
         costs.push(pb.cost(&u));
@@ -482,6 +524,115 @@ fn random_problem(s: &Spec) -> MpcProblem {
     }
 }
 
+/// The cost of formats.md at inputs `u` and states `x` (x_0..x_N, not
+/// necessarily following the dynamics), without the soft penalties.
+fn cost_along(pb: &MpcProblem, x: &[DVector<f64>], u: &[DVector<f64>]) -> f64 {
+    let quad = |w: &DMatrix<f64>, e: &DVector<f64>| (e.transpose() * w * e)[(0, 0)];
+    let nh = pb.horizon;
+    let mut j = 0.0;
+    for k in 0..nh {
+        let e = match pb.track {
+            Tracking::State => &x[k] - pb.reference_at(k),
+            Tracking::Output => pb.output(&x[k], Some(&u[k])) - pb.reference_at(k),
+        };
+        j += quad(&pb.q, &e) + quad(&pb.r, &(&u[k] - pb.u_reference_at(k)));
+    }
+    let r_n = pb.reference_at(nh);
+    j + match &pb.terminal {
+        Terminal::State { p } => quad(p, &(&x[nh] - &r_n)),
+        Terminal::Output { p } => quad(p, &(pb.output(&x[nh], None) - &r_n)),
+        Terminal::OutputDare { p } => quad(p, &(&x[nh] - pb.steady_state(&r_n))),
+    }
+}
+
+/// The slack weights in z order (per step k = 1..N: the soft state rows
+/// with a finite bound, then the soft output rows).
+fn slack_weights(pb: &MpcProblem) -> Vec<SoftWeights> {
+    let c = &pb.constraints;
+    let rows = |lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>, len: usize| {
+        (0..len)
+            .filter(|&i| {
+                lo.as_ref().is_some_and(|b| b[i].is_finite())
+                    || hi.as_ref().is_some_and(|b| b[i].is_finite())
+            })
+            .count()
+    };
+    let mut per_step = Vec::new();
+    if let Some(w) = c.soft_x {
+        per_step.extend(std::iter::repeat_n(w, rows(&c.x_min, &c.x_max, pb.n())));
+    }
+    if let Some(w) = c.soft_y {
+        per_step.extend(std::iter::repeat_n(w, rows(&c.y_min, &c.y_max, pb.p())));
+    }
+    (0..pb.horizon).flat_map(|_| per_step.clone()).collect()
+}
+
+/// The objective of formats.md as a function of the variables z of a
+/// formulation, before any constraint: the inputs, the states (sparse) or
+/// their rollout (condensed), the slacks paying l1·s + l2·s².
+fn definition_objective(pb: &MpcProblem, f: Formulation, z: &[f64]) -> f64 {
+    let (n, m, nh) = (pb.n(), pb.m(), pb.horizon);
+    let u: Vec<DVector<f64>> = (0..nh)
+        .map(|k| DVector::from_column_slice(&z[k * m..(k + 1) * m]))
+        .collect();
+    let (x, slacks_at) = match f {
+        Formulation::Condensed => (pb.rollout(&u), nh * m),
+        Formulation::Sparse => {
+            let mut x = vec![pb.x0.clone()];
+            for k in 0..nh {
+                let at = nh * m + k * n;
+                x.push(DVector::from_column_slice(&z[at..at + n]));
+            }
+            (x, nh * (m + n))
+        }
+    };
+    let soft: f64 = slack_weights(pb)
+        .iter()
+        .zip(&z[slacks_at..])
+        .map(|(w, s)| w.l1 * s + w.l2 * s * s)
+        .sum();
+    cost_along(pb, &x, &u) + soft
+}
+
+/// Compares every entry (i ≤ j) of the stored upper triangle of P with the
+/// second difference of [`definition_objective`] (exact for a quadratic, up
+/// to rounding); returns how many entries were compared.
+fn p_matches_definition(pb: &MpcProblem, f: Formulation, qp: &Qp) -> Result<usize, TestCaseError> {
+    let nz = qp.n();
+    let mut upper = DMatrix::<f64>::zeros(nz, nz);
+    for (i, j, v) in qp.p().triplets() {
+        upper[(i, j)] += v;
+    }
+    let e = |idx: &[usize]| {
+        let mut z = vec![0.0; nz];
+        for &i in idx {
+            z[i] += 1.0;
+        }
+        definition_objective(pb, f, &z)
+    };
+    let f0 = e(&[]);
+    let single: Vec<f64> = (0..nz).map(|i| e(&[i])).collect();
+    let scale = 1.0 + f0.abs() + single.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    let mut checked = 0;
+    for j in 0..nz {
+        for i in 0..=j {
+            let h = e(&[i, j]) - single[i] - single[j] + f0;
+            let tol = 1e-9 * (scale + upper.amax());
+            prop_assert!(
+                (h - upper[(i, j)]).abs() <= tol,
+                "{}: P[{}][{}] = {} but the definition gives {}",
+                f,
+                i,
+                j,
+                upper[(i, j)],
+                h
+            );
+            checked += 1;
+        }
+    }
+    Ok(checked)
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: 96,
@@ -497,8 +648,11 @@ proptest! {
             let mq = build(&pb, f).unwrap();
             let qp = mq.qp();
             prop_assert!(qp.p().is_upper_triangular());
+            // Each entry of the stored upper triangle is the second
+            // difference of the objective of formats.md in the QP's variables.
+            let checked = p_matches_definition(&pb, f, qp)?;
+            prop_assert_eq!(checked, qp.n() * (qp.n() + 1) / 2);
             let p = dense_sym(qp.p());
-            prop_assert!((&p - p.transpose()).amax() == 0.0);
             let scale = p.amax().max(1.0);
             let emin = p.symmetric_eigenvalues().min();
             prop_assert!(emin >= -1e-10 * scale, "{f}: eigenvalue {emin}");

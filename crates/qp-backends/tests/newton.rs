@@ -72,8 +72,56 @@ fn rel_err(f: f64, fref: f64) -> f64 {
     (f - fref).abs() / 1f64.max(fref.abs())
 }
 
-/// Problems `newton-pd` misses at 1e-6, with the reason. Empty: it reaches
-/// every published optimum of the n + m ≤ 2000 subset.
+/// A solve that counts: status `solved` (not `solved_inaccurate`), the
+/// objective within `tol` of the published optimum, and the engine's own
+/// residuals within 1e-6 of the data's scale (primal: the largest finite
+/// bound; dual: the largest entry of q and P).
+fn reaches(qp: &Qp, r: &SolveSummary, fref: f64, tol: f64) -> Result<(), String> {
+    let finite = |v: &&f64| v.abs() < 1e20;
+    let scale_p = qp
+        .l()
+        .iter()
+        .chain(qp.u())
+        .filter(finite)
+        .fold(1.0_f64, |a, v| a.max(v.abs()));
+    let scale_d = qp
+        .q()
+        .iter()
+        .chain(&qp.p().nzval)
+        .fold(1.0_f64, |a, v| a.max(v.abs()));
+    let mut why = Vec::new();
+    if r.status != Status::Solved {
+        why.push(format!("status {}", r.status));
+    }
+    if !(rel_err(r.objective, fref) <= tol) {
+        why.push(format!(
+            "objective {} vs {fref} (rel {:.2e})",
+            r.objective,
+            rel_err(r.objective, fref)
+        ));
+    }
+    if !(r.primal_residual <= 1e-6 * scale_p) {
+        why.push(format!(
+            "primal residual {:.2e} (scale {scale_p:.1e})",
+            r.primal_residual
+        ));
+    }
+    if !(r.dual_residual <= 1e-6 * scale_d) {
+        why.push(format!(
+            "dual residual {:.2e} (scale {scale_d:.1e})",
+            r.dual_residual
+        ));
+    }
+    if why.is_empty() {
+        Ok(())
+    } else {
+        Err(why.join(", "))
+    }
+}
+
+/// Problems `newton-pd` misses (status `solved`, objective within 1e-6,
+/// residuals within 1e-6 of the data's scale), with the reason. Empty: it
+/// reaches every published optimum of the n + m ≤ 2000 subset.
 const PD_KNOWN_FAILURES: &[(&str, &str)] = &[];
 
 #[test]
@@ -81,20 +129,19 @@ fn newton_pd_reaches_every_maros_meszaros_optimum_with_n_plus_m_up_to_2000() {
     let list = manifest();
     assert_eq!(list.len(), 67, "the n + m ≤ 2000 subset");
     let mut failures = Vec::new();
+    let mut checked = 0;
     for (name, _, _, fref) in &list {
-        let r = solve_pd(&maros(name));
-        let ok = r.status.has_solution() && rel_err(r.objective, *fref) <= 1e-6;
+        let qp = maros(name);
+        let r = solve_pd(&qp);
+        let verdict = reaches(&qp, &r, *fref, 1e-6);
         let known = PD_KNOWN_FAILURES.iter().any(|(k, _)| k == name);
-        if ok == known {
-            failures.push(format!(
-                "{name}: status {}, objective {} vs {fref} (rel {:.2e}), known failure: {known}",
-                r.status,
-                r.objective,
-                rel_err(r.objective, *fref)
-            ));
+        if verdict.is_ok() == known {
+            failures.push(format!("{name}: {verdict:?}, known failure: {known}"));
         }
+        checked += 1;
     }
     assert!(failures.is_empty(), "{failures:#?}");
+    assert_eq!(checked, 67);
 }
 
 /// Problems of the small subset (n + m ≤ 300) the classical barrier method
@@ -113,14 +160,16 @@ fn newton_reaches_the_small_maros_meszaros_optima() {
             continue;
         }
         total += 1;
-        let r = solve_barrier(&maros(&name));
-        let ok = r.status.has_solution() && rel_err(r.objective, fref) <= 1e-5;
+        let qp = maros(&name);
+        let r = solve_barrier(&qp);
+        let verdict = reaches(&qp, &r, fref, 1e-5);
+        let ok = verdict.is_ok();
         solved += ok as usize;
         let known = BARRIER_KNOWN_FAILURES.iter().any(|(k, _)| *k == name);
         if ok == known {
             failures.push(format!(
-                "{name}: status {}, {} steps, objective {} vs {fref}, known failure: {known}",
-                r.status, r.iterations, r.objective
+                "{name}: {verdict:?} after {} steps, known failure: {known}",
+                r.iterations
             ));
         }
     }
@@ -209,13 +258,9 @@ fn both_methods_agree_with_clarabel() {
                 .setup(&qp, &CommonSettings::default())
                 .expect("setup");
             let r = s.solve().expect("solve");
-            assert!(r.status.has_solution(), "{name} {method}: {}", r.status);
-            assert!(
-                rel_err(r.objective, rc.objective) <= tol,
-                "{name} {method}: {} vs clarabel {}",
-                r.objective,
-                rc.objective
-            );
+            if let Err(why) = reaches(&qp, &r, rc.objective, tol) {
+                panic!("{name} {method} against clarabel: {why}");
+            }
         }
     }
 }
