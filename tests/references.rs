@@ -1,8 +1,10 @@
 //! Every shared sample against its trusted reference (`*.ref.json`), through
 //! the same path as `mpc-bench solve`: Clarabel, both formulations.
 //!
-//! Held to: the reference status; cost (objective) within 1e-6 relative;
-//! inputs within 1e-5 (the references' own two methods agree to ~2e-7 on u).
+//! Held to: the reference status; for the interior-point backends at
+//! tolerance 1e-9, cost (objective) within 1e-8 relative and inputs within
+//! 1e-6 — what the references justify: their own two methods agree to
+//! ~3e-11 on the cost and ~2e-7 on u. Every check counts what it compared.
 
 use std::path::Path;
 
@@ -49,8 +51,14 @@ fn check(
     settings: CommonSettings,
     cost_tol: f64,
     u_tol: f64,
-) {
-    for (name, doc, reference) in samples() {
+) -> usize {
+    let mut compared = 0;
+    let all = samples();
+    let solved = all
+        .iter()
+        .filter(|(_, _, r)| r["status"] == "solved")
+        .count();
+    for (name, doc, reference) in all {
         let opts = SolveOptions {
             backend,
             formulation,
@@ -95,7 +103,13 @@ fn check(
             worst <= u_tol,
             "{name} ({backend}, {formulation:?}): {vkey} differs by {worst:.2e}"
         );
+        compared += 1;
     }
+    assert_eq!(
+        compared, solved,
+        "{backend}: every solved reference compared"
+    );
+    compared
 }
 
 fn flatten(v: &Value) -> Vec<f64> {
@@ -115,7 +129,7 @@ fn tight() -> CommonSettings {
 
 #[test]
 fn clarabel_sparse_meets_every_reference() {
-    check(Backend::Clarabel, Formulation::Sparse, tight(), 1e-6, 1e-5);
+    check(Backend::Clarabel, Formulation::Sparse, tight(), 1e-8, 1e-6);
 }
 
 #[test]
@@ -124,24 +138,24 @@ fn clarabel_condensed_meets_every_reference() {
         Backend::Clarabel,
         Formulation::Condensed,
         tight(),
+        1e-8,
         1e-6,
-        1e-5,
     );
 }
 
-/// The improved Newton method (primal–dual interior point): 1e-6 relative on the cost.
+/// The improved Newton method (primal–dual interior point): 1e-8 relative on the cost.
 #[test]
 fn newton_pd_meets_every_reference() {
     for f in Formulation::ALL {
-        check(Backend::NewtonPd, f, tight(), 1e-6, 1e-5);
+        check(Backend::NewtonPd, f, tight(), 1e-8, 1e-6);
     }
 }
 
-/// The classical (barrier) Newton method: 1e-5 relative on the cost.
+/// The classical (barrier) Newton method, held to the same 1e-8 on the cost.
 #[test]
 fn newton_meets_every_reference() {
     for f in Formulation::ALL {
-        check(Backend::Newton, f, tight(), 1e-5, 1e-4);
+        check(Backend::Newton, f, tight(), 1e-8, 1e-6);
     }
 }
 
