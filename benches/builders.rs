@@ -1,7 +1,7 @@
 //! Build time and per-step update time of the sparse and condensed builders
 //! against the horizon N ∈ {10, 20, 50, 100, 200}, on the quadrotor (n = 3,
 //! m = 1, p = 1, output tracking) and the oscillating masses (n = 12, m = 3,
-//! state tracking; model from `shared/problems/oscillating_masses_N15.json`).
+//! state tracking; model from the project's copy `tests/data/problems/oscillating_masses_N15.json`).
 //!
 //! "update" is one sampling instant of a receding-horizon loop: new x₀, new
 //! u_prev and the whole reference window r_0..r_N (one recomputation).
@@ -81,7 +81,7 @@ fn matrix(v: &serde_json::Value) -> DMatrix<f64> {
 fn oscillating_masses(horizon: usize) -> MpcProblem {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/problems/oscillating_masses_N15.json"
+        "/tests/data/problems/oscillating_masses_N15.json"
     );
     let text = std::fs::read_to_string(path).expect("the oscillating-masses problem file");
     let doc: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");

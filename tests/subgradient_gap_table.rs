@@ -32,6 +32,10 @@ fn sample(name: &str) -> (MpcProblem, f64) {
     )
 }
 
+/// How many (problem, rule, budget) runs carry a certificate to check: all
+/// 3 × 5 × 4 (each problem bounds every input, so the box V is bounded).
+const BOUNDS_CHECKED: usize = 3 * 5 * 4;
+
 #[test]
 fn gap_against_iterations_for_each_step_rule() {
     let problems = [
@@ -54,6 +58,7 @@ fn gap_against_iterations_for_each_step_rule() {
     let mut md = String::from(
         "| problem | method, step rule | T = 10 | T = 100 | T = 1000 | T = 10000 |\n| --- | --- | --- | --- | --- | --- |\n",
     );
+    let mut bounds_checked = 0;
     for name in problems {
         let (problem, j_star) = sample(name);
         let formulated = build(&problem, Formulation::Condensed).unwrap();
@@ -87,6 +92,7 @@ fn gap_against_iterations_for_each_step_rule() {
                         abs_gap <= bound + 1e-9 * j_star.abs().max(1.0),
                         "{name} {label} T={t}: gap {abs_gap} above the bound {bound}"
                     );
+                    bounds_checked += 1;
                 }
                 let bound = summary.gap_bound.map_or("none".to_string(), |b| {
                     format!("{:.1e}", b / j_star.abs().max(1.0))
@@ -108,6 +114,9 @@ fn gap_against_iterations_for_each_step_rule() {
             }
         }
     }
+    // the certificate exists where the box V is bounded: count the checks so
+    // that a change of which problems have one cannot silently skip them
+    assert_eq!(bounds_checked, BOUNDS_CHECKED, "certificates checked");
     md.push_str("\nEntries: relative gap (J(u) − J*)/max(1, |J*|) of the returned best iterate, and in parentheses the reported certificate on the same scale (`none` when the box V is unbounded). A negative gap is a best iterate slightly outside the penalized constraints.\n");
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/subgradient_mpc_gap_table.md");
     let _ = std::fs::create_dir_all(out.parent().unwrap());

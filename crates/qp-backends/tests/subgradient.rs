@@ -336,6 +336,7 @@ fn nonsmooth_primal_dual_method_within_1e3() {
             clarabel_objective(&boxed_with_rows(20, 3, 7)),
         ),
     ];
+    let (mut bounds, mut residuals) = (0, 0);
     for (qp, pstar) in cases {
         let (pen, sum, _, _) = run_pd(&qp, SubgradientSettings::default());
         println!(
@@ -350,7 +351,10 @@ fn nonsmooth_primal_dual_method_within_1e3() {
         assert!(rel(sum.objective, pstar) <= 1e-3, "{}", qp.name());
         assert!(rel(pen, pstar) <= 1e-3, "{}", qp.name());
         match sum.gap_bound {
-            Some(b) => assert!(pen - pstar <= b + ref_slack(pstar)),
+            Some(b) => {
+                assert!(pen - pstar <= b + ref_slack(pstar));
+                bounds += 1;
+            }
             None => assert_eq!(
                 qp.name(),
                 "small_mixed_n8",
@@ -359,9 +363,21 @@ fn nonsmooth_primal_dual_method_within_1e3() {
         }
         if sum.status == Status::Solved {
             assert!(sum.primal_residual <= 1e-8 && sum.dual_residual <= 1e-8);
+            residuals += 1;
         }
     }
+    // three of the four problems are boxed; the residual check is counted
+    // so that a change of statuses cannot silently skip it
+    assert_eq!(bounds, 3, "gap bounds checked");
+    assert_eq!(
+        residuals, SOLVED_PD_CASES,
+        "solved cases whose residuals were checked"
+    );
 }
+
+/// How many of the four cases above the primal–dual method solves to its
+/// tolerance within the default budget: all four.
+const SOLVED_PD_CASES: usize = 4;
 
 #[test]
 fn the_bound_holds_for_every_rule_budget_and_problem() {
@@ -371,7 +387,7 @@ fn the_bound_holds_for_every_rule_budget_and_problem() {
         boxed_with_rows(20, 3, 7),
         boxed_with_rows(40, 6, 3),
     ];
-    let mut checked = 0;
+    let (mut checked, mut pd_bounds) = (0, 0);
     for qp in &problems {
         let pstar = clarabel_objective(qp);
         for rule in [
@@ -400,6 +416,7 @@ fn the_bound_holds_for_every_rule_budget_and_problem() {
                             "pd {} {rule:?} {budget}",
                             qp.name()
                         );
+                        pd_bounds += 1;
                     }
                     checked += 1;
                 }
@@ -407,6 +424,8 @@ fn the_bound_holds_for_every_rule_budget_and_problem() {
         }
     }
     assert_eq!(checked, 4 * 3 * 5 * 2);
+    // every problem here is boxed: the primal–dual bound exists for each run
+    assert_eq!(pd_bounds, checked, "primal–dual bounds checked");
 }
 
 #[test]
@@ -553,6 +572,9 @@ impl SolveSummaryOf for SubgradientBackend {
     }
 }
 
+/// Every problem of the table is boxed: each of its 16 rows × 4 budgets has a bound.
+const TABLE_BOUNDS: usize = (3 * 5 + 1) * 4;
+
 #[test]
 fn gap_table() {
     let budgets = [10usize, 100, 1000, 5000];
@@ -575,7 +597,7 @@ fn gap_table() {
         md.push_str("---|");
     }
     md.push('\n');
-    let mut rows = 0;
+    let (mut rows, mut table_bounds) = (0, 0);
     for qp in &problems {
         let pstar = clarabel_objective(qp);
         let smooth = qp.name().starts_with("condensed");
@@ -603,6 +625,7 @@ fn gap_table() {
                 let gap = pen - pstar;
                 if let Some(b) = sum.gap_bound {
                     assert!(gap <= b + ref_slack(pstar), "{} {label} {k}", qp.name());
+                    table_bounds += 1;
                 }
                 let bound = sum
                     .gap_bound
@@ -615,6 +638,10 @@ fn gap_table() {
     }
     println!("{md}");
     assert_eq!(rows, 3 * 5 + 1);
+    assert_eq!(
+        table_bounds, TABLE_BOUNDS,
+        "gap bounds checked in the table"
+    );
     let target = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
         .parent()
         .map(|p| p.join("subgradient_gap_table.md"));
