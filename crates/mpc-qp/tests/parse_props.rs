@@ -468,54 +468,95 @@ proptest! {
     }
 }
 
+/// The checks of one valid random document: `Ok(true)` when every check
+/// ran, `Ok(false)` for the one acceptable refusal (`"dare"` on a random
+/// model without a stabilizing solution).
+fn check_valid(doc: &Value, dims: &Dims) -> Result<bool, TestCaseError> {
+    let problem = match MpcProblem::from_json(&doc) {
+        Ok(p) => p,
+        // `"dare"` on a random model: the only acceptable failure is a
+        // reported absence of a stabilizing solution
+        Err(MpcError::NoStabilizingSolution { key, .. }) if doc["cost"]["P"] == "dare" => {
+            prop_assert_eq!(key, "cost.P");
+            return Ok(false);
+        }
+        Err(e) => {
+            return Err(TestCaseError::fail(format!(
+                "valid document rejected: {e}\n{doc}"
+            )))
+        }
+    };
+    prop_assert!(problem.validate().is_ok());
+    prop_assert_eq!((problem.n(), problem.m()), (dims.n, dims.m));
+    if doc["model"].get("C").is_some() {
+        prop_assert_eq!(problem.p(), dims.p);
+    }
+    prop_assert_eq!(problem.horizon as u64, doc["horizon"].as_u64().unwrap_or(0));
+    let output = doc["cost"]["track"] == "output";
+    prop_assert_eq!(
+        problem.track,
+        if output {
+            Tracking::Output
+        } else {
+            Tracking::State
+        }
+    );
+    match (&problem.terminal, &doc["cost"]["P"]) {
+        (Terminal::State { p }, Value::Null) | (Terminal::Output { p }, Value::Null) => {
+            prop_assert_eq!(p, &problem.q, "default P = Q");
+        }
+        (Terminal::OutputDare { p }, Value::String(_)) => prop_assert_eq!(p.nrows(), dims.n),
+        (Terminal::State { p }, Value::String(_)) => prop_assert_eq!(p.nrows(), dims.n),
+        (Terminal::State { .. } | Terminal::Output { .. }, Value::Array(_)) => {}
+        (t, pv) => return Err(TestCaseError::fail(format!("terminal {t:?} for P = {pv}"))),
+    }
+    // a discrete model is stored as written
+    if doc["model"].get("time").is_none() {
+        let a = rows_of(&doc["model"]["A"]);
+        for i in 0..dims.n {
+            for j in 0..dims.n {
+                prop_assert_eq!(problem.model.a[(i, j)], a[i][j]);
+            }
+        }
+    }
+    // the accepted problem can be rolled out and costed (finite)
+    let u = vec![DVector::from_element(dims.m, 0.1); problem.horizon];
+    let x = problem.rollout(&u);
+    prop_assert_eq!(x.len(), problem.horizon + 1);
+    let j = problem.cost(&u);
+    prop_assert!(j.is_finite() && j >= -1e-9 * j.abs().max(1.0), "cost {}", j);
+    Ok(true)
+}
+
+/// Valid random problems parse, validate, keep their data and can be
+/// costed; the cases refused for `"dare"` are counted, and most cases must
+/// run every check.
+#[test]
+fn valid_random_problems_parse_and_validate() {
+    let cases = 300;
+    let mut runner = proptest::test_runner::TestRunner::new(config(cases));
+    let (full, refused) = (std::cell::Cell::new(0u32), std::cell::Cell::new(0u32));
+    runner
+        .run(&valid_problem(), |(doc, dims)| {
+            if check_valid(&doc, &dims)? {
+                full.set(full.get() + 1);
+            } else {
+                refused.set(refused.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    assert_eq!(full.get() + refused.get(), cases);
+    assert!(
+        full.get() >= cases * 9 / 10,
+        "only {} of {cases} cases ran every check ({} refused for dare)",
+        full.get(),
+        refused.get()
+    );
+}
+
 proptest! {
     #![proptest_config(config(300))]
-
-    #[test]
-    fn valid_random_problems_parse_and_validate((doc, dims) in valid_problem()) {
-        let problem = match MpcProblem::from_json(&doc) {
-            Ok(p) => p,
-            // `"dare"` on a random model: the only acceptable failure is a
-            // reported absence of a stabilizing solution
-            Err(MpcError::NoStabilizingSolution { key, .. }) if doc["cost"]["P"] == "dare" => {
-                prop_assert_eq!(key, "cost.P");
-                return Ok(());
-            }
-            Err(e) => return Err(TestCaseError::fail(format!("valid document rejected: {e}\n{doc}"))),
-        };
-        prop_assert!(problem.validate().is_ok());
-        prop_assert_eq!((problem.n(), problem.m()), (dims.n, dims.m));
-        if doc["model"].get("C").is_some() {
-            prop_assert_eq!(problem.p(), dims.p);
-        }
-        prop_assert_eq!(problem.horizon as u64, doc["horizon"].as_u64().unwrap_or(0));
-        let output = doc["cost"]["track"] == "output";
-        prop_assert_eq!(problem.track, if output { Tracking::Output } else { Tracking::State });
-        match (&problem.terminal, &doc["cost"]["P"]) {
-            (Terminal::State { p }, Value::Null) | (Terminal::Output { p }, Value::Null) => {
-                prop_assert_eq!(p, &problem.q, "default P = Q");
-            }
-            (Terminal::OutputDare { p }, Value::String(_)) => prop_assert_eq!(p.nrows(), dims.n),
-            (Terminal::State { p }, Value::String(_)) => prop_assert_eq!(p.nrows(), dims.n),
-            (Terminal::State { .. } | Terminal::Output { .. }, Value::Array(_)) => {}
-            (t, pv) => return Err(TestCaseError::fail(format!("terminal {t:?} for P = {pv}"))),
-        }
-        // a discrete model is stored as written
-        if doc["model"].get("time").is_none() {
-            let a = rows_of(&doc["model"]["A"]);
-            for i in 0..dims.n {
-                for j in 0..dims.n {
-                    prop_assert_eq!(problem.model.a[(i, j)], a[i][j]);
-                }
-            }
-        }
-        // the accepted problem can be rolled out and costed (finite)
-        let u = vec![DVector::from_element(dims.m, 0.1); problem.horizon];
-        let x = problem.rollout(&u);
-        prop_assert_eq!(x.len(), problem.horizon + 1);
-        let j = problem.cost(&u);
-        prop_assert!(j.is_finite() && j >= -1e-9 * j.abs().max(1.0), "cost {}", j);
-    }
 
     #[test]
     fn one_key_replaced_by_junk_never_panics(
