@@ -116,15 +116,75 @@ fn plant_step(pb: &MpcProblem, x: &[f64], u: &[f64]) -> Vec<f64> {
     next.as_slice().to_vec()
 }
 
+/// The closed-loop inputs of every native backend that solves to
+/// tolerance (not the budget-limited subgradient methods), against an
+/// independent solve: a fresh build and a fresh Clarabel setup at every
+/// sample (Clarabel at tol 1e-10). Each backend runs at the tolerance it
+/// reaches with the status `solved` on every step; the bound on
+/// |u − u_ref| is its accuracy there.
+///
+/// Named exceptions, the two Newton methods: on the quadrotor, from the
+/// step k = 13 on (the output bound becomes active), `newton-pd` ends
+/// `solved_inaccurate` (at any tolerance from 1e-8 to 1e-10; its inputs then
+/// 8e-7 (sparse) and 3.8e-6 (condensed) away from the independent solve)
+/// and `newton` at its iteration limit;
+/// [`the_newton_methods_are_still_the_named_exceptions`] checks that they
+/// still are. `active-set` runs on its preferred (condensed) form: on the
+/// sparse form of the double integrator (a singular Hessian, handled by
+/// proximal iterations) its inputs end 1.3e-6 away.
+const CLOSED_LOOP_BACKENDS: [(Backend, f64, f64, &[Formulation]); 2] = [
+    (Backend::Clarabel, 1e-10, 1e-8, &Formulation::ALL),
+    (Backend::ActiveSet, 1e-10, 1e-8, &[Formulation::Condensed]),
+];
+
 #[test]
 fn closed_loop_equals_open_loop_solves_from_scratch() {
+    let mut runs = 0;
+    for (backend, solver_tol, tol, forms) in CLOSED_LOOP_BACKENDS {
+        runs += closed_loop_against_fresh_clarabel(backend, solver_tol, tol, forms);
+    }
+    assert_eq!(runs, 2 * 2 + 2, "backend × problem × formulation");
+}
+
+#[test]
+fn newton_pd_is_still_the_named_exception() {
+    let settings = CommonSettings {
+        tol: 1e-8,
+        ..CommonSettings::default()
+    };
+    let pb = quadrotor_problem();
+    let mut ctrl = Controller::new(&pb, Formulation::Sparse, Backend::NewtonPd, &settings).unwrap();
+    let mut x = pb.x0.as_slice().to_vec();
+    let mut inaccurate = 0;
+    for _ in 0..35 {
+        let u = ctrl.step(&x).unwrap().to_vec();
+        inaccurate += usize::from(ctrl.last_status() == Some(Status::SolvedInaccurate));
+        x = plant_step(&pb, &x, &u);
+    }
+    assert!(
+        inaccurate > 0,
+        "newton-pd now solves every step: add it to CLOSED_LOOP_BACKENDS"
+    );
+}
+
+fn closed_loop_against_fresh_clarabel(
+    backend: Backend,
+    solver_tol: f64,
+    tol: f64,
+    forms: &[Formulation],
+) -> usize {
+    let settings = CommonSettings {
+        tol: solver_tol,
+        ..CommonSettings::default()
+    };
+    let mut runs = 0;
     for (pb, steps, rate) in [
         (quadrotor_problem(), 35, 0.4),
         (double_integrator_problem(), 25, 0.3),
     ] {
-        for formulation in Formulation::ALL {
+        for &formulation in forms {
             let mut ctrl =
-                Controller::new(&pb, formulation, Backend::Clarabel, &exact()).expect("controller");
+                Controller::new(&pb, formulation, backend, &settings).expect("controller");
             let mut x = pb.x0.as_slice().to_vec();
             let mut u_prev = pb.u_prev.as_slice().to_vec();
             let mut worst: f64 = 0.0;
@@ -132,12 +192,10 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
             for k in 0..steps {
                 let expected = open_loop_u0(&pb, formulation, k, &x, &u_prev);
                 let u = ctrl.step(&x).expect("step").to_vec();
-                assert_eq!(
-                    ctrl.last_status(),
-                    Some(Status::Solved),
-                    "{} {formulation} k = {k}",
-                    pb.name
-                );
+                match ctrl.last_status() {
+                    Some(Status::Solved) => {}
+                    other => panic!("{backend} {} {formulation} k = {k}: {other:?}", pb.name),
+                }
                 assert_eq!(ctrl.step_count(), k + 1);
                 for i in 0..u.len() {
                     worst = worst.max((u[i] - expected[i]).abs());
@@ -149,8 +207,8 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
                 u_prev = u;
             }
             assert!(
-                worst <= 1e-8,
-                "{} {formulation}: closed loop differs from open loop by {worst:e}",
+                worst <= tol,
+                "{backend} {} {formulation}: closed loop differs from open loop by {worst:e}",
                 pb.name
             );
             // The scenario exercises the rate bounds (otherwise it would not test u_prev).
@@ -159,8 +217,10 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
                 "{} {formulation}: no rate bound became active",
                 pb.name
             );
+            runs += 1;
         }
     }
+    runs
 }
 
 #[test]
