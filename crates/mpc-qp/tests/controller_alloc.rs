@@ -1,8 +1,11 @@
 //! `Controller::step` allocates nothing: a counting global allocator over
-//! 10 000 closed-loop steps in both formulations for every native backend
-//! that is built.
-//! Clarabel is measured and reported, not asserted (it makes one
-//! allocation per solve).
+//! 10 000 closed-loop steps in both formulations for every native backend,
+//! counted from the first step after construction, the steps taken on
+//! another thread than the one that built the controller (so no buffer
+//! made lazily on first use, nor a thread-local cache, can hide).
+//! Clarabel (a library the engine does not control) makes exactly one
+//! allocation per solve, and one more in its first solve: that count is
+//! asserted too.
 //!
 //! One `#[test]` only, and the counter is per thread, so the harness's own
 //! threads do not disturb the count.
@@ -75,11 +78,13 @@ fn step_allocates_nothing_for_the_native_backends() {
     let pb = problem();
     const STEPS: usize = 10_000;
     let mut failures = Vec::new();
+    let mut measured = 0;
     for backend in [
         Backend::Newton,
         Backend::NewtonPd,
         Backend::Subgradient,
         Backend::SubgradientPd,
+        Backend::ActiveSet,
         Backend::Clarabel,
     ] {
         if !backend.is_built() {
@@ -96,29 +101,46 @@ fn step_allocates_nothing_for_the_native_backends() {
             ..CommonSettings::default()
         };
         for formulation in Formulation::ALL {
-            let mut ctrl =
-                Controller::new(&pb, formulation, backend, &settings).expect("controller");
-            // Warm-up outside the count (first-touch of lazily sized buffers, if any).
-            closed_loop(&mut ctrl, &pb, 5);
-            // 10 000 steps for the native backends; 1 000 for Clarabel,
-            // which is only measured.
+            // Built here, stepped on another thread from its first step on.
+            let ctrl = Controller::new(&pb, formulation, backend, &settings).expect("controller");
+            // 10 000 steps for the native backends; 1 000 for Clarabel.
             let steps = if backend == Backend::Clarabel {
                 STEPS / 10
             } else {
                 STEPS
             };
+            let pb2 = pb.clone();
             let start = std::time::Instant::now();
-            let (count, fallbacks) = closed_loop(&mut ctrl, &pb, steps);
+            let (count, fallbacks, solves) = std::thread::spawn(move || {
+                let mut ctrl = ctrl;
+                let (count, fallbacks) = closed_loop(&mut ctrl, &pb2, steps);
+                (count, fallbacks, steps - fallbacks)
+            })
+            .join()
+            .expect("the stepping thread");
             eprintln!(
                 "{backend} {formulation}: {count} allocations over {steps} steps ({fallbacks} fallbacks, {:.2} s)",
                 start.elapsed().as_secs_f64()
             );
-            if backend != Backend::Clarabel && count != 0 {
+            // Clarabel allocates once per solve it runs, plus once in its
+            // first solve; a fallback after an `Err` may allocate (the
+            // stored error), so Clarabel must have none.
+            let allowed = if backend == Backend::Clarabel {
+                solves + 1
+            } else {
+                0
+            };
+            if backend == Backend::Clarabel && fallbacks > 0 {
+                failures.push(format!("{backend} {formulation}: {fallbacks} fallbacks"));
+            }
+            if count != allowed {
                 failures.push(format!(
-                    "{backend} {formulation}: {count} allocations over {steps} steps"
+                    "{backend} {formulation}: {count} allocations over {steps} steps, expected {allowed}"
                 ));
             }
+            measured += 1;
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert_eq!(measured, 6 * 2, "every native backend in both formulations");
 }

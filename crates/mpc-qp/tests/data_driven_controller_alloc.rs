@@ -95,13 +95,20 @@ fn data_driven_step_allocates_nothing_for_the_native_backends() {
             max_iter: matches!(backend, Backend::Subgradient).then_some(50),
             ..CommonSettings::default()
         };
-        let mut ctrl = Controller::data_driven(&pred, &pb, backend, &settings).expect("controller");
-        // The plant starts at rest at the origin, as the zero past window says.
-        let (mut x, mut y) = ([0.0; 2], [0.0; 1]);
-        // Warm-up outside the count.
-        closed_loop(&mut ctrl, &pb, &mut x, &mut y, 5);
+        let ctrl = Controller::data_driven(&pred, &pb, backend, &settings).expect("controller");
+        // Counted from the first step, on another thread than the one that
+        // built the controller. The plant starts at rest at the origin, as
+        // the zero past window says.
+        let pb2 = pb.clone();
         let start = std::time::Instant::now();
-        let (count, fallbacks) = closed_loop(&mut ctrl, &pb, &mut x, &mut y, STEPS);
+        let (ctrl, y, count, fallbacks) = std::thread::spawn(move || {
+            let mut ctrl = ctrl;
+            let (mut x, mut y) = ([0.0; 2], [0.0; 1]);
+            let (count, fallbacks) = closed_loop(&mut ctrl, &pb2, &mut x, &mut y, STEPS);
+            (ctrl, y, count, fallbacks)
+        })
+        .join()
+        .expect("the stepping thread");
         eprintln!(
             "{backend}: {count} allocations over {STEPS} steps ({fallbacks} fallbacks, {:.2} s), final y {:.4}",
             start.elapsed().as_secs_f64(),
@@ -114,9 +121,17 @@ fn data_driven_step_allocates_nothing_for_the_native_backends() {
                 backend == Backend::Subgradient,
                 "{backend}: the warm start path is exercised where it exists"
             );
-            if count != 0 {
-                failures.push(format!("{backend}: {count} allocations over {STEPS} steps"));
-            }
+        }
+        // Clarabel: one allocation per solve and one more in its first.
+        let allowed = if backend == Backend::Clarabel {
+            STEPS - fallbacks + 1
+        } else {
+            0
+        };
+        if count != allowed {
+            failures.push(format!(
+                "{backend}: {count} allocations over {STEPS} steps, expected {allowed}"
+            ));
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
