@@ -1,7 +1,11 @@
-//! Warm start pays for OSQP on the MPC samples: after a small change of x₀,
-//! a re-solve warm-started from the previous solution (shifted as the
-//! controller does) takes no more iterations than a cold solve of the same
-//! QP, both formulations.
+//! A shifted warm start pays for OSQP on the MPC samples, as the controller
+//! uses it: solve at x₀, move the plant one sample with the applied u₀, and
+//! re-solve from the previous solution and multipliers shifted one step
+//! (each block of z and of the constraint rows moved one step earlier, the
+//! last repeated). Every solver here is set up fresh on the new QP, so OSQP's
+//! own reuse of its previous iterate plays no part: the shifted start must
+//! take no more iterations than a cold start, and must differ from it
+//! somewhere (or it was not applied).
 #![cfg(feature = "osqp")]
 
 use std::path::Path;
@@ -9,13 +13,28 @@ use std::path::Path;
 use mpc_engine::mpc_qp::{build, Formulation, MpcFormulation, MpcProblem};
 use mpc_engine::qp_backends::{Backend, CommonSettings, Status};
 
+/// The multipliers moved one step earlier block by block (the controller's
+/// shift of y over the formulation's row blocks).
+fn shift_rows(y: &[f64], blocks: &[(usize, usize, usize)]) -> Vec<f64> {
+    let mut out = y.to_vec();
+    for &(off, size, count) in blocks {
+        for k in 0..count {
+            let src = off + (k + 1).min(count - 1) * size;
+            let dst = off + k * size;
+            out[dst..dst + size].copy_from_slice(&y[src..src + size]);
+        }
+    }
+    out
+}
+
 #[test]
-fn warm_resolve_after_a_small_x0_change_takes_no_more_iterations() {
+fn a_shifted_warm_start_takes_no_more_iterations_than_a_cold_one() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/problems");
     let settings = CommonSettings {
         tol: 1e-6,
         ..CommonSettings::default()
     };
+    let (mut cases, mut fewer) = (0, 0);
     for name in [
         "aircraft_ts005_input_bounds",
         "formats_example",
@@ -29,28 +48,37 @@ fn warm_resolve_after_a_small_x0_change_takes_no_more_iterations() {
         .unwrap();
         for f in Formulation::ALL {
             let mut mpc = build(&problem, f).unwrap();
+            let mut first = Backend::Osqp.setup(mpc.qp(), &settings).unwrap();
+            assert_eq!(first.solve().unwrap().status, Status::Solved, "{name} {f}");
+            let (z0, y0) = (first.solution().z.to_vec(), first.solution().y.to_vec());
+            // the next sample: the plant moves with u₀, u_prev becomes u₀
+            let u0 = mpc.first_input(&z0).unwrap().to_vec();
+            let x1 = &problem.model.a * &problem.x0
+                + &problem.model.b * nalgebra::DVector::from_column_slice(&u0);
+            mpc.update_x0(x1.as_slice()).unwrap();
+            mpc.update_u_prev(&u0).unwrap();
+            let mut z = vec![0.0; z0.len()];
+            mpc.shift(&z0, &mut z).unwrap();
+            let y = shift_rows(&y0, mpc.row_blocks());
+
             let mut warm = Backend::Osqp.setup(mpc.qp(), &settings).unwrap();
-            assert_eq!(warm.solve().unwrap().status, Status::Solved, "{name} {f}");
-            let z0 = warm.solution().z.to_vec();
-            let y0 = warm.solution().y.to_vec();
-            // x₀ moves by 1 % of its scale.
-            let x0: Vec<f64> = problem.x0.iter().map(|v| v * 1.01 + 1e-3).collect();
-            mpc.update_x0(&x0).unwrap();
-            warm.update_q(mpc.qp().q()).unwrap();
-            warm.update_bounds(mpc.qp().l(), mpc.qp().u()).unwrap();
-            warm.warm_start(&z0, &y0).unwrap();
+            warm.warm_start(&z, &y).unwrap();
             let w = warm.solve().unwrap();
             let mut cold = Backend::Osqp.setup(mpc.qp(), &settings).unwrap();
             let c = cold.solve().unwrap();
             assert_eq!(w.status, Status::Solved, "{name} {f}: warm");
             assert_eq!(c.status, Status::Solved, "{name} {f}: cold");
-            println!("{name} {f}: warm {} cold {}", w.iterations, c.iterations);
+            println!("{name} {f}: shifted warm {} cold {}", w.iterations, c.iterations);
             assert!(
                 w.iterations <= c.iterations,
-                "{name} {f}: warm {} > cold {}",
+                "{name} {f}: shifted warm {} > cold {}",
                 w.iterations,
                 c.iterations
             );
+            cases += 1;
+            fewer += usize::from(w.iterations < c.iterations);
         }
     }
+    assert_eq!(cases, 10);
+    assert!(fewer > 0, "the shifted warm start never changed anything");
 }
