@@ -68,7 +68,10 @@ fn a_shifted_warm_start_takes_no_more_iterations_than_a_cold_one() {
             let c = cold.solve().unwrap();
             assert_eq!(w.status, Status::Solved, "{name} {f}: warm");
             assert_eq!(c.status, Status::Solved, "{name} {f}: cold");
-            println!("{name} {f}: shifted warm {} cold {}", w.iterations, c.iterations);
+            println!(
+                "{name} {f}: shifted warm {} cold {}",
+                w.iterations, c.iterations
+            );
             assert!(
                 w.iterations <= c.iterations,
                 "{name} {f}: shifted warm {} > cold {}",

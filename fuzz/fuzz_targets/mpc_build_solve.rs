@@ -33,8 +33,10 @@ fuzz_target!(|data: &[u8]| {
             }
             Ok(doc) => {
                 let status = doc["status"].as_str().unwrap_or("");
+                // `cost` in mpc-solution/1, `objective` in qp-solution/1
+                let value = if doc["format"] == "qp-solution/1" { "objective" } else { "cost" };
                 if matches!(status, "solved" | "solved_inaccurate") {
-                    assert!(doc["cost"].is_f64(), "{status} without a finite cost: {doc}");
+                    assert!(doc[value].is_number(), "{status} without a finite {value}: {doc}");
                 }
                 for key in ["u", "x"] {
                     if let Some(rows) = doc[key].as_array() {

@@ -179,7 +179,7 @@ impl<'de> Visitor<'de> for StrictVisitor {
 /// 1-based `line`/`column` (in bytes, as serde_json reports them) of `text`;
 /// [`DOCUMENT_KEY`] outside every value. A scan of the text up to that point
 /// with an explicit stack: no recursion, no panic on any input. Each key is
-/// cut and escaped like [`key_text`].
+/// cut and escaped like [`key_text`], the whole path after 160 characters.
 pub fn path_at(text: &str, line: usize, column: usize) -> String {
     enum Frame {
         Object(Option<String>),
@@ -239,10 +239,17 @@ pub fn path_at(text: &str, line: usize, column: usize) -> String {
     }
     if path.is_empty() {
         DOCUMENT_KEY.into()
+    } else if path.chars().count() > PATH_LIMIT {
+        // a path deeper than any format is garbage: keep its start
+        let kept: String = path.chars().take(PATH_LIMIT).collect();
+        format!("{kept}… ({} levels)", stack.len())
     } else {
         path
     }
 }
+
+/// The most characters of a dotted path a message shows.
+const PATH_LIMIT: usize = 2 * QUOTE_LIMIT;
 
 #[cfg(test)]
 mod tests {
