@@ -1066,3 +1066,34 @@ fn dare_terminal_is_the_dare_of_the_stated_weights() {
         "terminal P differs from the DARE solution by {rel:e}"
     );
 }
+
+/// The largest model the reader takes, diagonal: it parses and validates
+/// (definiteness by the sparse Cholesky test, no eigendecomposition; the
+/// time is measured in `benches/front_door.rs`), and an indefinite weight
+/// of that size is found, naming its row.
+#[test]
+fn a_4096_state_diagonal_model_parses_and_validates() {
+    let n = mpc_qp::parse::MAX_DIMENSION;
+    let list = |v: &str| vec![v; n].join(",");
+    let doc = |q: &str| {
+        format!(
+            r#"{{"format": "mpc-problem/1",
+            "model": {{"A": {{"diag": [{}]}}, "B": [{}]}},
+            "horizon": 10, "cost": {{"Q": {{"diag": [{q}]}}, "R": [[1]]}},
+            "x0": [{}]}}"#,
+            list("0.5"),
+            list("[1]"),
+            list("0")
+        )
+    };
+    let p = MpcProblem::from_json_str(&doc(&list("1"))).expect("valid");
+    assert_eq!(p.n(), n);
+    let mut q: Vec<&str> = vec!["1"; n];
+    q[n - 7] = "-1";
+    let err = MpcProblem::from_json_str(&doc(&q.join(","))).unwrap_err();
+    assert_eq!(key_of(&err), "cost.Q");
+    assert!(
+        err.to_string().contains(&format!("({0}, {0})", n - 7)),
+        "{err}"
+    );
+}

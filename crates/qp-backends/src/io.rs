@@ -399,6 +399,29 @@ mod tests {
     }
 
     #[test]
+    fn a_non_finite_solved_result_is_a_numerical_error() {
+        let qp = qp_from_json_str(TINY).unwrap();
+        let summary = |objective: f64| SolveSummary {
+            status: Status::Solved,
+            objective,
+            iterations: 3,
+            setup_time_s: 0.0,
+            solve_time_s: 0.0,
+            primal_residual: 0.0,
+            dual_residual: 0.0,
+            gap_bound: None,
+        };
+        let ok = QpSolutionDoc::new(&qp, "x", &summary(1.88), &[0.3, 0.7], &[0.0; 3], None);
+        assert_eq!((ok.status, ok.message.is_none()), (Status::Solved, true));
+        for (objective, z) in [(f64::INFINITY, [0.3, 0.7]), (1.88, [f64::NAN, 0.7])] {
+            let doc = QpSolutionDoc::new(&qp, "x", &summary(objective), &z, &[0.0; 3], None);
+            assert_eq!(doc.status, Status::NumericalError);
+            assert!(doc.objective.is_none() && doc.z.is_none(), "{doc:?}");
+            assert!(doc.message.as_deref().unwrap().contains("non-finite"));
+        }
+    }
+
+    #[test]
     fn metadata_is_accepted_and_ignored() {
         let text = TINY.replace(
             "\"c\": 0",
