@@ -259,6 +259,10 @@ pub(crate) fn shape(key: &str, expected: String, got: &DMatrix<f64>) -> MpcError
 
 /// An error naming the first non-finite entry as `key[i][j]`.
 pub(crate) fn check_finite(key: &str, mat: &DMatrix<f64>) -> Result<(), MpcError> {
+    // the storage in order (column-major), the first bad entry in row order
+    if mat.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
     for i in 0..mat.nrows() {
         for j in 0..mat.ncols() {
             let v = mat[(i, j)];

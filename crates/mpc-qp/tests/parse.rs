@@ -588,9 +588,9 @@ fn rejects_a_continuous_model_that_overflows() {
     let mut doc = with("model.time", Some(json!("continuous")));
     set(&mut doc, "model.sample_time", Some(json!(1.0)));
     set(&mut doc, "model.A", Some(json!({"diag": [1e4, 0, 0]})));
-    rejects(&doc, "model", &["overflows"]);
+    rejects(&doc, "model.sample_time", &["overflows", "model.A"]);
     set(&mut doc, "model.A", Some(json!({"diag": [1e300, 0, 0]})));
-    rejects(&doc, "model", &["1-norm"]);
+    rejects(&doc, "model.sample_time", &["1-norm"]);
 }
 
 // ---------------------------------------------------------------------------

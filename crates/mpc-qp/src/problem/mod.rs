@@ -257,15 +257,35 @@ fn held(list: &[DVector<f64>], k: usize, len: usize) -> DVector<f64> {
 
 /// (W + Wᵀ)/2 without overflow, leaving exactly symmetric pairs untouched.
 pub(crate) fn symmetrized(w: &DMatrix<f64>) -> DMatrix<f64> {
-    let (rows, cols) = w.shape();
-    DMatrix::from_fn(rows, cols, |i, j| {
-        let (a, b) = (w[(i, j)], w.get((j, i)).copied().unwrap_or(w[(i, j)]));
-        if a == b {
-            a
-        } else {
-            0.5 * a + 0.5 * b
+    let mut out = w.clone();
+    if w.nrows() != w.ncols() {
+        return out;
+    }
+    for_each_pair(w.nrows(), |i, j| {
+        let (a, b) = (w[(i, j)], w[(j, i)]);
+        if a != b {
+            let v = 0.5 * a + 0.5 * b;
+            out[(i, j)] = v;
+            out[(j, i)] = v;
         }
-    })
+    });
+    out
+}
+
+/// Calls `f(i, j)` for every pair i < j of an n×n matrix, tile by tile, so
+/// that reading (i, j) and (j, i) of a column-major matrix stays in cache
+/// (a plain double loop walks one of them with a stride of n).
+pub(crate) fn for_each_pair(n: usize, mut f: impl FnMut(usize, usize)) {
+    const TILE: usize = 32;
+    for jb in (0..n).step_by(TILE) {
+        for ib in (0..=jb).step_by(TILE) {
+            for j in jb..(jb + TILE).min(n) {
+                for i in ib..(ib + TILE).min(j) {
+                    f(i, j);
+                }
+            }
+        }
+    }
 }
 
 /// The stage weights of output tracking in LQ form, `(Qₓ, S, Rᵤ) =

@@ -125,19 +125,21 @@ pub(crate) fn check_symmetric(key: &str, w: &DMatrix<f64>) -> Result<(), MpcErro
     }
     check_finite(key, w)?;
     let scale = w.amax();
-    for i in 0..dim {
-        for j in (i + 1)..dim {
-            let (a, b) = (w[(i, j)], w[(j, i)]);
-            if (a - b).abs() > SYMMETRY_REL_TOL * scale {
-                return Err(MpcError::Invalid {
-                    key: key.into(),
-                    reason: format!(
-                        "expected a symmetric matrix (|W_ij − W_ji| ≤ {SYMMETRY_REL_TOL:e}·max|W|), \
-                         but entry [{i}][{j}] = {a} and entry [{j}][{i}] = {b}"
-                    ),
-                });
-            }
+    let mut bad = None;
+    super::for_each_pair(dim, |i, j| {
+        if bad.is_none() && (w[(i, j)] - w[(j, i)]).abs() > SYMMETRY_REL_TOL * scale {
+            bad = Some((i, j));
         }
+    });
+    if let Some((i, j)) = bad {
+        let (a, b) = (w[(i, j)], w[(j, i)]);
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "expected a symmetric matrix (|W_ij − W_ji| ≤ {SYMMETRY_REL_TOL:e}·max|W|), \
+                 but entry [{i}][{j}] = {a} and entry [{j}][{i}] = {b}"
+            ),
+        });
     }
     Ok(())
 }
@@ -157,11 +159,11 @@ pub(crate) fn check_weight(
     colptr.push(0);
     for j in 0..dim {
         for i in 0..=j {
+            // the upper triangle (symmetric within SYMMETRY_REL_TOL, checked above)
             let v = w[(i, j)];
             if v != 0.0 {
                 rowval.push(i);
-                // the symmetrized value, as stored
-                nzval.push(if i == j { v } else { 0.5 * v + 0.5 * w[(j, i)] });
+                nzval.push(v);
             }
         }
         colptr.push(rowval.len());
