@@ -472,7 +472,7 @@ proptest! {
 /// ran, `Ok(false)` for the one acceptable refusal (`"dare"` on a random
 /// model without a stabilizing solution).
 fn check_valid(doc: &Value, dims: &Dims) -> Result<bool, TestCaseError> {
-    let problem = match MpcProblem::from_json(&doc) {
+    let problem = match MpcProblem::from_json(doc) {
         Ok(p) => p,
         // `"dare"` on a random model: the only acceptable failure is a
         // reported absence of a stabilizing solution

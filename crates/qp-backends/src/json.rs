@@ -75,8 +75,7 @@ pub fn key_text(s: &str) -> String {
 
 fn escaped(s: &str) -> String {
     let mut out = String::new();
-    let mut count = 0;
-    for ch in s.chars() {
+    for (count, ch) in s.chars().enumerate() {
         if count == QUOTE_LIMIT {
             let total = s.chars().count();
             out.push_str(&format!("… ({total} characters)"));
@@ -88,7 +87,6 @@ fn escaped(s: &str) -> String {
             c if c.is_control() => out.extend(c.escape_default()),
             c => out.push(c),
         }
-        count += 1;
     }
     out
 }

@@ -93,20 +93,22 @@ fn reaches(qp: &Qp, r: &SolveSummary, fref: f64, tol: f64) -> Result<(), String>
     if r.status != Status::Solved {
         why.push(format!("status {}", r.status));
     }
-    if !(rel_err(r.objective, fref) <= tol) {
+    // written so that a NaN fails
+    let within = |v: f64, bound: f64| v <= bound;
+    if !within(rel_err(r.objective, fref), tol) {
         why.push(format!(
             "objective {} vs {fref} (rel {:.2e})",
             r.objective,
             rel_err(r.objective, fref)
         ));
     }
-    if !(r.primal_residual <= 1e-6 * scale_p) {
+    if !within(r.primal_residual, 1e-6 * scale_p) {
         why.push(format!(
             "primal residual {:.2e} (scale {scale_p:.1e})",
             r.primal_residual
         ));
     }
-    if !(r.dual_residual <= 1e-6 * scale_d) {
+    if !within(r.dual_residual, 1e-6 * scale_d) {
         why.push(format!(
             "dual residual {:.2e} (scale {scale_d:.1e})",
             r.dual_residual

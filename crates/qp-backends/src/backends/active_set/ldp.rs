@@ -341,7 +341,7 @@ fn cholesky_checked(h: &Mat<f64>, min_pivot: f64) -> Option<Mat<f64>> {
     let l = llt.L().to_owned();
     for j in 0..n {
         let piv = l[(j, j)] * l[(j, j)];
-        if !(piv > min_pivot) || !piv.is_finite() {
+        if piv.is_nan() || piv <= min_pivot || !piv.is_finite() {
             return None;
         }
     }

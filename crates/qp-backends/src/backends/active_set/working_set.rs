@@ -103,7 +103,7 @@ impl WorkingSet {
             y[r] = yr;
             dnew -= yr * yr / self.d[r];
         }
-        if len == cap || !(dnew > tol) {
+        if len == cap || dnew.is_nan() || dnew <= tol {
             return false;
         }
         let row = &mut self.l[len * cap..len * cap + len];
