@@ -55,6 +55,7 @@ fn active_set_meets_every_reference_at_default_settings() {
                 backend: Backend::ActiveSet,
                 formulation,
                 settings: CommonSettings::default(),
+                ..SolveOptions::default()
             };
             let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
             let status = sol["status"].as_str().unwrap();

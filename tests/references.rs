@@ -57,12 +57,19 @@ fn check(
     cost_tol: f64,
     u_tol: f64,
     polished: bool,
-) {
-    for (name, doc, reference) in samples() {
+) -> usize {
+    let mut compared = 0;
+    let all = samples();
+    let solved = all
+        .iter()
+        .filter(|(_, _, r)| r["status"] == "solved")
+        .count();
+    for (name, doc, reference) in all {
         let opts = SolveOptions {
             backend,
             formulation,
             settings,
+            ..SolveOptions::default()
         };
         let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
         let status = sol["status"].as_str().unwrap();
@@ -102,7 +109,13 @@ fn check(
             worst <= u_tol,
             "{name} ({backend}, {formulation:?}): {vkey} differs by {worst:.2e}"
         );
+        compared += 1;
     }
+    assert_eq!(
+        compared, solved,
+        "{backend}: every solved reference compared"
+    );
+    compared
 }
 
 fn flatten(v: &Value) -> Vec<f64> {
@@ -189,6 +202,7 @@ fn solve_cost(name: &str, backend: Backend, settings: CommonSettings) -> (Value,
         backend,
         formulation: Formulation::Condensed,
         settings,
+        ..SolveOptions::default()
     };
     let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
     let cost = sol["cost"]

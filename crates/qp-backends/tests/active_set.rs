@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use qp_backends::backends::active_set::{ActiveSetBackend, ActiveSetSettings};
 use qp_backends::io::qp_from_json_str;
-use qp_backends::{Backend, CommonSettings, CscMatrix, Qp, QpSolver, SolverError, Status};
+use qp_backends::{Backend, CommonSettings, CscMatrix, Qp, QpError, QpSolver, SolverError, Status};
 
 fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")
@@ -384,10 +384,13 @@ fn statuses_and_errors() {
         vec![-1.0],
         vec![1.0],
     );
-    assert!(matches!(
-        ActiveSetBackend::setup(&nonconvex, ActiveSetSettings::default()),
-        Err(SolverError::NonConvex)
-    ));
+    let err = ActiveSetBackend::setup(&nonconvex, ActiveSetSettings::default())
+        .err()
+        .expect("a nonconvex P is refused");
+    assert!(
+        matches!(err, SolverError::Qp(QpError::NotConvex { what: "P", .. })),
+        "{err}"
+    );
     // An iteration limit gives max_iterations, never a wrong solved.
     let problem = read_qp(&data_dir().join("maros/QPCBLEND.json"));
     let settings = ActiveSetSettings {
@@ -403,7 +406,7 @@ fn statuses_and_errors() {
     let mut s = setup(&problem);
     assert!(s.update_q(&[0.0]).is_err());
     assert!(s.warm_start(&[0.0], &[0.0]).is_err());
-    // An empty QP (n = 0) solves.
+    // An empty QP (n = 0) is refused at setup, as by every backend.
     let empty = Qp::new(
         CscMatrix::zeros(0, 0),
         vec![],
@@ -413,7 +416,8 @@ fn statuses_and_errors() {
         vec![],
     )
     .unwrap();
-    let sum = setup(&empty).solve().unwrap();
-    assert_eq!(sum.status, Status::Solved);
-    assert_eq!(sum.objective, 1.5);
+    let err = ActiveSetBackend::setup(&empty, ActiveSetSettings::default())
+        .err()
+        .expect("n = 0 is refused");
+    assert!(matches!(err, SolverError::Qp(QpError::NoVariables)), "{err}");
 }

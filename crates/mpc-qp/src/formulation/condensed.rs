@@ -80,7 +80,7 @@ use super::rows::{
     refresh_bounds, shift_blocks, Family, FamilyBounds, FreeResponse, Rows, Shift, SoftLayout,
 };
 use super::skeleton::{Refresh, Skeleton};
-use super::{Formulation, LqCost, MpcFormulation};
+use super::{BuildOptions, Formulation, LqCost, MpcFormulation};
 use crate::dare::solve_dare;
 use crate::error::MpcError;
 use crate::problem::{symmetrized, MpcProblem};
@@ -152,14 +152,36 @@ fn prestabilizing_gain(pb: &MpcProblem, lq: &LqCost) -> Option<DMatrix<f64>> {
     solve_dare(a, b, &qx, &lq.ru, s).ok().map(|sol| sol.gain)
 }
 
+/// The matrix the condensed form propagates over the horizon for `pb`:
+/// A + BH when it pre-stabilizes, else A.
+pub(crate) fn propagated_matrix(pb: &MpcProblem) -> DMatrix<f64> {
+    let lq = LqCost::new(pb);
+    match prestabilizing_gain(pb, &lq) {
+        Some(h) => &pb.model.a + &pb.model.b * h,
+        None => pb.model.a.clone(),
+    }
+}
+
 impl CondensedQp {
     /// Builds the condensed QP of `problem`, pre-stabilized when its model
     /// is unstable (see the module docs).
     ///
     /// Errors: a shape or value the builder cannot use, or a lower bound
-    /// above its upper bound.
+    /// above its upper bound; [`MpcError::TooLarge`] over the default
+    /// memory budget ([`super::budget`]).
     pub fn build(problem: &MpcProblem) -> Result<Self, MpcError> {
+        Self::build_with(problem, &BuildOptions::default())
+    }
+
+    /// Builds the condensed QP of `problem` with `options`: the problem is
+    /// validated, its estimated memory checked against the budget and
+    /// its numerical range checked ([`crate::problem::range`]) before
+    /// anything is allocated.
+    pub fn build_with(problem: &MpcProblem, options: &BuildOptions) -> Result<Self, MpcError> {
         problem.validate()?;
+        problem.check_memory(Formulation::Condensed, options.max_memory)?;
+        // one step of the model first: the gain below is solved from it
+        problem.check_range_of(&problem.model.a, 1)?;
         let pb = problem;
         let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
         let b = &pb.model.b;
@@ -178,6 +200,7 @@ impl CondensedQp {
             }
             None => (pb.model.a.clone(), lq.qx.clone(), lq.s.clone(), c.clone()),
         };
+        pb.check_range_of(&a_hat, nh)?;
         let a = &a_hat;
 
         // Â^d B, d = 0..N−1, with Ĉ Â^d B (stages k < N), C Â^d B (stage N)
