@@ -203,6 +203,35 @@ fn osqp_without_the_feature_says_how_to_enable_it() {
 }
 
 #[test]
+fn stability_reports_the_terminal_set() {
+    let o = run(&[
+        "stability",
+        sample("oscillating_masses_N15.json").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let set = &doc["terminal_set"];
+    let h = set["H"].as_array().unwrap();
+    let b = set["h"].as_array().unwrap();
+    assert!(!h.is_empty() && h.len() == b.len());
+    assert!(h.iter().all(|row| row.as_array().unwrap().len() == 12));
+    assert!(set["determinedness_index"].as_u64().unwrap() >= 1);
+    assert!(doc.get("terminal_set_reason").is_none());
+    // No bounds: no set, with the reason.
+    let text = r#"{"format": "mpc-problem/1", "model": {"A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]]},
+        "horizon": 5, "cost": {"Q": {"diag": [1, 1]}, "R": [[1]]}, "x0": [1, 0]}"#;
+    let o = run(&["stability", tmp_file("unbounded", text).to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(doc["terminal_set"].is_null());
+    let reason = doc["terminal_set_reason"].as_str().unwrap();
+    assert!(
+        reason.contains("no state, input or output bounds"),
+        "{reason}"
+    );
+}
+
+#[test]
 fn stability_prints_the_report() {
     let o = run(&[
         "stability",
@@ -230,6 +259,9 @@ fn stability_prints_the_report() {
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["stable"], false);
+    assert!(doc["terminal_set"].is_null());
+    let reason = doc["terminal_set_reason"].as_str().unwrap();
+    assert!(reason.contains("not stable"), "{reason}");
     let bad = tmp_file("gain_bad", r#"[[1, 2]]"#);
     let o = run(&[
         "stability",

@@ -33,6 +33,9 @@
 //!   (corrected: the m×m form, cross terms for output tracking).
 //! * [`stability`]: DARE, LQR gain, closed-loop eigenvalues, Lyapunov and
 //!   LMI (31) certificates, the MPC-vs-LQR gain check.
+//! * [`terminal_set`]: the maximal positively invariant set of the LQR closed
+//!   loop inside the bounds (Gilbert & Tan), imposed on x_N by
+//!   `"terminal": {"set": "lqr-invariant"}`.
 //! * [`controller`]: the receding-horizon [`Controller`] (update, warm start
 //!   from the shifted plan, solve, failure policy; allocation-free per step),
 //!   also driving the data-driven predictor of [`data_driven`].
@@ -74,6 +77,7 @@ pub mod parse;
 pub mod problem;
 pub mod riccati;
 pub mod stability;
+pub mod terminal_set;
 
 pub use condensed::CondensedQp;
 pub use controller::{

@@ -50,8 +50,10 @@
 //! active; far from the origin the QP may be infeasible, or the active-set assumptions behind
 //! the Riccati law fail, and neither ρ < 1 nor K ≻ 0 then says anything about the closed loop.
 //! Recursive feasibility and stability of constrained MPC need a terminal set in addition to
-//! the terminal weight P: e.g. the maximal positively invariant set of x⁺ = (A + BH*)x inside
-//! the constraints, imposed on x_N. The engine does not compute that set.
+//! the terminal weight P: the maximal positively invariant set of x⁺ = (A + BH*)x inside
+//! the constraints, imposed on x_N. [`stability_report`] computes it
+//! ([`crate::terminal_set`], field `terminal_set`), and `"terminal": {"set": "lqr-invariant"}`
+//! imposes it in both formulations.
 //!
 //! A serialized report carries `"format": "mpc-stability/1"` first, matrices as row-major
 //! nested arrays, eigenvalues as `[re, im]` pairs, and `null` for a number that does not exist.
@@ -62,6 +64,7 @@ use serde::ser::{Serialize, SerializeStruct, Serializer};
 use crate::dare::{riccati_gain, solve_dare, DareError, Data};
 use crate::error::MpcError;
 use crate::problem::{MpcProblem, Tracking};
+use crate::terminal_set::{invariant_set_for_gain, InvariantSet, InvariantSetOptions};
 
 /// The `format` string of a serialized [`StabilityReport`].
 pub const FORMAT: &str = "mpc-stability/1";
@@ -93,7 +96,16 @@ pub struct StabilityReport {
     /// max |H₀ − H*| between the first-step gain of the horizon-N Riccati recursion with
     /// terminal weight P and the LQR gain; `None` with `dare_p`.
     pub mpc_gain_matches_lqr: Option<f64>,
+    /// The maximal positively invariant set of x⁺ = (A + BH)x inside the problem's state,
+    /// input and output bounds ([`crate::terminal_set`]), or why there is none (no bounds, an
+    /// unstable loop, a cap reached). [`analyze`] has no bounds and leaves the reason
+    /// [`NO_BOUNDS_GIVEN`]; [`stability_report`] computes it. Serialized as `terminal_set`
+    /// (`null` on an error, with the reason in `terminal_set_reason`).
+    pub terminal_set: Result<InvariantSet, String>,
 }
+
+/// The reason [`analyze`] gives for its missing terminal set.
+pub const NO_BOUNDS_GIVEN: &str = "no state, input or output bounds given (analyze takes none)";
 
 /// A matrix serialized as row-major nested arrays.
 struct Rows<'a>(&'a DMatrix<f64>);
@@ -111,7 +123,7 @@ impl Serialize for Rows<'_> {
 
 impl Serialize for StabilityReport {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let mut st = serializer.serialize_struct("StabilityReport", 11)?;
+        let mut st = serializer.serialize_struct("StabilityReport", 13)?;
         st.serialize_field("format", FORMAT)?;
         st.serialize_field("dare_P", &self.dare_p.as_ref().map(Rows))?;
         st.serialize_field("lqr_gain", &self.lqr_gain.as_ref().map(Rows))?;
@@ -123,6 +135,16 @@ impl Serialize for StabilityReport {
         st.serialize_field("lyapunov_residual", &self.lyapunov_residual)?;
         st.serialize_field("lmi_max_eigenvalue", &self.lmi_max_eigenvalue)?;
         st.serialize_field("mpc_gain_matches_lqr", &self.mpc_gain_matches_lqr)?;
+        match &self.terminal_set {
+            Ok(set) => {
+                st.serialize_field("terminal_set", set)?;
+                st.skip_field("terminal_set_reason")?;
+            }
+            Err(reason) => {
+                st.serialize_field("terminal_set", &None::<InvariantSet>)?;
+                st.serialize_field("terminal_set_reason", reason)?;
+            }
+        }
         st.end()
     }
 }
@@ -267,42 +289,68 @@ pub fn analyze(
         lyapunov_residual,
         lmi_max_eigenvalue,
         mpc_gain_matches_lqr,
+        terminal_set: Err(NO_BOUNDS_GIVEN.into()),
     })
 }
 
 /// The report for an [`MpcProblem`]: its discretized model, the state-tracking weights (Q, R),
 /// or for output tracking the cross-term form (CᵀQC, R + DᵀQD, CᵀQD), and its horizon.
 /// `gain` (m×n) is analyzed instead of the LQR gain when given. Errors as in [`analyze`].
+///
+/// The report's [`StabilityReport::terminal_set`] is the maximal positively invariant set of
+/// the analyzed closed loop inside the problem's bounds ([`crate::terminal_set`]), or the
+/// reason there is none.
 pub fn stability_report(
     problem: &MpcProblem,
     gain: Option<&DMatrix<f64>>,
 ) -> Result<StabilityReport, MpcError> {
     let model = &problem.model;
+    let (q, r, s) = lq_weights(problem)?;
+    let mut report = analyze(
+        &model.a,
+        &model.b,
+        &q,
+        &r,
+        s.as_ref(),
+        gain,
+        problem.horizon,
+    )?;
+    let analyzed = gain.or(report.lqr_gain.as_ref());
+    report.terminal_set = match analyzed {
+        Some(h) => invariant_set_for_gain(problem, h, &InvariantSetOptions::default())
+            .map_err(|e| e.to_string()),
+        None => Err("no gain to analyze".into()),
+    };
+    Ok(report)
+}
+
+/// The LQR gain H* (m×n, u = H*x) of `problem`: the gain of the stabilizing DARE solution for
+/// the weights [`stability_report`] uses.
+///
+/// Errors: [`MpcError::NoStabilizingSolution`] (key `cost.P`) when the DARE has none.
+pub fn lqr_gain(problem: &MpcProblem) -> Result<DMatrix<f64>, MpcError> {
+    let (q, r, s) = lq_weights(problem)?;
+    solve_dare(&problem.model.a, &problem.model.b, &q, &r, s.as_ref())
+        .map(|sol| sol.gain)
+        .map_err(dare_to_mpc)
+}
+
+/// The LQ weights of a stage cost: state, input, and the cross weight when there is one.
+type LqWeights = (DMatrix<f64>, DMatrix<f64>, Option<DMatrix<f64>>);
+
+/// The LQ weights (state, input, cross) of the problem's stage cost: (Q, R, none) for state
+/// tracking, (CᵀQC, R + DᵀQD, CᵀQD) for output tracking.
+fn lq_weights(problem: &MpcProblem) -> Result<LqWeights, MpcError> {
+    let model = &problem.model;
     match problem.track {
-        Tracking::State => analyze(
-            &model.a,
-            &model.b,
-            &problem.q,
-            &problem.r,
-            None,
-            gain,
-            problem.horizon,
-        ),
+        Tracking::State => Ok((problem.q.clone(), problem.r.clone(), None)),
         Tracking::Output => {
             let c = model.c_or_err("cost.track = output")?;
             let d = model.d_or_zero();
             let q_state = symmetric_part(&(c.transpose() * &problem.q * c));
             let r_input = symmetric_part(&(&problem.r + d.transpose() * &problem.q * &d));
             let s = c.transpose() * &problem.q * &d;
-            analyze(
-                &model.a,
-                &model.b,
-                &q_state,
-                &r_input,
-                Some(&s),
-                gain,
-                problem.horizon,
-            )
+            Ok((q_state, r_input, Some(s)))
         }
     }
 }

@@ -109,6 +109,7 @@ fn problem(
         u_prev: DVector::zeros(m),
         reference: Vec::new(),
         u_reference: Vec::new(),
+        terminal_set: None,
     }
 }
 
@@ -480,9 +481,17 @@ fn report_serializes_as_mpc_stability_1() {
             "mpc_gain_matches_lqr",
             "spectral_radius",
             "stable",
+            "terminal_set",
+            "terminal_set_reason",
         ]
     );
     assert_eq!(json["format"], "mpc-stability/1");
+    // analyze has no bounds: no terminal set, and the reason says so
+    assert!(json["terminal_set"].is_null());
+    assert!(json["terminal_set_reason"]
+        .as_str()
+        .unwrap()
+        .contains("no state, input or output bounds"));
     let p = rep.dare_p.as_ref().unwrap();
     // Row-major nested arrays: dare_P[i][j] = P(i, j); lqr_gain is 1×2.
     assert_eq!(json["dare_P"][0][1].as_f64().unwrap(), p[(0, 1)]);
