@@ -70,6 +70,7 @@ fn quadrotor(horizon: usize) -> MpcProblem {
         u_prev: DVector::zeros(1),
         reference: vec![DVector::from_element(1, 1.0)],
         u_reference: Vec::new(),
+        terminal_set: None,
     }
 }
 
@@ -117,6 +118,7 @@ fn oscillating_masses(horizon: usize) -> MpcProblem {
         u_prev: DVector::zeros(m),
         reference: Vec::new(),
         u_reference: Vec::new(),
+        terminal_set: None,
     }
 }
 

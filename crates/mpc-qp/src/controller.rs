@@ -27,7 +27,7 @@
 //!    exists, from the previous plan shifted one step
 //!    ([`MpcFormulation::shift`]) and its multipliers shifted likewise (each
 //!    block of constraint rows — dynamics, input and rate rows, state and
-//!    output rows, slack rows, as the formulation records them in
+//!    output rows, slack rows, terminal-set rows, as the formulation records them in
 //!    [`MpcFormulation::row_blocks`] — moved one step earlier, the last repeated);
 //! 5. solves, and returns u_0 of the accepted plan (see below); the applied
 //!    input becomes u_prev of the next step and the counter advances.

@@ -55,6 +55,12 @@
 //!   `y`; each takes `l1` and/or `l2` (finite, ≥ 0). Omitting both, or
 //!   giving both as 0, is an error (the bounds would be void); so is a family
 //!   whose bounds have no finite entry.
+//! * **Terminal set.** `terminal` accepts the key `set`, whose one value
+//!   `"lqr-invariant"` imposes x_N ∈ O∞, the maximal positively invariant set
+//!   of the LQR closed loop inside the state, input and output bounds
+//!   ([`crate::terminal_set`]), computed here; when it cannot be computed (no
+//!   bounds, the origin outside them, a cap reached) the error names
+//!   `terminal.set` and says why.
 //! * **Lists.** `reference` is a (possibly empty) list of vectors of length n
 //!   (state tracking) or p (output tracking); `u_reference` a list of
 //!   length-m vectors; `u_prev` defaults to zeros.
@@ -90,6 +96,7 @@ pub use crate::problem::validate::{EIGEN_REL_TOL, SYMMETRY_REL_TOL};
 use crate::problem::{
     output_tracking_weights, symmetrized, Constraints, MpcProblem, SoftWeights, Terminal, Tracking,
 };
+use crate::terminal_set::{lqr_invariant_set, InvariantSet};
 
 /// The `format` string this reader accepts.
 pub const FORMAT: &str = "mpc-problem/1";
@@ -99,7 +106,7 @@ pub const FORMAT: &str = "mpc-problem/1";
 pub const DOCUMENT_KEY: &str = "(document)";
 
 const TOP_KEYS_DOC: &str = "format, name, model, horizon, cost, constraints, x0, u_prev, \
-                            reference, u_reference";
+                            reference, u_reference, terminal";
 const MODEL_KEYS: &[&str] = &["time", "sample_time", "A", "B", "C", "D"];
 const COST_KEYS: &[&str] = &["track", "Q", "R", "P"];
 const CONSTRAINT_KEYS: &[&str] = &[
@@ -107,6 +114,10 @@ const CONSTRAINT_KEYS: &[&str] = &[
 ];
 const SOFT_KEYS: &[&str] = &["x", "y"];
 const SOFT_WEIGHT_KEYS: &[&str] = &["l1", "l2"];
+const TERMINAL_KEYS: &[&str] = &["set"];
+
+/// The accepted values of `terminal.set`.
+pub const TERMINAL_SETS: &[&str] = &["lqr-invariant"];
 
 impl MpcProblem {
     /// Parses an `mpc-problem/1` document (formats.md §1) and validates it.
@@ -226,7 +237,7 @@ impl MpcProblem {
             Some(v) => vector_list(v, "u_reference", m, "m")?,
         };
 
-        let problem = MpcProblem {
+        let mut problem = MpcProblem {
             name,
             model,
             horizon,
@@ -239,7 +250,9 @@ impl MpcProblem {
             u_prev,
             reference,
             u_reference,
+            terminal_set: None,
         };
+        problem.terminal_set = parse_terminal(optional(top, "terminal"), &problem)?;
         problem.validate()?;
         Ok(problem)
     }
@@ -468,6 +481,34 @@ fn parse_constraints(value: &Value, model: &Model) -> Result<Constraints, MpcErr
     check_soft_used(&c.soft_x, &c.x_min, &c.x_max, "x")?;
     check_soft_used(&c.soft_y, &c.y_min, &c.y_max, "y")?;
     Ok(constraints)
+}
+
+/// `terminal`: `{"set": "lqr-invariant"}` computes the invariant set of the
+/// LQR closed loop of the rest of the problem (an error naming `terminal.set`
+/// when there is none).
+fn parse_terminal(
+    value: Option<&Value>,
+    problem: &MpcProblem,
+) -> Result<Option<InvariantSet>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let obj = object(value, "terminal", TERMINAL_KEYS)?;
+    match string(required(obj, "terminal", "set")?, "terminal.set")? {
+        "lqr-invariant" => lqr_invariant_set(problem)
+            .map(Some)
+            .map_err(|e| MpcError::Invalid {
+                key: "terminal.set".into(),
+                reason: format!("no invariant set of the LQR closed loop: {e}"),
+            }),
+        other => Err(unknown_value(
+            "terminal.set",
+            other,
+            &TERMINAL_SETS
+                .iter()
+                .map(|s| format!("{s:?}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+        )),
+    }
 }
 
 fn soft_weights(value: &Value, key: &str) -> Result<SoftWeights, MpcError> {

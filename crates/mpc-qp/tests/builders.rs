@@ -479,6 +479,7 @@ fn random_problem(s: &Spec) -> MpcProblem {
         u_prev: DVector::from_fn(s.m, |i, _| v[(i + 37) % 40]),
         reference: vec![DVector::from_fn(rl, |i, _| v[(i + 3) % 40])],
         u_reference: Vec::new(),
+        terminal_set: None,
     }
 }
 

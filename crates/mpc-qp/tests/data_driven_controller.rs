@@ -128,6 +128,7 @@ fn start(model: &Model, y0_max: f64) -> Start {
         u_prev: warmup.u().column(WARMUP - 1).into_owned(),
         reference,
         u_reference: vec![],
+        terminal_set: None,
     };
     problem.validate().expect("a valid problem");
     Start { problem, warmup }

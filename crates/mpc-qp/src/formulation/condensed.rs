@@ -29,12 +29,13 @@
 //!    (`E_k` selects u_k; no D term at k = N). A soft row becomes
 //!    `Γ_k u + s ≥ x_min − x̃_k` and `Γ_k u − s ≤ x_max − x̃_k` (one row per
 //!    finite side, both sharing s);
-//! 3. `s ≥ 0`.
+//! 3. `s ≥ 0`;
+//! 4. the terminal set, when the problem has one: `H Γ_N u ≤ h − H x̃_N`.
 //!
 //! # What changes with the parameters (P and A never change)
 //! | parameter | q | c | l, u |
 //! | --- | --- | --- | --- |
-//! | x₀ | input entries | yes | state and output rows |
+//! | x₀ | input entries | yes | state, output and terminal-set rows |
 //! | r_k, ū_k | input entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
 //!
@@ -75,6 +76,10 @@ struct CondensedWork {
     qu_all: Vec<f64>,
     mu: Vec<f64>,
     tmp: Vec<f64>,
+    /// H of the terminal set, when there is one.
+    terminal_h: Option<DMatrix<f64>>,
+    /// H x̃_N.
+    free_t: Vec<f64>,
 }
 
 impl CondensedQp {
@@ -203,6 +208,20 @@ impl CondensedQp {
                 Family::Output => Shift::MinusFreeOutput(k, i),
             },
         );
+        // H x_N = H x̃_N + Σ_j H A^{N−1−j} B u_j.
+        rows.push_terminal_rows(
+            pb.terminal_set.as_ref(),
+            |h, i, out| {
+                for j in 0..nh {
+                    let blk = &ab[nh - 1 - j];
+                    for bc in 0..m {
+                        let v: f64 = (0..n).map(|t| h[(i, t)] * blk[(t, bc)]).sum();
+                        out.push((j * m + bc, v));
+                    }
+                }
+            },
+            Shift::MinusFreeTerminal,
+        );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
         let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
@@ -213,6 +232,8 @@ impl CondensedQp {
             qu_all: vec![0.0; nh * m],
             mu: vec![0.0; n],
             tmp: vec![0.0; n],
+            terminal_h: pb.terminal_set.as_ref().map(|s| s.matrix.clone()),
+            free_t: vec![0.0; pb.terminal_set.as_ref().map_or(0, |s| s.rows())],
         };
         sk.refresh_all(&mut work);
         sk.qp.validate()?;
@@ -240,6 +261,10 @@ impl Refresh for CondensedWork {
                 );
             }
         }
+        if let Some(h) = &self.terminal_h {
+            let nh = sk.params.horizon;
+            mat_vec(h, &self.free[nh * n..(nh + 1) * n], &mut self.free_t, false);
+        }
     }
 
     fn bounds(&self, sk: &mut Skeleton) {
@@ -251,6 +276,7 @@ impl Refresh for CondensedWork {
             sk.params.n,
             &self.free_y,
             sk.p,
+            &self.free_t,
             l,
             u,
         );

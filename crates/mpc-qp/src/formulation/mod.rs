@@ -147,7 +147,8 @@ pub trait MpcFormulation {
 
     /// The blocks `(offset, rows per step, N)` of constraint rows that move
     /// with the time step, in row order (e.g. dynamics, input and rate rows,
-    /// state and output rows, slack rows), recorded where the rows are
+    /// state and output rows, slack rows; the terminal-set rows are one
+    /// block of count 1, kept in place), recorded where the rows are
     /// built: the multipliers of a warm start shift block by block.
     fn row_blocks(&self) -> &[(usize, usize, usize)];
 

@@ -1,4 +1,5 @@
-//! The constraint rows of both formulations: each row's constant bounds and
+//! The constraint rows of both formulations (input and rate rows, state and
+//! output rows, slack rows, terminal-set rows): each row's constant bounds and
 //! how they move with the parameters ([`BoundRow`], [`Shift`]), the
 //! triplets of A gathered at build ([`Rows`]), the blocks of rows that move
 //! with the time step, the bounds of a family ([`FamilyBounds`]), the slack
@@ -12,6 +13,7 @@ use qp_backends::Qp;
 use super::params::check_len;
 use crate::error::MpcError;
 use crate::problem::{MpcProblem, SoftWeights};
+use crate::terminal_set::InvariantSet;
 
 /// Lower and upper bounds of a family, ±∞ for an absent side.
 #[derive(Debug, Clone)]
@@ -57,6 +59,8 @@ pub(crate) enum Shift {
     MinusFree(usize, usize),
     /// `− (C x̃_k)[i]` (condensed output rows).
     MinusFreeOutput(usize, usize),
+    /// `− (H x̃_N)[i]` (condensed terminal-set rows).
+    MinusFreeTerminal(usize),
 }
 
 /// One constraint row's constant bounds and how they move with the parameters.
@@ -208,6 +212,25 @@ impl Rows {
         }
         self.end_block(horizon);
     }
+
+    /// Rows of the terminal set `H x_N ≤ h` (one block of one step, so that
+    /// a warm start keeps their multipliers): `expr(H, i, out)` writes the
+    /// entries of row i of H x_N into `out`, `shift(i)` says how its bound moves.
+    pub fn push_terminal_rows(
+        &mut self,
+        set: Option<&InvariantSet>,
+        mut expr: impl FnMut(&DMatrix<f64>, usize, &mut Vec<(usize, f64)>),
+        shift: impl Fn(usize) -> Shift,
+    ) {
+        let Some(set) = set else { return };
+        let mut entries = Vec::new();
+        for i in 0..set.rows() {
+            entries.clear();
+            expr(&set.matrix, i, &mut entries);
+            self.push(&entries, f64::NEG_INFINITY, set.bound[i], shift(i));
+        }
+        self.end_block(1);
+    }
 }
 
 /// Where the slacks of the soft constraints live in z, and what they cost.
@@ -297,7 +320,7 @@ impl SoftLayout {
 
 /// Recomputes l and u from the constant bounds of each row and the current
 /// parameters; `free` holds x̃_k = A^k x₀ at `free[k n..]`, `free_y` holds
-/// C x̃_k at `free_y[k p..]`.
+/// C x̃_k at `free_y[k p..]`, `free_t` holds H x̃_N (H of the terminal set).
 pub(crate) fn refresh_bounds(
     rows: &[BoundRow],
     u_prev: &[f64],
@@ -305,6 +328,7 @@ pub(crate) fn refresh_bounds(
     n: usize,
     free_y: &[f64],
     p: usize,
+    free_t: &[f64],
     l: &mut [f64],
     u: &mut [f64],
 ) {
@@ -315,6 +339,7 @@ pub(crate) fn refresh_bounds(
             Shift::PlusFree(k, i) => free[k * n + i],
             Shift::MinusFree(k, i) => -free[k * n + i],
             Shift::MinusFreeOutput(k, i) => -free_y[k * p + i],
+            Shift::MinusFreeTerminal(i) => -free_t[i],
         };
         l[row] = b.lo + v;
         u[row] = b.hi + v;

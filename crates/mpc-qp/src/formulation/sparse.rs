@@ -26,7 +26,8 @@
 //!    `y_min ≤ C x_k + D u_k ≤ y_max` (no D at k = N). A soft row becomes
 //!    `x_k + s ≥ x_min`, `x_k − s ≤ x_max` (one row per finite side, both
 //!    sharing s);
-//! 4. `s ≥ 0`.
+//! 4. `s ≥ 0`;
+//! 5. the terminal set `H x_N ≤ h`, when the problem has one.
 //!
 //! # What changes with the parameters (P and A never change)
 //! | parameter | q | c | l, u |
@@ -174,6 +175,15 @@ impl SparseQp {
             },
             |_, _, _| Shift::None,
         );
+        rows.push_terminal_rows(
+            pb.terminal_set.as_ref(),
+            |h, i, out| {
+                for j in 0..n {
+                    out.push((xcol(nh) + j, h[(i, j)]));
+                }
+            },
+            |_| Shift::None,
+        );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
         let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
@@ -206,6 +216,7 @@ impl Refresh for SparseWork {
             sk.params.n,
             &[],
             0,
+            &[],
             l,
             u,
         );

@@ -9,6 +9,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::model::Model;
+use crate::terminal_set::InvariantSet;
 
 pub mod validate;
 
@@ -103,6 +104,10 @@ pub struct MpcProblem {
     pub reference: Vec<DVector<f64>>,
     /// Input references ū_0, ū_1, ... (last entry held); empty means zeros.
     pub u_reference: Vec<DVector<f64>>,
+    /// The terminal set x_N ∈ {x : H x ≤ h} imposed as hard rows (`"terminal":
+    /// {"set": "lqr-invariant"}`: the set of [`crate::terminal_set::lqr_invariant_set`]);
+    /// `None` for no terminal constraint.
+    pub terminal_set: Option<InvariantSet>,
 }
 
 impl MpcProblem {

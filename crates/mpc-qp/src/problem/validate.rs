@@ -11,6 +11,7 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use super::{MpcProblem, SoftWeights, Terminal, Tracking};
 use crate::error::MpcError;
 use crate::model::{check_finite, shape};
+use crate::terminal_set::InvariantSet;
 
 /// Relative tolerance of the symmetry test of Q, R and P:
 /// |W_ij − W_ji| ≤ `SYMMETRY_REL_TOL`·max|W|.
@@ -30,8 +31,9 @@ impl MpcProblem {
     /// no lower bound of +∞ or upper bound of −∞, lower ≤ upper, C present
     /// for output tracking and y bounds, soft weights finite and ≥ 0 (the
     /// reader also refuses a void soft family: both weights zero, or no
-    /// finite bound to soften), and x0, u_prev and every
-    /// reference of the right length and finite. Errors use the keys of the
+    /// finite bound to soften), x0, u_prev and every
+    /// reference of the right length and finite, and a terminal set of n
+    /// columns, one bound per row, finite. Errors use the keys of the
     /// file format (`cost.P` for the terminal weight).
     pub fn validate(&self) -> Result<(), MpcError> {
         self.model.validate()?;
@@ -101,8 +103,40 @@ impl MpcProblem {
         for (k, u) in self.u_reference.iter().enumerate() {
             check_vector(u, &format!("u_reference[{k}]"), m, "m")?;
         }
+        check_terminal_set(self.terminal_set.as_ref(), n)?;
         Ok(())
     }
+}
+
+/// A terminal set: H with n columns and at least one row, h of one entry
+/// per row, everything finite.
+fn check_terminal_set(set: Option<&InvariantSet>, n: usize) -> Result<(), MpcError> {
+    let Some(set) = set else { return Ok(()) };
+    let key = "terminal.set";
+    if set.matrix.ncols() != n || set.matrix.nrows() == 0 || set.bound.len() != set.matrix.nrows() {
+        return Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("H of r×{n} (r ≥ 1, r×n) and h of length r"),
+            got: format!(
+                "H of {}×{}, h of length {}",
+                set.matrix.nrows(),
+                set.matrix.ncols(),
+                set.bound.len()
+            ),
+        });
+    }
+    if set
+        .matrix
+        .iter()
+        .chain(set.bound.iter())
+        .any(|v| !v.is_finite())
+    {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: "H and h must be finite".into(),
+        });
+    }
+    Ok(())
 }
 
 /// Which definiteness a weight must have.

@@ -82,6 +82,7 @@ pub fn problem(model: Model, horizon: usize, track: Tracking, terminal: Terminal
         u_prev: DVector::zeros(m),
         reference: Vec::new(),
         u_reference: Vec::new(),
+        terminal_set: None,
     }
 }
 

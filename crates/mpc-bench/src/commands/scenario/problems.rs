@@ -120,6 +120,7 @@ pub fn aircraft_problem() -> Result<MpcProblem, BenchError> {
         u_prev: DVector::zeros(2),
         reference: vec![],
         u_reference: vec![],
+        terminal_set: None,
     };
     let xbar: Vec<f64> = probe
         .steady_state(&DVector::from_element(1, theta))
