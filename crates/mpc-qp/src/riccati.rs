@@ -77,9 +77,9 @@ pub fn solve_riccati(problem: &MpcProblem) -> Result<RiccatiSolution, MpcError> 
 
     let mut k_mat = lq.px.clone();
     let r_n = pb.reference_at(nh);
-    lq.terminal_linear(r_n.as_slice(), &mut qx);
+    lq.terminal_linear(r_n.as_slice(), &zero_n, &mut qx);
     let mut g = DVector::from_column_slice(&qx);
-    let mut w = lq.terminal_value(&zero_n, r_n.as_slice());
+    let mut w = lq.terminal_value(&zero_n, r_n.as_slice(), &zero_n);
 
     let mut gains = vec![DMatrix::zeros(m, n); nh];
     let mut feedforward = vec![DVector::zeros(m); nh];

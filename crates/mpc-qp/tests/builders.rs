@@ -632,3 +632,131 @@ fn each_backend_gets_the_formulation_of_its_preferred_form() {
         Formulation::Sparse
     );
 }
+
+/// The problem with the offsets written into the model as one more state
+/// that stays at 1: A_a = [[A, e], [0, 1]], B_a = [B; 0], C_a = [C, f].
+fn with_constant_state(pb: &MpcProblem, e: &[f64], f: &[f64]) -> MpcProblem {
+    let (n, m) = (pb.n(), pb.m());
+    let mut a = DMatrix::zeros(n + 1, n + 1);
+    a.view_mut((0, 0), (n, n)).copy_from(&pb.model.a);
+    for i in 0..n {
+        a[(i, n)] = e[i];
+    }
+    a[(n, n)] = 1.0;
+    let mut b = DMatrix::zeros(n + 1, m);
+    b.view_mut((0, 0), (n, m)).copy_from(&pb.model.b);
+    let c = pb.model.c.as_ref().map(|c| {
+        let mut ca = DMatrix::zeros(c.nrows(), n + 1);
+        ca.view_mut((0, 0), (c.nrows(), n)).copy_from(c);
+        for i in 0..c.nrows() {
+            ca[(i, n)] = f[i];
+        }
+        ca
+    });
+    let mut out = pb.clone();
+    out.model = mpc_qp::Model::discrete(a, b, c, pb.model.d.clone()).unwrap();
+    out.x0 = DVector::from_fn(n + 1, |i, _| if i < n { pb.x0[i] } else { 1.0 });
+    let extend = |v: &Option<DVector<f64>>, inf: f64| {
+        v.as_ref()
+            .map(|v| DVector::from_fn(n + 1, |i, _| if i < n { v[i] } else { inf }))
+    };
+    out.constraints.x_min = extend(&pb.constraints.x_min, f64::NEG_INFINITY);
+    out.constraints.x_max = extend(&pb.constraints.x_max, f64::INFINITY);
+    out
+}
+
+#[test]
+fn model_offsets_equal_an_augmented_constant_state() {
+    let pb = constrained(6, true);
+    let (e, f) = ([0.1, -0.05, 0.2], [0.3, -0.1]);
+    let aug = with_constant_state(&pb, &e, &f);
+    let (z_aug, obj_aug) = solve(build(&aug, Formulation::Sparse).unwrap().qp());
+    let u_aug = build(&aug, Formulation::Sparse)
+        .unwrap()
+        .inputs(&z_aug)
+        .unwrap();
+    for form in Formulation::ALL {
+        let mut mq = build(&pb, form).unwrap();
+        mq.update_offsets(&e, &f).unwrap();
+        assert_eq!(mq.offsets(), (&e[..], &f[..]));
+        // the objective at lifted points is J of the augmented problem
+        for scale in [0.0, 0.5, 2.0] {
+            let u = some_inputs(&pb, scale);
+            let obj = mq.qp().objective(&mq.lift(&u).unwrap());
+            let j = aug.cost(&u);
+            assert!(rel(obj, j) < 1e-12, "{form}: objective {obj} vs J {j}");
+            let x = mq.states(&mq.lift(&u).unwrap()).unwrap();
+            let xa = aug.rollout(&u);
+            for k in 0..=pb.horizon {
+                assert!((&x[k] - xa[k].rows(0, 3)).amax() < 1e-13);
+            }
+        }
+        // the optimum is the augmented problem's
+        let (z, obj) = solve(mq.qp());
+        assert!(rel(obj, obj_aug) < 1e-7, "{form}: {obj} vs {obj_aug}");
+        let u = mq.inputs(&z).unwrap();
+        assert!(rel_diff(&u, &u_aug) < 1e-5, "{form}: inputs differ");
+        // back to zero offsets: bitwise the fresh build
+        mq.update_offsets(&[0.0; 3], &[0.0; 2]).unwrap();
+        assert_same_qp(mq.qp(), build(&pb, form).unwrap().qp(), "zero offsets");
+        assert!(mq.update_offsets(&[0.0; 2], &[0.0; 2]).is_err());
+        assert!(mq.update_offsets(&[0.0; 3], &[f64::NAN, 0.0]).is_err());
+    }
+}
+
+#[test]
+fn model_offsets_move_the_steady_state_of_the_dare_terminal_term() {
+    let mut pb = problem(
+        mimo_model(true),
+        8,
+        Tracking::Output,
+        Terminal::OutputDare {
+            p: psd(3, 3, 0.2) + DMatrix::identity(3, 3),
+        },
+    );
+    pb.reference = references(10, 2, 1.0);
+    let (e, f) = ([0.05, -0.1, 0.02], [-0.2, 0.4]);
+    let (n, m) = (3, 2);
+    // x̄ = state part of pinv([[A − I, B], [C, D]]) (−e, r_N − f), computed here
+    let model = &pb.model;
+    let (c, d) = (model.c.clone().unwrap(), model.d_or_zero());
+    let mut mat = DMatrix::zeros(n + 2, n + m);
+    mat.view_mut((0, 0), (n, n))
+        .copy_from(&(&model.a - DMatrix::identity(n, n)));
+    mat.view_mut((0, n), (n, m)).copy_from(&model.b);
+    mat.view_mut((n, 0), (2, n)).copy_from(&c);
+    mat.view_mut((n, n), (2, m)).copy_from(&d);
+    let r_n = pb.reference_at(pb.horizon);
+    let rhs = DVector::from_row_slice(&[-e[0], -e[1], -e[2], r_n[0] - f[0], r_n[1] - f[1]]);
+    let xbar = (mat.pseudo_inverse(1e-12).unwrap() * rhs)
+        .rows(0, n)
+        .into_owned();
+    let Terminal::OutputDare { p: pt } = &pb.terminal else {
+        unreachable!()
+    };
+    let ev = DVector::from_row_slice(&e);
+    let fv = DVector::from_row_slice(&f);
+    let j = |u: &[DVector<f64>]| {
+        let mut x = vec![pb.x0.clone()];
+        for k in 0..pb.horizon {
+            let next = &model.a * &x[k] + &model.b * &u[k] + &ev;
+            x.push(next);
+        }
+        let mut j = 0.0;
+        for k in 0..pb.horizon {
+            let y = &c * &x[k] + &d * &u[k] + &fv - pb.reference_at(k);
+            j += (y.transpose() * &pb.q * &y)[(0, 0)] + (u[k].transpose() * &pb.r * &u[k])[(0, 0)];
+        }
+        let dx = &x[pb.horizon] - &xbar;
+        j + (dx.transpose() * pt * &dx)[(0, 0)]
+    };
+    for form in Formulation::ALL {
+        let mut mq = build(&pb, form).unwrap();
+        mq.update_offsets(&e, &f).unwrap();
+        for scale in [0.0, 1.0] {
+            let u = some_inputs(&pb, scale);
+            let obj = mq.qp().objective(&mq.lift(&u).unwrap());
+            assert!(rel(obj, j(&u)) < 1e-11, "{form}: {obj} vs {}", j(&u));
+        }
+    }
+}

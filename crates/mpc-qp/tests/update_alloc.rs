@@ -52,6 +52,8 @@ fn updates_allocate_nothing() {
             let mut up = vec![0.0; m];
             let mut r = vec![0.0; rl];
             let mut ub = vec![0.0; m];
+            let mut e = vec![0.0; n];
+            let mut fy = vec![0.0; pb.p()];
             let z = vec![0.1; mq.qp().n()];
             let mut zs = vec![0.0; mq.qp().n()];
             let mut checksum = 0.0;
@@ -67,6 +69,9 @@ fn updates_allocate_nothing() {
                 }
                 mq.update_x0(&x0).unwrap();
                 mq.update_u_prev(&up).unwrap();
+                e.iter_mut().for_each(|v| *v = 0.01 * t);
+                fy.iter_mut().for_each(|v| *v = -0.02 * t);
+                mq.update_offsets(&e, &fy).unwrap();
                 for k in 0..=nh {
                     for (i, v) in r.iter_mut().enumerate() {
                         *v = (t + 0.1 * k as f64 + i as f64).cos();

@@ -5,8 +5,10 @@
 //! [`super`] for their order).
 //!
 //! # Prediction
-//! `x_k = Φ_k x₀ + Σ_{j<k} Γ_{k,j} u_j` with `Φ_k = A^k`, `Γ_{k,j} = A^{k−1−j}B`.
-//! The free response `x̃_k = A^k x₀` is kept in a buffer.
+//! `x_k = x̃_k + Σ_{j<k} Γ_{k,j} u_j` with `Γ_{k,j} = A^{k−1−j}B` and the free
+//! response `x̃_0 = x₀`, `x̃_{k+1} = A x̃_k + e` (`x̃_k = A^k x₀` when the model
+//! offset e is zero, as at build; see [`MpcFormulation::update_offsets`]),
+//! kept in a buffer with `C x̃_k + f` (f the output offset).
 //!
 //! # Objective
 //! `J = uᵀMu + 2fᵀu + c₀ + Σ (l1·s + l2·s²)`, stored as `P = 2M` (a dense
@@ -25,7 +27,7 @@
 //!    interleaved per step with the rate bounds `du_min ≤ u_k − u_{k−1} ≤ du_max`,
 //!    whose step-0 row reads `du_min + u_prev ≤ u_0 ≤ du_max + u_prev`;
 //! 2. for k = 1..N: state rows `x_min − x̃_k ≤ Γ_k u ≤ x_max − x̃_k`, then
-//!    output rows `y_min − C x̃_k ≤ (CΓ_k + D E_k) u ≤ y_max − C x̃_k`
+//!    output rows `y_min − C x̃_k − f ≤ (CΓ_k + D E_k) u ≤ y_max − C x̃_k − f`
 //!    (`E_k` selects u_k; no D term at k = N). A soft row becomes
 //!    `Γ_k u + s ≥ x_min − x̃_k` and `Γ_k u − s ≤ x_max − x̃_k` (one row per
 //!    finite side, both sharing s);
@@ -38,6 +40,7 @@
 //! | x₀ | input entries | yes | state, output and terminal-set rows |
 //! | r_k, ū_k | input entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
+//! | e, f | input entries | yes | state, output and terminal-set rows |
 //!
 //! Each setter (the update path of the shared skeleton) recomputes, in
 //! place, the whole of the vectors its row lists (`O(N n² + N n m)` for q
@@ -50,7 +53,9 @@ use qp_backends::{CscMatrix, Qp};
 
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
-use super::rows::{refresh_bounds, shift_blocks, Family, FamilyBounds, Rows, Shift, SoftLayout};
+use super::rows::{
+    refresh_bounds, shift_blocks, Family, FamilyBounds, Moving, Rows, Shift, SoftLayout,
+};
 use super::skeleton::{Refresh, Skeleton};
 use super::{Formulation, LqCost, MpcFormulation};
 use crate::error::MpcError;
@@ -242,7 +247,7 @@ impl CondensedQp {
 }
 
 impl Refresh for CondensedWork {
-    /// x̃_k = A^k x₀ and C x̃_k.
+    /// x̃_0 = x₀, x̃_{k+1} = A x̃_k + e, and C x̃_k + f.
     fn free(&mut self, sk: &Skeleton) {
         let n = sk.params.n;
         let p = sk.p;
@@ -250,15 +255,17 @@ impl Refresh for CondensedWork {
         for k in 0..sk.params.horizon {
             let (done, rest) = self.free.split_at_mut((k + 1) * n);
             mat_vec(&sk.model.a, &done[k * n..], &mut rest[..n], false);
+            for (v, e) in rest[..n].iter_mut().zip(&sk.params.offset_x) {
+                *v += e;
+            }
         }
         if p > 0 {
             for k in 0..=sk.params.horizon {
-                mat_vec(
-                    &sk.c,
-                    &self.free[k * n..(k + 1) * n],
-                    &mut self.free_y[k * p..(k + 1) * p],
-                    false,
-                );
+                let fy = &mut self.free_y[k * p..(k + 1) * p];
+                mat_vec(&sk.c, &self.free[k * n..(k + 1) * n], fy, false);
+                for (v, f) in fy.iter_mut().zip(&sk.params.offset_y) {
+                    *v += f;
+                }
             }
         }
         if let Some(h) = &self.terminal_h {
@@ -269,17 +276,17 @@ impl Refresh for CondensedWork {
 
     fn bounds(&self, sk: &mut Skeleton) {
         let (l, u) = sk.qp.bounds_mut();
-        refresh_bounds(
-            &sk.rows,
-            &sk.params.u_prev,
-            &self.free,
-            sk.params.n,
-            &self.free_y,
-            sk.p,
-            &self.free_t,
-            l,
-            u,
-        );
+        let at = Moving {
+            u_prev: &sk.params.u_prev,
+            free: &self.free,
+            n: sk.params.n,
+            free_y: &self.free_y,
+            p: sk.p,
+            free_t: &self.free_t,
+            offset_x: &sk.params.offset_x,
+            offset_y: &sk.params.offset_y,
+        };
+        refresh_bounds(&sk.rows, &at, l, u);
     }
 
     fn cost(&mut self, sk: &mut Skeleton) {
@@ -310,7 +317,7 @@ impl Refresh for CondensedWork {
                 &mut qu_all[k * m..(k + 1) * m],
             );
         }
-        lq.terminal_linear(params.r(nh), &mut qx_all[nh * n..]);
+        lq.terminal_linear(params.r(nh), &params.offset_x, &mut qx_all[nh * n..]);
         let q = qp.q_mut();
         // μ_{N−1} = Pₓ x̃_N + pₓ.
         mat_vec(&lq.px, &free[nh * n..], mu, false);
@@ -343,7 +350,7 @@ impl Refresh for CondensedWork {
             cst +=
                 lq.stage_value_at_zero_input(&free[k * n..(k + 1) * n], params.r(k), params.ub(k));
         }
-        cst += lq.terminal_value(&free[nh * n..], params.r(nh));
+        cst += lq.terminal_value(&free[nh * n..], params.r(nh), &params.offset_x);
         *qp.c_mut() = cst;
     }
 }
@@ -381,6 +388,12 @@ impl MpcFormulation for CondensedQp {
     }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.sk.update_u_prev(u_prev, &mut self.work)
+    }
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_offsets(e, f, &mut self.work)
+    }
+    fn offsets(&self) -> (&[f64], &[f64]) {
+        (&self.sk.params.offset_x, &self.sk.params.offset_y)
     }
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
         self.sk.set_reference(k, r, &mut self.work)

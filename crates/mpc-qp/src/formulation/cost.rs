@@ -10,9 +10,14 @@
 //!
 //! and the terminal term as `xᵀPₓx + 2pₓᵀx + const`: `Pₓ = P, pₓ = −P r_N`
 //! ([`Terminal::State`]); `Pₓ = CᵀPC, pₓ = −CᵀP r_N` ([`Terminal::Output`]);
-//! `Pₓ = P, pₓ = −P x̄` with `x̄ = M r_N` ([`Terminal::OutputDare`]), where the
-//! n×p matrix M ([`MpcProblem::steady_state_map`]) is computed once at build
+//! `Pₓ = P, pₓ = −P x̄` with `x̄ = M r_N − M_e e` ([`Terminal::OutputDare`]),
+//! where the n×p matrix M and the n×n matrix M_e (blocks of
+//! [`MpcProblem::steady_state_pinv`]; M_e matters only with a model offset e,
+//! see [`super::MpcFormulation::update_offsets`]) are computed once at build
 //! so that changing r_N allocates nothing.
+//!
+//! With an output offset f (y = Cx + Du + f), the references r_k the cost
+//! functions receive are r_k − f (see the builders' use of the parameters).
 //!
 //! The constants are never expanded: c is evaluated as the stage costs at
 //! the point the formulation treats as the origin (see each builder), which
@@ -30,8 +35,9 @@ pub(crate) enum TermKind {
     State,
     /// (C x_N − r_N)ᵀP(C x_N − r_N).
     Output,
-    /// (x_N − M r_N)ᵀP(x_N − M r_N); M is n×p.
-    Dare(DMatrix<f64>),
+    /// (x_N − x̄)ᵀP(x_N − x̄), x̄ = M r_N − M_e e: M (n×p) and M_e (n×n) the
+    /// blocks of the steady-state pseudo-inverse ([`MpcProblem::steady_state_pinv`]).
+    Dare(DMatrix<f64>, DMatrix<f64>),
 }
 
 /// The cost of the problem in LQ form (see the module docs), with scratch
@@ -82,11 +88,12 @@ impl LqCost {
                 let px = symmetrized(&(c.transpose() * pt * &c));
                 (pt.clone(), px, TermKind::Output)
             }
-            Terminal::OutputDare { p: pt } => (
-                pt.clone(),
-                pt.clone(),
-                TermKind::Dare(pb.steady_state_map()),
-            ),
+            Terminal::OutputDare { p: pt } => {
+                let pinv = pb.steady_state_pinv();
+                let map = pinv.view((0, n), (n, p)).into_owned();
+                let map_e = pinv.view((0, 0), (n, n)).into_owned();
+                (pt.clone(), pt.clone(), TermKind::Dare(map, map_e))
+            }
         };
         let len = n.max(p).max(1);
         Self {
@@ -130,8 +137,9 @@ impl LqCost {
         }
     }
 
-    /// px ← pₓ(r_N) of the terminal term.
-    pub fn terminal_linear(&mut self, r: &[f64], px: &mut [f64]) {
+    /// px ← pₓ(r_N) of the terminal term (`e` the model's state offset, which
+    /// moves x̄ of the DARE term).
+    pub fn terminal_linear(&mut self, r: &[f64], e: &[f64], px: &mut [f64]) {
         match &self.term {
             TermKind::State => mat_vec(&self.p_term, r, px, false),
             TermKind::Output => {
@@ -139,9 +147,9 @@ impl LqCost {
                 mat_vec(&self.p_term, r, w, false);
                 mat_tr_vec(&self.c, w, px, false);
             }
-            TermKind::Dare(map) => {
+            TermKind::Dare(map, map_e) => {
                 let w = &mut self.w[..self.n];
-                mat_vec(map, r, w, false);
+                xbar(map, map_e, r, e, w);
                 mat_vec(&self.p_term, w, px, false);
             }
         }
@@ -163,7 +171,7 @@ impl LqCost {
     }
 
     /// The terminal term at x_N = x.
-    pub fn terminal_value(&mut self, x: &[f64], r: &[f64]) -> f64 {
+    pub fn terminal_value(&mut self, x: &[f64], r: &[f64], e: &[f64]) -> f64 {
         match &self.term {
             TermKind::State => {
                 let e = &mut self.e[..self.n];
@@ -180,13 +188,26 @@ impl LqCost {
                 }
                 quad(&self.p_term, e)
             }
-            TermKind::Dare(map) => {
-                let e = &mut self.e[..self.n];
-                mat_vec(map, r, e, false);
+            TermKind::Dare(map, map_e) => {
+                let dev = &mut self.e[..self.n];
+                xbar(map, map_e, r, e, dev);
                 for i in 0..self.n {
-                    e[i] = x[i] - e[i];
+                    dev[i] = x[i] - dev[i];
                 }
-                quad(&self.p_term, e)
+                quad(&self.p_term, dev)
+            }
+        }
+    }
+}
+
+/// out ← x̄ = M r − M_e e.
+fn xbar(map: &DMatrix<f64>, map_e: &DMatrix<f64>, r: &[f64], e: &[f64], out: &mut [f64]) {
+    mat_vec(map, r, out, false);
+    for j in 0..map_e.ncols() {
+        let ej = e[j];
+        if ej != 0.0 {
+            for i in 0..out.len() {
+                out[i] -= map_e[(i, j)] * ej;
             }
         }
     }

@@ -123,6 +123,17 @@ pub trait MpcFormulation {
     /// Sets the previous input u_prev (length m) and recomputes the rate bounds of step 0.
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError>;
 
+    /// Sets the constant offsets of the prediction model, x⁺ = Ax + Bu + e
+    /// and y = Cx + Du + f (`e` of length n, `f` of length p): a known or
+    /// estimated constant disturbance (the offset-free controller's
+    /// B_d d̂ and C_d d̂), zero at build. Recomputes what depends on them
+    /// (free response, l, u, q, c); the x̄ of a `"dare"` terminal term
+    /// becomes the steady state of the offset model.
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError>;
+
+    /// The current offsets (e, f).
+    fn offsets(&self) -> (&[f64], &[f64]);
+
     /// Sets r_k (k = 0..=N; length n for state tracking, p for output tracking).
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError>;
 
@@ -252,6 +263,12 @@ impl MpcFormulation for MpcQp {
     }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.inner_mut().update_u_prev(u_prev)
+    }
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError> {
+        self.inner_mut().update_offsets(e, f)
+    }
+    fn offsets(&self) -> (&[f64], &[f64]) {
+        self.inner().offsets()
     }
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
         self.inner_mut().set_reference(k, r)

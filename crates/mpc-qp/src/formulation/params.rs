@@ -1,11 +1,12 @@
 //! The per-step parameters of a formulation (x₀, u_prev, r_0..r_N,
-//! ū_0..ū_{N−1}), stored flat in buffers made at build, with their setters
-//! and the checks of every runtime argument (length, finiteness, step index).
+//! ū_0..ū_{N−1}, the model offsets e and f), stored flat in buffers made at
+//! build, with their setters and the checks of every runtime argument
+//! (length, finiteness, step index).
 
 use nalgebra::DVector;
 
 use crate::error::MpcError;
-use crate::problem::MpcProblem;
+use crate::problem::{MpcProblem, Tracking};
 
 /// An error when `got` differs from `expected`.
 pub(crate) fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), MpcError> {
@@ -50,6 +51,15 @@ pub(crate) struct Params {
     pub refs: Vec<f64>,
     /// ū_0..ū_{N−1}, each of length m.
     pub urefs: Vec<f64>,
+    /// e of the prediction model x⁺ = Ax + Bu + e (length n; zero at build).
+    pub offset_x: Vec<f64>,
+    /// f of the prediction model y = Cx + Du + f (length p; zero at build).
+    pub offset_y: Vec<f64>,
+    /// Output tracking: the cost compares y = Cx + Du + f with r_k, i.e.
+    /// Cx + Du with r_k − f.
+    output_tracking: bool,
+    /// The references the cost sees: r_k − f for output tracking, r_k for state tracking.
+    cost_refs: Vec<f64>,
     /// Scratch of the window setters (length of `refs`, of `urefs`).
     refs_scratch: Vec<f64>,
     urefs_scratch: Vec<f64>,
@@ -75,13 +85,48 @@ impl Params {
             u_prev: pb.u_prev.as_slice().to_vec(),
             refs_scratch: refs.clone(),
             urefs_scratch: urefs.clone(),
+            cost_refs: refs.clone(),
             refs,
             urefs,
+            offset_x: vec![0.0; n],
+            offset_y: vec![0.0; pb.p()],
+            output_tracking: pb.track == Tracking::Output,
         }
     }
 
+    /// r_k as the cost compares it with Cx + Du (output tracking: r_k − f)
+    /// or with x (state tracking: r_k).
     pub fn r(&self, k: usize) -> &[f64] {
+        &self.cost_refs[k * self.rl..(k + 1) * self.rl]
+    }
+
+    /// r_k as set.
+    fn r_set(&self, k: usize) -> &[f64] {
         &self.refs[k * self.rl..(k + 1) * self.rl]
+    }
+
+    /// Recomputes the references the cost sees from r and f.
+    fn sync_cost_refs(&mut self) {
+        let rl = self.rl;
+        for k in 0..=self.horizon {
+            for i in 0..rl {
+                let r = self.refs[k * rl + i];
+                self.cost_refs[k * rl + i] = if self.output_tracking {
+                    r - self.offset_y[i]
+                } else {
+                    r
+                };
+            }
+        }
+    }
+
+    pub fn set_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError> {
+        check_vec("offset_x", e, self.n)?;
+        check_vec("offset_y", f, self.offset_y.len())?;
+        self.offset_x.copy_from_slice(e);
+        self.offset_y.copy_from_slice(f);
+        self.sync_cost_refs();
+        Ok(())
     }
 
     pub fn ub(&self, k: usize) -> &[f64] {
@@ -89,7 +134,7 @@ impl Params {
     }
 
     pub fn reference(&self, k: usize) -> Option<&[f64]> {
-        (k <= self.horizon).then(|| self.r(k))
+        (k <= self.horizon).then(|| self.r_set(k))
     }
 
     pub fn u_reference(&self, k: usize) -> Option<&[f64]> {
@@ -118,6 +163,7 @@ impl Params {
         check_vec("reference", r, self.rl)?;
         let rl = self.rl;
         self.refs[k * rl..(k + 1) * rl].copy_from_slice(r);
+        self.sync_cost_refs();
         Ok(())
     }
 
@@ -147,7 +193,9 @@ impl Params {
             self.rl,
             "reference",
             fill,
-        )
+        )?;
+        self.sync_cost_refs();
+        Ok(())
     }
 
     pub fn set_u_references_with(

@@ -53,8 +53,12 @@ pub(crate) enum Shift {
     None,
     /// `+ u_prev[i]` (rate bound of step 0).
     UPrev(usize),
-    /// `+ x̃_k[i]`, x̃ the free response A^k x₀ (sparse dynamics of step 0: `+ (A x₀)_i`).
+    /// `+ x̃_k[i]`, x̃ the free response A^k x₀ (sparse dynamics of step 0: `+ (A x₀ + e)_i`).
     PlusFree(usize, usize),
+    /// `+ e[i]`, the state offset of the model (sparse dynamics of steps k ≥ 1).
+    PlusOffsetX(usize),
+    /// `− f[i]`, the output offset of the model (sparse output rows).
+    MinusOffsetY(usize),
     /// `− x̃_k[i]` (condensed state rows).
     MinusFree(usize, usize),
     /// `− (C x̃_k)[i]` (condensed output rows).
@@ -284,11 +288,13 @@ impl SoftLayout {
         w
     }
 
-    /// Fills the slacks of z at their optimal values for states x_0..x_N and inputs u.
+    /// Fills the slacks of z at their optimal values for states x_0..x_N,
+    /// inputs u and the output offset f (y = Cx + Du + f).
     pub fn fill_optimal(
         &self,
         pb_c: &DMatrix<f64>,
         pb_d: &DMatrix<f64>,
+        offset_y: &[f64],
         xb: &FamilyBounds,
         yb: &FamilyBounds,
         x: &[DVector<f64>],
@@ -309,6 +315,9 @@ impl SoftLayout {
                 if k < self.horizon && pb_d.nrows() == y.len() {
                     y += pb_d * &u[k];
                 }
+                for (yi, fi) in y.iter_mut().zip(offset_y) {
+                    *yi += fi;
+                }
                 for &i in rows {
                     z[col] = opt(y[i], yb.lo[i], yb.hi[i]);
                     col += 1;
@@ -318,28 +327,39 @@ impl SoftLayout {
     }
 }
 
-/// Recomputes l and u from the constant bounds of each row and the current
-/// parameters; `free` holds x̃_k = A^k x₀ at `free[k n..]`, `free_y` holds
-/// C x̃_k at `free_y[k p..]`, `free_t` holds H x̃_N (H of the terminal set).
-pub(crate) fn refresh_bounds(
-    rows: &[BoundRow],
-    u_prev: &[f64],
-    free: &[f64],
-    n: usize,
-    free_y: &[f64],
-    p: usize,
-    free_t: &[f64],
-    l: &mut [f64],
-    u: &mut [f64],
-) {
+/// What the bounds of the rows move with: the current parameters and the
+/// builder's free response.
+pub(crate) struct Moving<'a> {
+    /// u_prev.
+    pub u_prev: &'a [f64],
+    /// x̃_k at `free[k n..]` (the free response, offsets included).
+    pub free: &'a [f64],
+    /// n.
+    pub n: usize,
+    /// C x̃_k + f at `free_y[k p..]`.
+    pub free_y: &'a [f64],
+    /// p.
+    pub p: usize,
+    /// H x̃_N (H of the terminal set).
+    pub free_t: &'a [f64],
+    /// The state offset e.
+    pub offset_x: &'a [f64],
+    /// The output offset f.
+    pub offset_y: &'a [f64],
+}
+
+/// Recomputes l and u from the constant bounds of each row and what they move with.
+pub(crate) fn refresh_bounds(rows: &[BoundRow], at: &Moving<'_>, l: &mut [f64], u: &mut [f64]) {
     for (row, b) in rows.iter().enumerate() {
         let v = match b.shift {
             Shift::None => 0.0,
-            Shift::UPrev(i) => u_prev[i],
-            Shift::PlusFree(k, i) => free[k * n + i],
-            Shift::MinusFree(k, i) => -free[k * n + i],
-            Shift::MinusFreeOutput(k, i) => -free_y[k * p + i],
-            Shift::MinusFreeTerminal(i) => -free_t[i],
+            Shift::UPrev(i) => at.u_prev[i],
+            Shift::PlusFree(k, i) => at.free[k * at.n + i],
+            Shift::PlusOffsetX(i) => at.offset_x[i],
+            Shift::MinusOffsetY(i) => -at.offset_y[i],
+            Shift::MinusFree(k, i) => -at.free[k * at.n + i],
+            Shift::MinusFreeOutput(k, i) => -at.free_y[k * at.p + i],
+            Shift::MinusFreeTerminal(i) => -at.free_t[i],
         };
         l[row] = b.lo + v;
         u[row] = b.hi + v;

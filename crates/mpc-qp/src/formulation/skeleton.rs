@@ -12,6 +12,7 @@
 //! | --- | --- |
 //! | [`Skeleton::update_x0`] | free response, l and u, q and c |
 //! | [`Skeleton::update_u_prev`] | l and u |
+//! | [`Skeleton::update_offsets`] | free response, l and u, q and c |
 //! | [`Skeleton::set_reference`], [`Skeleton::set_u_reference`] and the window setters | q and c |
 //!
 //! How each is recomputed is the builder's own [`Refresh`] (see
@@ -119,6 +120,19 @@ impl Skeleton {
         Ok(())
     }
 
+    /// Sets the model offsets e, f (x⁺ = Ax + Bu + e, y = Cx + Du + f) and
+    /// recomputes the free response, l, u, q and c.
+    pub fn update_offsets(
+        &mut self,
+        e: &[f64],
+        f: &[f64],
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        self.params.set_offsets(e, f)?;
+        self.refresh_all(k);
+        Ok(())
+    }
+
     /// Sets u_prev and recomputes l and u (the rate rows of step 0).
     pub fn update_u_prev(&mut self, u_prev: &[f64], k: &mut impl Refresh) -> Result<(), MpcError> {
         self.params.set_u_prev(u_prev)?;
@@ -172,10 +186,18 @@ impl Skeleton {
         Ok(())
     }
 
-    /// The states x_0..x_N of inputs `u` from the current x₀, after checking `u`.
+    /// The states x_0..x_N of inputs `u` from the current x₀ (x⁺ = Ax + Bu + e
+    /// with the current offset e), after checking `u`.
     pub fn rollout(&self, u: &[DVector<f64>]) -> Result<Vec<DVector<f64>>, MpcError> {
         check_inputs(u, self.params.horizon, self.params.m)?;
-        Ok(self.model.rollout(&self.params.x0, u))
+        let mut x = self.model.rollout(&self.params.x0, u);
+        let e = DVector::from_column_slice(&self.params.offset_x);
+        if e.iter().any(|v| *v != 0.0) {
+            for k in 0..u.len() {
+                x[k + 1] = &self.model.a * &x[k] + &self.model.b * &u[k] + &e;
+            }
+        }
+        Ok(x)
     }
 
     /// A z of length n with the inputs `u` in front, the states `x` (when
@@ -197,8 +219,16 @@ impl Skeleton {
                 z[at..at + n].copy_from_slice(xk.as_slice());
             }
         }
-        self.soft
-            .fill_optimal(&self.c, &self.d, &self.xb, &self.yb, x, u, &mut z);
+        self.soft.fill_optimal(
+            &self.c,
+            &self.d,
+            &self.params.offset_y,
+            &self.xb,
+            &self.yb,
+            x,
+            u,
+            &mut z,
+        );
         z
     }
 }

@@ -17,13 +17,15 @@
 //!   evaluated as the costs themselves.
 //!
 //! # Constraints (rows of A, in this order)
-//! 1. dynamics, k = 0..N−1: `x_{k+1} − A x_k − B u_k = 0`, the step-0 rows
-//!    reading `x_1 − B u_0 = A x₀` (l = u);
+//! 1. dynamics, k = 0..N−1: `x_{k+1} − A x_k − B u_k = e` (e the model's
+//!    state offset, zero unless set by [`MpcFormulation::update_offsets`]),
+//!    the step-0 rows reading `x_1 − B u_0 = A x₀ + e` (l = u);
 //! 2. input bounds `u_min ≤ u_k ≤ u_max` (rows with a finite side) and rate
 //!    bounds `du_min ≤ u_k − u_{k−1} ≤ du_max`, per step k = 0..N−1, the step-0
 //!    rate row being `du_min + u_prev ≤ u_0 ≤ du_max + u_prev`;
 //! 3. for k = 1..N: state rows `x_min ≤ x_k ≤ x_max`, then output rows
-//!    `y_min ≤ C x_k + D u_k ≤ y_max` (no D at k = N). A soft row becomes
+//!    `y_min − f ≤ C x_k + D u_k ≤ y_max − f` (no D at k = N; f the output
+//!    offset). A soft row becomes
 //!    `x_k + s ≥ x_min`, `x_k − s ≤ x_max` (one row per finite side, both
 //!    sharing s);
 //! 4. `s ≥ 0`;
@@ -36,6 +38,7 @@
 //! | r_k | x_k entries (k ≥ 1), u_k entries (output tracking with D ≠ 0) | yes | — |
 //! | ū_k | u_k entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
+//! | e, f | as for r_k (f moves the references of output tracking; e the x̄ of `"dare"`) | yes | dynamics rows (e), output rows (f) |
 //!
 //! Each setter (the update path of the shared skeleton) recomputes, in
 //! place, the whole of the vectors its row lists (`O(N(n² + m²))`) through
@@ -47,7 +50,9 @@ use qp_backends::{CscMatrix, Qp};
 
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
-use super::rows::{refresh_bounds, shift_blocks, Family, FamilyBounds, Rows, Shift, SoftLayout};
+use super::rows::{
+    refresh_bounds, shift_blocks, Family, FamilyBounds, Moving, Rows, Shift, SoftLayout,
+};
 use super::skeleton::{Refresh, Skeleton};
 use super::{Formulation, LqCost, MpcFormulation};
 use crate::error::MpcError;
@@ -146,7 +151,7 @@ impl SparseQp {
                 let shift = if k == 0 {
                     Shift::PlusFree(1, i)
                 } else {
-                    Shift::None
+                    Shift::PlusOffsetX(i)
                 };
                 rows.push(&entries, 0.0, 0.0, shift);
             }
@@ -173,7 +178,10 @@ impl SparseQp {
                     }
                 }
             },
-            |_, _, _| Shift::None,
+            |family, _, i| match family {
+                Family::State => Shift::None,
+                Family::Output => Shift::MinusOffsetY(i),
+            },
         );
         rows.push_terminal_rows(
             pb.terminal_set.as_ref(),
@@ -199,27 +207,30 @@ impl SparseQp {
 }
 
 impl Refresh for SparseWork {
-    /// x₀ and A x₀.
+    /// x₀ and A x₀ + e.
     fn free(&mut self, sk: &Skeleton) {
         let n = sk.params.n;
         self.free[..n].copy_from_slice(&sk.params.x0);
         let (x0, ax0) = self.free.split_at_mut(n);
         mat_vec(&sk.model.a, x0, ax0, false);
+        for (v, e) in ax0.iter_mut().zip(&sk.params.offset_x) {
+            *v += e;
+        }
     }
 
     fn bounds(&self, sk: &mut Skeleton) {
         let (l, u) = sk.qp.bounds_mut();
-        refresh_bounds(
-            &sk.rows,
-            &sk.params.u_prev,
-            &self.free,
-            sk.params.n,
-            &[],
-            0,
-            &[],
-            l,
-            u,
-        );
+        let at = Moving {
+            u_prev: &sk.params.u_prev,
+            free: &self.free,
+            n: sk.params.n,
+            free_y: &[],
+            p: 0,
+            free_t: &[],
+            offset_x: &sk.params.offset_x,
+            offset_y: &sk.params.offset_y,
+        };
+        refresh_bounds(&sk.rows, &at, l, u);
     }
 
     fn cost(&mut self, sk: &mut Skeleton) {
@@ -250,7 +261,11 @@ impl Refresh for SparseWork {
                 );
             }
         }
-        lq.terminal_linear(params.r(nh), &mut rest[(nh - 1) * n..nh * n]);
+        lq.terminal_linear(
+            params.r(nh),
+            &params.offset_x,
+            &mut rest[(nh - 1) * n..nh * n],
+        );
         for v in qu_all.iter_mut().chain(rest[..nh * n].iter_mut()) {
             *v *= 2.0;
         }
@@ -264,7 +279,7 @@ impl Refresh for SparseWork {
         for k in 1..nh {
             cst += lq.stage_value_at_zero_input(zero_n, params.r(k), params.ub(k));
         }
-        cst += lq.terminal_value(zero_n, params.r(nh));
+        cst += lq.terminal_value(zero_n, params.r(nh), &params.offset_x);
         *qp.c_mut() = cst;
     }
 }
@@ -302,6 +317,12 @@ impl MpcFormulation for SparseQp {
     }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.sk.update_u_prev(u_prev, &mut self.work)
+    }
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_offsets(e, f, &mut self.work)
+    }
+    fn offsets(&self) -> (&[f64], &[f64]) {
+        (&self.sk.params.offset_x, &self.sk.params.offset_y)
     }
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
         self.sk.set_reference(k, r, &mut self.work)

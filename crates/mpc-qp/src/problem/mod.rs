@@ -174,6 +174,17 @@ impl MpcProblem {
     /// pseudo-inverse of `[[A − I, B], [C, D]]` applied to `[0; I]` (the
     /// cut-off of [`MpcProblem::steady_state`]; zero when the SVD fails).
     pub fn steady_state_map(&self) -> DMatrix<f64> {
+        let (n, p) = (self.n(), self.p());
+        self.steady_state_pinv().view((0, n), (n, p)).into_owned()
+    }
+
+    /// The (n+m)×(n+p) pseudo-inverse of `[[A − I, B], [C, D]]` (singular
+    /// values below `max(n+m, n+p)·ε·σ_max` dropped; zero when the SVD
+    /// fails): `(x̄, u_s) = pinv · (−e, r − f)` is the minimum-norm
+    /// least-squares steady state of x = Ax + Bu + e, y = Cx + Du + f = r.
+    /// The one home of the steady-state solve ([`MpcProblem::steady_state`],
+    /// the offset-free target).
+    pub fn steady_state_pinv(&self) -> DMatrix<f64> {
         let (n, m, p) = (self.n(), self.m(), self.p());
         let c = self.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = self.model.d_or_zero();
@@ -183,14 +194,13 @@ impl MpcProblem {
         mat.view_mut((0, n), (n, m)).copy_from(&self.model.b);
         mat.view_mut((n, 0), (p, n)).copy_from(&c);
         mat.view_mut((n, n), (p, m)).copy_from(&d);
-        let mut rhs = DMatrix::zeros(n + p, p);
-        rhs.view_mut((n, 0), (p, p)).fill_with_identity();
         let svd = mat.svd(true, true);
         let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
         let eps = (n + m).max(n + p) as f64 * f64::EPSILON * smax;
-        match svd.solve(&rhs, eps) {
-            Ok(sol) => sol.rows(0, n).into_owned(),
-            Err(_) => DMatrix::zeros(n, p),
+        let identity = DMatrix::identity(n + p, n + p);
+        match svd.solve(&identity, eps) {
+            Ok(sol) => sol,
+            Err(_) => DMatrix::zeros(n + m, n + p),
         }
     }
 
