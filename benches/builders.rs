@@ -71,6 +71,7 @@ fn quadrotor(horizon: usize) -> MpcProblem {
         reference: vec![DVector::from_element(1, 1.0)],
         u_reference: Vec::new(),
         terminal_set: None,
+        offset_free: None,
     }
 }
 
@@ -119,6 +120,7 @@ fn oscillating_masses(horizon: usize) -> MpcProblem {
         reference: Vec::new(),
         u_reference: Vec::new(),
         terminal_set: None,
+        offset_free: None,
     }
 }
 

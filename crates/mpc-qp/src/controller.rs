@@ -110,6 +110,7 @@ use crate::error::MpcError;
 use crate::formulation::params::{check_len, check_vec};
 use crate::formulation::rows::{shift_blocks, FamilyBounds};
 use crate::formulation::{Formulation, MpcFormulation, MpcQp};
+use crate::offset_free::OffsetFreeQp;
 use crate::problem::MpcProblem;
 
 mod sealed {
@@ -117,6 +118,7 @@ mod sealed {
     pub trait Sealed {}
     impl Sealed for crate::formulation::MpcQp {}
     impl Sealed for crate::data_driven::DataDrivenMpc {}
+    impl Sealed for crate::offset_free::OffsetFreeQp {}
 }
 
 /// The QP a [`Controller`] drives: built once, then at every sample
@@ -153,6 +155,16 @@ pub trait ControlledQp: sealed::Sealed {
     /// The solution z moved one step earlier (the warm start and the
     /// fallback plan), into `out` of the same length; allocation-free.
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError>;
+
+    /// Whether the controller loads the input-reference window at every
+    /// step (false when the QP sets ū itself: the offset-free target).
+    fn takes_u_reference(&self) -> bool {
+        true
+    }
+
+    /// Back to the state before the first step (an estimator's initial
+    /// estimate); called by [`Controller::reset`].
+    fn restart(&mut self) {}
 }
 
 impl ControlledQp for MpcQp {
@@ -335,6 +347,11 @@ pub struct Controller<F: ControlledQp = MpcQp> {
 /// [module docs](self#data-driven-control)).
 pub type DataDrivenController = Controller<DataDrivenMpc>;
 
+/// The offset-free controller: steps on measured outputs, estimates a
+/// constant disturbance and tracks without offset (see
+/// [`crate::offset_free`] and [`Controller::offset_free`]).
+pub type OffsetFreeController = Controller<OffsetFreeQp>;
+
 impl<F: ControlledQp> std::fmt::Debug for Controller<F> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Controller")
@@ -396,6 +413,14 @@ impl Controller<MpcQp> {
     where
         F: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
     {
+        if problem.offset_free.is_some() {
+            return Err(MpcError::Invalid {
+                key: "offset_free".into(),
+                reason: "the problem asks for offset-free tracking: build the controller with \
+                         Controller::offset_free, which steps on measured outputs"
+                    .into(),
+            });
+        }
         let qp = MpcQp::build(problem, formulation)?;
         let y_blocks = qp.row_blocks().to_vec();
         Self::from_parts(qp, factory, options, problem, "x", problem.n(), y_blocks)
@@ -403,6 +428,79 @@ impl Controller<MpcQp> {
 
     /// Number of states n (the length of the measurement).
     pub fn n_states(&self) -> usize {
+        self.n
+    }
+}
+
+impl Controller<OffsetFreeQp> {
+    /// The offset-free controller of a problem with `offset_free` (see
+    /// [`crate::offset_free`]): builds the formulation and the estimator,
+    /// sets `backend` up with `settings`; the policy is
+    /// [`ControllerOptions::for_backend`]. Its step takes the measured
+    /// output y_k = C x_k + D u_{k−1} (+ the disturbance) of the sample, not
+    /// the state.
+    ///
+    /// Errors: the problem has no `offset_free` key or cannot be formulated,
+    /// or the backend cannot be set up.
+    pub fn offset_free(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+    ) -> Result<Self, MpcError> {
+        Self::offset_free_with_options(
+            problem,
+            formulation,
+            backend,
+            settings,
+            ControllerOptions::for_backend(backend),
+        )
+    }
+
+    /// As [`Controller::offset_free`] with an explicit policy.
+    pub fn offset_free_with_options(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError> {
+        Self::offset_free_with_solver(
+            problem,
+            formulation,
+            |qp| backend.setup(qp, settings),
+            options,
+        )
+    }
+
+    /// Builds the offset-free QP and hands it to `factory`, which sets up any
+    /// [`QpSolver`] on it.
+    pub fn offset_free_with_solver<G>(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        factory: G,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError>
+    where
+        G: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
+    {
+        let qp = OffsetFreeQp::new(problem, formulation)?;
+        let y_blocks = qp.formulation().row_blocks().to_vec();
+        Self::from_parts(qp, factory, options, problem, "y", problem.p(), y_blocks)
+    }
+
+    /// The estimate (x̂, d̂) of the last step (x0 and zero before the first).
+    pub fn estimate(&self) -> (&[f64], &[f64]) {
+        (self.qp.state_estimate(), self.qp.disturbance_estimate())
+    }
+
+    /// The steady-state target (x_s, u_s) of the last step for r_k.
+    pub fn target(&self) -> (&[f64], &[f64]) {
+        self.qp.target()
+    }
+
+    /// Number of outputs p (the length of the measurement).
+    pub fn n_outputs(&self) -> usize {
         self.n
     }
 }
@@ -582,7 +680,7 @@ impl<F: ControlledQp> Controller<F> {
             self.qp
                 .load_references_with(&mut |j, r| held_into(list, k + j, rl, r))?;
         }
-        if !self.manual_u_reference {
+        if !self.manual_u_reference && self.qp.takes_u_reference() {
             let (list, m) = (&self.u_reference, self.m);
             self.qp
                 .load_u_references_with(&mut |j, u| held_into(list, k + j, m, u))?;
@@ -787,11 +885,13 @@ impl<F: ControlledQp> Controller<F> {
         self.manual_u_reference = false;
     }
 
-    /// Back to sample 0: the problem's u_prev, no plan, no last step; the
-    /// schedules and the hand-set windows are kept, and so is a data-driven
-    /// controller's past window (the plant's history; replace it with
+    /// Back to sample 0: the problem's u_prev, no plan, no last step, an
+    /// offset-free controller's estimate back at (x0, 0); the schedules and
+    /// the hand-set windows are kept, and so is a data-driven controller's
+    /// past window (the plant's history; replace it with
     /// [`Controller::set_past`]).
     pub fn reset(&mut self) {
+        self.qp.restart();
         self.u_prev.copy_from_slice(&self.u_prev_initial);
         self.have_plan = false;
         self.plan.fill(0.0);

@@ -406,7 +406,8 @@ fn to_complex(m: &DMatrix<f64>) -> DMatrix<Complex<f64>> {
     m.map(|v| Complex::new(v, 0.0))
 }
 
-fn fmt_complex(z: Complex<f64>) -> String {
+/// A complex number for messages: `0.9`, `0.9+0.1i`.
+pub(crate) fn fmt_complex(z: Complex<f64>) -> String {
     if z.im == 0.0 {
         format!("{:.6}", z.re)
     } else {
@@ -416,6 +417,36 @@ fn fmt_complex(z: Complex<f64>) -> String {
 
 /// PBH: rank [A − λI, B] = n for every eigenvalue with |λ| ≥ 1 (to the tolerance).
 fn check_stabilizable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), DareError> {
+    match unreachable_mode(a, b)? {
+        None => Ok(()),
+        Some(mode) => Err(DareError::NotStabilizable(format!(
+            "the mode λ = {} (|λ| = {:.6}) of A is not reachable from the input: \
+             the smallest singular value of [A − λI, B] is {:.3e} (tolerance {:.3e})",
+            fmt_complex(mode.lambda),
+            mode.lambda.norm(),
+            mode.sigma_min,
+            mode.tolerance
+        ))),
+    }
+}
+
+/// A mode of A with |λ| ≥ 1 that the PBH test finds unreachable from B.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct UnreachableMode {
+    /// The eigenvalue (the one with im ≥ 0 of a conjugate pair).
+    pub lambda: Complex<f64>,
+    /// The smallest singular value of [A − λI, B].
+    pub sigma_min: f64,
+    /// The tolerance it fell below (√ε relative to ‖[A, B]‖).
+    pub tolerance: f64,
+}
+
+/// The first eigenvalue |λ| ≥ 1 of A (to the tolerance) with rank
+/// [A − λI, B] < n, if any; on (Aᵀ, Cᵀ) the first undetectable mode of (C, A).
+pub(crate) fn unreachable_mode(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+) -> Result<Option<UnreachableMode>, DareError> {
     let n = a.nrows();
     let m = b.ncols();
     let tol = pbh_tol();
@@ -440,16 +471,14 @@ fn check_stabilizable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), DareErro
             DareError::NoStabilizingSolution("the SVD of the PBH matrix did not converge".into())
         })?;
         if smin <= tol * scale {
-            return Err(DareError::NotStabilizable(format!(
-                "the mode λ = {} (|λ| = {:.6}) of A is not reachable from the input: \
-                 the smallest singular value of [A − λI, B] is {smin:.3e} (tolerance {:.3e})",
-                fmt_complex(lam),
-                lam.norm(),
-                tol * scale
-            )));
+            return Ok(Some(UnreachableMode {
+                lambda: lam,
+                sigma_min: smin,
+                tolerance: tol * scale,
+            }));
         }
     }
-    Ok(())
+    Ok(None)
 }
 
 /// PBH: rank [Ā − λI; Q̄^{1/2}] = n for every eigenvalue of Ā on the unit circle.

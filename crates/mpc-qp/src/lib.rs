@@ -36,6 +36,9 @@
 //! * [`terminal_set`]: the maximal positively invariant set of the LQR closed
 //!   loop inside the bounds (Gilbert & Tan), imposed on x_N by
 //!   `"terminal": {"set": "lqr-invariant"}`.
+//! * [`offset_free`]: offset-free tracking: the disturbance model, its
+//!   steady-state Kalman filter and the target ([`OffsetFreeController`]
+//!   steps on measured outputs).
 //! * [`controller`]: the receding-horizon [`Controller`] (update, warm start
 //!   from the shifted plan, solve, failure policy; allocation-free per step),
 //!   also driving the data-driven predictor of [`data_driven`].
@@ -73,6 +76,7 @@ pub mod data_driven;
 pub mod error;
 pub mod formulation;
 pub mod model;
+pub mod offset_free;
 pub mod parse;
 pub mod problem;
 pub mod riccati;
@@ -81,7 +85,8 @@ pub mod terminal_set;
 
 pub use condensed::CondensedQp;
 pub use controller::{
-    ControlledQp, Controller, ControllerOptions, DataDrivenController, StepOutcome, StepReport,
+    ControlledQp, Controller, ControllerOptions, DataDrivenController, OffsetFreeController,
+    StepOutcome, StepReport,
 };
 pub use error::MpcError;
 pub use formulation::{build, condensed, sparse, Formulation, MpcFormulation, MpcQp};

@@ -61,6 +61,14 @@
 //!   ([`crate::terminal_set`]), computed here; when it cannot be computed (no
 //!   bounds, the origin outside them, a cap reached) the error names
 //!   `terminal.set` and says why.
+//! * **Offset-free tracking.** `offset_free` accepts `disturbance` (required:
+//!   `"output"` or `"input"`), `process_noise` and `measurement_noise` (each
+//!   a number, times the identity, or `{"diag": [...]}` of n + n_d and p
+//!   entries; defaults 1 and 10⁻², [`OffsetFree::new`]). It needs `model.C`
+//!   and output tracking, refuses a `u_reference` (the input reference is
+//!   the steady-state target), and the validator checks the design
+//!   ([`crate::offset_free::OffsetFreeDesign::new`]): a disturbance that is
+//!   not detectable is an error naming `offset_free.disturbance`.
 //! * **Lists.** `reference` is a (possibly empty) list of vectors of length n
 //!   (state tracking) or p (output tracking); `u_reference` a list of
 //!   length-m vectors; `u_prev` defaults to zeros.
@@ -89,6 +97,7 @@ use crate::dare::{solve_dare, DareError};
 use crate::error::MpcError;
 use crate::model::Model;
 pub use crate::model::MAX_DIMENSION;
+use crate::offset_free::{Disturbance, OffsetFree};
 use crate::problem::validate::{
     check_bound_pair, check_soft, check_soft_used, check_weight, Definiteness,
 };
@@ -106,7 +115,7 @@ pub const FORMAT: &str = "mpc-problem/1";
 pub const DOCUMENT_KEY: &str = "(document)";
 
 const TOP_KEYS_DOC: &str = "format, name, model, horizon, cost, constraints, x0, u_prev, \
-                            reference, u_reference, terminal";
+                            reference, u_reference, terminal, offset_free";
 const MODEL_KEYS: &[&str] = &["time", "sample_time", "A", "B", "C", "D"];
 const COST_KEYS: &[&str] = &["track", "Q", "R", "P"];
 const CONSTRAINT_KEYS: &[&str] = &[
@@ -115,6 +124,7 @@ const CONSTRAINT_KEYS: &[&str] = &[
 const SOFT_KEYS: &[&str] = &["x", "y"];
 const SOFT_WEIGHT_KEYS: &[&str] = &["l1", "l2"];
 const TERMINAL_KEYS: &[&str] = &["set"];
+const OFFSET_FREE_KEYS: &[&str] = &["disturbance", "process_noise", "measurement_noise"];
 
 /// The accepted values of `terminal.set`.
 pub const TERMINAL_SETS: &[&str] = &["lqr-invariant"];
@@ -237,6 +247,7 @@ impl MpcProblem {
             Some(v) => vector_list(v, "u_reference", m, "m")?,
         };
 
+        let offset_free = parse_offset_free(optional(top, "offset_free"), &model)?;
         let mut problem = MpcProblem {
             name,
             model,
@@ -251,6 +262,7 @@ impl MpcProblem {
             reference,
             u_reference,
             terminal_set: None,
+            offset_free,
         };
         problem.terminal_set = parse_terminal(optional(top, "terminal"), &problem)?;
         problem.validate()?;
@@ -508,6 +520,78 @@ fn parse_terminal(
                 .collect::<Vec<_>>()
                 .join(", "),
         )),
+    }
+}
+
+/// `offset_free`: `{"disturbance": "output" | "input", "process_noise": S,
+/// "measurement_noise": S}`, S a number (times the identity) or `{"diag":
+/// [...]}` (n + n_d and p entries); the design is checked by the validator.
+fn parse_offset_free(value: Option<&Value>, model: &Model) -> Result<Option<OffsetFree>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let obj = object(value, "offset_free", OFFSET_FREE_KEYS)?;
+    let disturbance = match string(
+        required(obj, "offset_free", "disturbance")?,
+        "offset_free.disturbance",
+    )? {
+        "output" => Disturbance::Output,
+        "input" => Disturbance::Input,
+        other => {
+            return Err(unknown_value(
+                "offset_free.disturbance",
+                other,
+                "\"output\", \"input\"",
+            ))
+        }
+    };
+    model.c_or_err("offset_free")?;
+    let mut spec = OffsetFree::new(disturbance, model);
+    let (nx, p) = (spec.process_noise.len(), spec.measurement_noise.len());
+    if let Some(v) = optional(obj, "process_noise") {
+        spec.process_noise = noise(v, "offset_free.process_noise", nx, "n + n_d", false)?;
+    }
+    if let Some(v) = optional(obj, "measurement_noise") {
+        spec.measurement_noise = noise(v, "offset_free.measurement_noise", p, "p", true)?;
+    }
+    Ok(Some(spec))
+}
+
+/// A noise covariance S: a number (times the identity of size `len`) or
+/// `{"diag": [...]}` of `len` entries; a number must be ≥ 0 (> 0 when `positive`).
+fn noise(
+    value: &Value,
+    key: &str,
+    len: usize,
+    sym: &str,
+    positive: bool,
+) -> Result<DVector<f64>, MpcError> {
+    match value {
+        Value::Number(_) => {
+            let s = number(value, key)?;
+            if s < 0.0 || (positive && s == 0.0) {
+                return Err(MpcError::Invalid {
+                    key: key.into(),
+                    reason: format!(
+                        "expected a variance {}, got {s}",
+                        if positive { "> 0" } else { "≥ 0" }
+                    ),
+                });
+            }
+            Ok(DVector::from_element(len, s))
+        }
+        Value::Object(_) => {
+            let obj = object(value, key, &["diag"])?;
+            vector(
+                required(obj, key, "diag")?,
+                &format!("{key}.diag"),
+                len,
+                sym,
+            )
+        }
+        other => Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("a number or {{\"diag\": [...]}} of {len} entries ({sym})"),
+            got: describe(other),
+        }),
     }
 }
 

@@ -480,6 +480,7 @@ fn random_problem(s: &Spec) -> MpcProblem {
         reference: vec![DVector::from_fn(rl, |i, _| v[(i + 3) % 40])],
         u_reference: Vec::new(),
         terminal_set: None,
+        offset_free: None,
     }
 }
 

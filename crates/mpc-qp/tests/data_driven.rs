@@ -297,6 +297,7 @@ fn case(model: &Model, horizon: usize, past: usize, warmup: usize, seed: u64) ->
         reference: vec![DVector::from_vec(vec![2.0, 0.0, 10.0, 0.0])],
         u_reference: vec![],
         terminal_set: None,
+        offset_free: None,
     };
     problem.validate().expect("a valid problem");
     Case { problem, u_p, y_p }

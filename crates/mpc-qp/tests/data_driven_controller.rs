@@ -129,6 +129,7 @@ fn start(model: &Model, y0_max: f64) -> Start {
         reference,
         u_reference: vec![],
         terminal_set: None,
+        offset_free: None,
     };
     problem.validate().expect("a valid problem");
     Start { problem, warmup }

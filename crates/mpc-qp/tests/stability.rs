@@ -110,6 +110,7 @@ fn problem(
         reference: Vec::new(),
         u_reference: Vec::new(),
         terminal_set: None,
+        offset_free: None,
     }
 }
 

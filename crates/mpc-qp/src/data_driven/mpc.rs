@@ -140,8 +140,9 @@ impl DataDrivenMpc {
     /// Takes from the problem: horizon N, Q, R, P, the bounds on u, Δu and y,
     /// u_prev, the references r_0..r_{K−1} and ū_0..ū_{N−1}. Errors: an
     /// invalid problem ([`MpcProblem::validate`]), state
-    /// tracking, a DARE or state terminal term, state bounds or soft
-    /// constraints (the predictor has no state), dimensions that differ from
+    /// tracking, a DARE or state terminal term, state bounds, soft
+    /// constraints, a terminal set or offset-free tracking (the predictor has
+    /// no state), dimensions that differ from
     /// the predictor's, a future window other than N+1 (or N with P = 0 and no
     /// output bounds).
     pub fn new(predictor: &Predictor, problem: &MpcProblem) -> Result<Self, MpcError> {
@@ -170,6 +171,18 @@ impl DataDrivenMpc {
             return Err(unsupported(
                 "constraints",
                 "state bounds and soft constraints are not supported",
+            ));
+        }
+        if problem.terminal_set.is_some() {
+            return Err(unsupported(
+                "terminal.set",
+                "a terminal set is a set of states, and the predictor has none",
+            ));
+        }
+        if problem.offset_free.is_some() {
+            return Err(unsupported(
+                "offset_free",
+                "the disturbance model is a state-space model; the predictor is fitted from data",
             ));
         }
         let (m, p, nh) = (predictor.m(), predictor.p(), problem.horizon);

@@ -34,7 +34,7 @@ use crate::problem::MpcProblem;
 
 pub mod condensed;
 mod cost;
-mod dense;
+pub(crate) mod dense;
 pub(crate) mod params;
 pub(crate) mod rows;
 mod skeleton;

@@ -9,6 +9,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::model::Model;
+use crate::offset_free::OffsetFree;
 use crate::terminal_set::InvariantSet;
 
 pub mod validate;
@@ -108,6 +109,9 @@ pub struct MpcProblem {
     /// {"set": "lqr-invariant"}`: the set of [`crate::terminal_set::lqr_invariant_set`]);
     /// `None` for no terminal constraint.
     pub terminal_set: Option<InvariantSet>,
+    /// Offset-free tracking (`offset_free`): the disturbance model and the
+    /// noise of its Kalman filter ([`crate::offset_free`]); `None` for none.
+    pub offset_free: Option<OffsetFree>,
 }
 
 impl MpcProblem {
@@ -137,9 +141,23 @@ impl MpcProblem {
         held(&self.reference, k, self.reference_len())
     }
 
-    /// ū_k: entry k of the input reference list, held like the reference.
+    /// ū_k: entry k of the input reference list, held like the reference;
+    /// with `offset_free`, the input u_s of the steady-state target of r_k at
+    /// a zero disturbance estimate (the offset-free controller replaces it
+    /// at every step with the target of its estimate).
     pub fn u_reference_at(&self, k: usize) -> DVector<f64> {
-        held(&self.u_reference, k, self.m())
+        match self.offset_free {
+            None => held(&self.u_reference, k, self.m()),
+            Some(_) => {
+                let (n, m, p) = (self.n(), self.m(), self.p());
+                let r = self.reference_at(k);
+                if r.len() != p {
+                    return DVector::zeros(m);
+                }
+                let pinv = self.steady_state_pinv();
+                pinv.view((n, n), (m, p)) * r
+            }
+        }
     }
 
     /// The state trajectory x_0..x_N produced by inputs u_0..u_{N−1} from x_0.

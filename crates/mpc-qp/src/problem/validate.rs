@@ -11,6 +11,7 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use super::{MpcProblem, SoftWeights, Terminal, Tracking};
 use crate::error::MpcError;
 use crate::model::{check_finite, shape};
+use crate::offset_free::OffsetFreeDesign;
 use crate::terminal_set::InvariantSet;
 
 /// Relative tolerance of the symmetry test of Q, R and P:
@@ -32,8 +33,11 @@ impl MpcProblem {
     /// for output tracking and y bounds, soft weights finite and ≥ 0 (the
     /// reader also refuses a void soft family: both weights zero, or no
     /// finite bound to soften), x0, u_prev and every
-    /// reference of the right length and finite, and a terminal set of n
-    /// columns, one bound per row, finite. Errors use the keys of the
+    /// reference of the right length and finite, a terminal set of n
+    /// columns, one bound per row, finite, and for `offset_free` no
+    /// `u_reference` and a design that exists
+    /// ([`crate::offset_free::OffsetFreeDesign::new`]: output tracking, noise
+    /// diagonals, detectability, the filter's DARE). Errors use the keys of the
     /// file format (`cost.P` for the terminal weight).
     pub fn validate(&self) -> Result<(), MpcError> {
         self.model.validate()?;
@@ -104,6 +108,17 @@ impl MpcProblem {
             check_vector(u, &format!("u_reference[{k}]"), m, "m")?;
         }
         check_terminal_set(self.terminal_set.as_ref(), n)?;
+        if let Some(spec) = &self.offset_free {
+            if !self.u_reference.is_empty() {
+                return Err(MpcError::Invalid {
+                    key: "u_reference".into(),
+                    reason: "not with offset_free: the input reference is the steady-state \
+                             target u_s of the reference and the disturbance estimate"
+                        .into(),
+                });
+            }
+            OffsetFreeDesign::new(self, spec)?;
+        }
         Ok(())
     }
 }

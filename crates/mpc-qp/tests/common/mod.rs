@@ -83,6 +83,7 @@ pub fn problem(model: Model, horizon: usize, track: Tracking, terminal: Terminal
         reference: Vec::new(),
         u_reference: Vec::new(),
         terminal_set: None,
+        offset_free: None,
     }
 }
 

@@ -121,6 +121,7 @@ pub fn aircraft_problem() -> Result<MpcProblem, BenchError> {
         reference: vec![],
         u_reference: vec![],
         terminal_set: None,
+        offset_free: None,
     };
     let xbar: Vec<f64> = probe
         .steady_state(&DVector::from_element(1, theta))
