@@ -8,14 +8,17 @@ mod aircraft;
 mod data_driven;
 #[path = "../examples/embed_controller.rs"]
 mod embed_controller;
+#[path = "../examples/offset_free.rs"]
+mod offset_free;
 #[path = "../examples/quadrotor_tracking.rs"]
 mod quadrotor_tracking;
 
 /// The examples this file runs; a new example must be added here.
-const COVERED: [&str; 4] = [
+const COVERED: [&str; 5] = [
     "aircraft.rs",
     "data_driven.rs",
     "embed_controller.rs",
+    "offset_free.rs",
     "quadrotor_tracking.rs",
 ];
 
@@ -42,6 +45,13 @@ fn data_driven_settles_at_the_reference() {
 fn embed_controller_settles_at_the_reference() {
     let y = embed_controller::run().expect("runs");
     assert!((y - 1.0).abs() < 1e-2, "y = {y}");
+}
+
+#[test]
+fn offset_free_removes_the_offset_the_plain_controller_keeps() {
+    let (plain, offset_free) = offset_free::run(400).expect("runs");
+    assert!(plain > 1e-3, "plain controller: |y − r| = {plain:e}");
+    assert!(offset_free < 1e-6, "offset-free: |y − r| = {offset_free:e}");
 }
 
 #[test]

@@ -72,6 +72,9 @@ fn args(
         plant: None,
         disturbance: 0.0,
         seed: 0,
+        input_disturbance: Vec::new(),
+        output_disturbance: Vec::new(),
+        disturbance_start: 0,
         out,
         settings: SettingsArgs {
             tol: Some(1e-10),
@@ -570,5 +573,99 @@ fn the_commands_run_from_the_binary() {
     assert_eq!(report["rows"].as_array().unwrap().len(), expected_rows);
     let svg = std::fs::read_to_string(sc_out.join("outputs.svg")).unwrap();
     assert!(svg.contains("polyline"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An output-tracking problem of a stable 3-state, 2-input, 2-output model,
+/// with `offset_free` when `kind` is given.
+fn offset_free_doc(kind: Option<&str>, b_scale: f64) -> Value {
+    let b: Vec<Vec<f64>> = [[0.5, 0.0], [0.1, 0.3], [0.0, 0.4]]
+        .iter()
+        .map(|r| r.iter().map(|v| v * b_scale).collect())
+        .collect();
+    let mut v = json!({
+        "format": "mpc-problem/1",
+        "name": "offset-free",
+        "model": {
+            "A": [[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.05, 0.0, 0.7]],
+            "B": b,
+            "C": [[1, 0, 0], [0, 0, 1]]
+        },
+        "horizon": 15,
+        "cost": {"track": "output", "Q": {"diag": [1, 1]}, "R": {"diag": [0.1, 0.1]}, "P": "dare"},
+        "constraints": {"u_min": [-5, -5], "u_max": [5, 5]},
+        "x0": [0, 0, 0],
+        "reference": [[1.0, -0.5]]
+    });
+    if let Some(kind) = kind {
+        v["offset_free"] = json!({"disturbance": kind});
+    }
+    v
+}
+
+#[test]
+fn simulate_closes_the_offset_free_loop_through_the_plants_outputs() {
+    let dir = tmp_dir("offset-free");
+    let plant = dir.join("plant.json");
+    std::fs::write(&plant, offset_free_doc(None, 1.15).to_string()).unwrap();
+    // y_T = C x_T + d_out against r = (1, −0.5), from the summary's x_T
+    let run = |kind: Option<&str>, tag: &str| -> f64 {
+        let file = dir.join(format!("{tag}.json"));
+        std::fs::write(&file, offset_free_doc(kind, 1.0).to_string()).unwrap();
+        let out = dir.join(tag);
+        let o = Command::new(env!("CARGO_BIN_EXE_mpc-bench"))
+            .args([
+                "simulate",
+                file.to_str().unwrap(),
+                "--steps",
+                "300",
+                "--no-plots",
+            ])
+            .args(["--plant", plant.to_str().unwrap(), "--tol", "1e-10"])
+            .args([
+                "--input-disturbance",
+                "0.1,-0.05",
+                "--output-disturbance=0.2,-0.1",
+            ])
+            .args(["--disturbance-start", "20", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = read_json(&out.join("summary.json"));
+        let x = rows(&s["x"]);
+        let xt = &x[300];
+        let y = [xt[0] + 0.2, xt[2] - 0.1];
+        let (csv_header, csv_rows) = read_csv(&out.join("trajectory.csv"));
+        let y0 = csv_header.iter().position(|h| h == "y0").unwrap();
+        let last: f64 = csv_rows[300][y0].parse().unwrap();
+        assert!((last - y[0]).abs() < 1e-12, "the CSV records y with d_out");
+        (y[0] - 1.0).abs().max((y[1] + 0.5).abs())
+    };
+    let plain = run(None, "plain");
+    assert!(plain > 1e-3, "plain: offset {plain:e}");
+    for kind in ["output", "input"] {
+        let e = run(Some(kind), kind);
+        assert!(e < 1e-6, "{kind}: error {e:e}");
+    }
+    // wrong lengths are refused with exit 2
+    let file = dir.join("output.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_mpc-bench"))
+        .args([
+            "simulate",
+            file.to_str().unwrap(),
+            "--steps",
+            "3",
+            "--no-plots",
+        ])
+        .args([
+            "--input-disturbance",
+            "0.1",
+            "--out",
+            dir.join("bad").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--input-disturbance"));
     let _ = std::fs::remove_dir_all(&dir);
 }

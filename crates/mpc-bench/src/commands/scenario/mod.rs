@@ -247,6 +247,7 @@ pub fn run_scenario(
             plant: None,
             disturbance: 0.0,
             seed: 0,
+            constant_disturbance: Default::default(),
         };
         let sim = match name {
             ScenarioName::UavTracking => {

@@ -3,7 +3,8 @@
 //! [module docs of `simulate`](super) for the definitions).
 
 use mpc_qp::{
-    Controller, ControllerOptions, Formulation, Model, MpcProblem, StepOutcome, Tracking,
+    Controller, ControllerOptions, Formulation, Model, MpcError, MpcProblem, OffsetFreeController,
+    StepOutcome, StepReport, Tracking,
 };
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{Backend, CommonSettings, Status};
@@ -31,6 +32,21 @@ pub struct SimulationConfig {
     pub disturbance: f64,
     /// Seed of the disturbance.
     pub seed: u64,
+    /// Constant disturbances on the plant's input and output.
+    pub constant_disturbance: ConstantDisturbance,
+}
+
+/// Constant disturbances of the plant from step `from_step` on: `input` is
+/// added to the applied input (x⁺ = A x + B(u + d_in)), `output` to the
+/// output (y = C x + D u + d_out). Empty vectors for none.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ConstantDisturbance {
+    /// d_in (m entries, or empty).
+    pub input: Vec<f64>,
+    /// d_out (p entries, or empty).
+    pub output: Vec<f64>,
+    /// The first step k at which they act.
+    pub from_step: usize,
 }
 
 impl SimulationConfig {
@@ -45,6 +61,57 @@ impl SimulationConfig {
             plant: None,
             disturbance: 0.0,
             seed: 0,
+            constant_disturbance: ConstantDisturbance::default(),
+        }
+    }
+}
+
+/// The controller of a run: on the plant's state, or (offset-free
+/// problems) on its measured outputs.
+enum LoopController {
+    State(Box<Controller>),
+    Output(Box<OffsetFreeController>),
+}
+
+impl LoopController {
+    fn new(problem: &MpcProblem, cfg: &SimulationConfig) -> Result<Self, MpcError> {
+        Ok(if problem.offset_free.is_some() {
+            LoopController::Output(Box::new(Controller::offset_free_with_options(
+                problem,
+                cfg.formulation,
+                cfg.backend,
+                &cfg.settings,
+                cfg.options,
+            )?))
+        } else {
+            LoopController::State(Box::new(Controller::with_options(
+                problem,
+                cfg.formulation,
+                cfg.backend,
+                &cfg.settings,
+                cfg.options,
+            )?))
+        })
+    }
+    fn set_references_with(
+        &mut self,
+        fill: &mut dyn FnMut(usize, &mut [f64]),
+    ) -> Result<(), MpcError> {
+        match self {
+            LoopController::State(c) => c.set_references_with(fill),
+            LoopController::Output(c) => c.set_references_with(fill),
+        }
+    }
+    fn step_into(&mut self, measurement: &[f64], out: &mut [f64]) -> Result<StepReport, MpcError> {
+        match self {
+            LoopController::State(c) => c.step_into(measurement, out),
+            LoopController::Output(c) => c.step_into(measurement, out),
+        }
+    }
+    fn input_bounds(&self) -> (&[f64], &[f64]) {
+        match self {
+            LoopController::State(c) => c.input_bounds(),
+            LoopController::Output(c) => c.input_bounds(),
         }
     }
 }
@@ -143,7 +210,46 @@ pub fn simulate_with(
             )));
         }
     }
-    let output = |x: &[f64], u: Option<&[f64]>| -> Vec<f64> {
+    let cd = &cfg.constant_disturbance;
+    let p = c.as_ref().map_or(0, |c| c.nrows());
+    if !cd.input.is_empty() && cd.input.len() != m {
+        return Err(BenchError::Input(format!(
+            "--input-disturbance: expected m = {m} values, got {}",
+            cd.input.len()
+        )));
+    }
+    if !cd.output.is_empty() && cd.output.len() != p {
+        return Err(BenchError::Input(if p == 0 {
+            "--output-disturbance: the plant has no outputs (no model.C)".into()
+        } else {
+            format!(
+                "--output-disturbance: expected p = {p} values, got {}",
+                cd.output.len()
+            )
+        }));
+    }
+    if let Some(v) = cd.input.iter().chain(&cd.output).find(|v| !v.is_finite()) {
+        return Err(BenchError::Input(format!(
+            "constant disturbance: {v} is not a finite number"
+        )));
+    }
+    let d_in = |k: usize, i: usize| {
+        if k >= cd.from_step && !cd.input.is_empty() {
+            cd.input[i]
+        } else {
+            0.0
+        }
+    };
+    let d_out = |k: usize, i: usize| {
+        if k >= cd.from_step && !cd.output.is_empty() {
+            cd.output[i]
+        } else {
+            0.0
+        }
+    };
+    // y_k = C x_k + D u + d_out (u = u_k for the record, u_{k−1} for the
+    // measurement of an offset-free controller; no D term at k = T).
+    let output = |k: usize, x: &[f64], u: Option<&[f64]>| -> Vec<f64> {
         match &c {
             None => Vec::new(),
             Some(c) => {
@@ -151,19 +257,15 @@ pub fn simulate_with(
                 if let Some(u) = u {
                     y += mat_vec(&d, u);
                 }
+                for (i, v) in y.iter_mut().enumerate() {
+                    *v += d_out(k, i);
+                }
                 y.as_slice().to_vec()
             }
         }
     };
 
-    let mut ctrl = Controller::with_options(
-        problem,
-        cfg.formulation,
-        cfg.backend,
-        &cfg.settings,
-        cfg.options,
-    )
-    .map_err(|e| match e {
+    let mut ctrl = LoopController::new(problem, cfg).map_err(|e| match e {
         mpc_qp::MpcError::Solver(s) => BenchError::from_setup(s),
         other => BenchError::Mpc(other),
     })?;
@@ -178,11 +280,18 @@ pub fn simulate_with(
     let mut times = Vec::with_capacity(steps);
     let mut xk = problem.x0.as_slice().to_vec();
     let mut uk = vec![0.0; m];
+    let mut u_before = problem.u_prev.as_slice().to_vec();
+    let by_output = matches!(ctrl, LoopController::Output(_));
     for k in 0..steps {
         if let Some(w) = window.as_mut() {
             ctrl.set_references_with(&mut |j, r| w(k, j, r))?;
         }
-        let report = ctrl.step_into(&xk, &mut uk).map_err(|e| {
+        let measured = if by_output {
+            output(k, &xk, Some(&u_before))
+        } else {
+            xk.clone()
+        };
+        let report = ctrl.step_into(&measured, &mut uk).map_err(|e| {
             BenchError::Input(format!(
                 "step {k}: the closed loop diverged (the state is not finite): {e}"
             ))
@@ -191,8 +300,10 @@ pub fn simulate_with(
         outcomes.push(report.outcome);
         iterations.push(report.iterations);
         times.push(report.step_time_s);
-        y.push(output(&xk, Some(&uk)));
-        let mut next = mat_vec(&plant.a, &xk) + mat_vec(&plant.b, &uk);
+        y.push(output(k, &xk, Some(&uk)));
+        let applied: Vec<f64> = (0..m).map(|i| uk[i] + d_in(k, i)).collect();
+        let mut next = mat_vec(&plant.a, &xk) + mat_vec(&plant.b, &applied);
+        u_before.copy_from_slice(&uk);
         if cfg.disturbance > 0.0 {
             for v in next.iter_mut() {
                 *v += cfg.disturbance * noise.standard_normal();
@@ -206,7 +317,7 @@ pub fn simulate_with(
             "step {steps}: the closed loop diverged (x[{i}] is not finite)"
         )));
     }
-    y.push(output(&xk, None));
+    y.push(output(steps, &xk, None));
     x.push(xk);
     let r: Vec<Vec<f64>> = (0..=steps)
         .map(|k| problem.reference_at(k).as_slice().to_vec())

@@ -4,13 +4,21 @@
 //! # The closed loop
 //! For k = 0..T−1: `u_k = controller.step(x_k)` (the reference window
 //! starting at r_k, the problem file's `u_prev` as the input before u_0),
-//! then `x_{k+1} = A_d x_k + B_d u_k + w_k`. The plant (A_d, B_d) is the
-//! problem's own discrete model, or the model of another `mpc-problem/1`
+//! then `x_{k+1} = A_d x_k + B_d (u_k + d_in) + w_k`. The plant (A_d, B_d) is
+//! the problem's own discrete model, or the model of another `mpc-problem/1`
 //! file given with `--plant` (model mismatch; same n and m). `w_k` is zero,
 //! or with `--disturbance σ` i.i.d. Gaussian N(0, σ²) per state entry,
 //! drawn from ChaCha8 seeded with `--seed` (Box–Muller, entries in order).
-//! Outputs are `y_k = C x_k + D u_k` (k < T) and `y_T = C x_T`, with the
-//! plant's C, D when the plant file has a C, the problem's otherwise.
+//! Outputs are `y_k = C x_k + D u_k + d_out` (k < T) and `y_T = C x_T +
+//! d_out`, with the plant's C, D when the plant file has a C, the problem's
+//! otherwise. `d_in` (`--input-disturbance`, m values) and `d_out`
+//! (`--output-disturbance`, p values) are constant disturbances acting from
+//! step `--disturbance-start` on (zero before, and when not given).
+//!
+//! When the problem has `offset_free`, the controller is the offset-free one
+//! ([`mpc_qp::OffsetFreeController`]) and the loop closes through the
+//! plant's outputs: `u_k = controller.step(C x_k + D u_{k−1} + d_out)` (the
+//! output sampled before u_k is applied, u_{−1} = `u_prev`).
 //!
 //! # What is written (`--out DIR`, default `sim-out`)
 //! * `trajectory.csv`: header `k,x0..x{n−1},u0..u{m−1},y0..y{p−1},r0..r{q−1},status,solve_time_s`
@@ -56,7 +64,9 @@ use std::process::ExitCode;
 use mpc_qp::{ControllerOptions, Formulation};
 use qp_backends::Backend;
 
-pub use closed_loop::{simulate, simulate_with, Simulation, SimulationConfig, WindowFn};
+pub use closed_loop::{
+    simulate, simulate_with, ConstantDisturbance, Simulation, SimulationConfig, WindowFn,
+};
 pub use plots::{plot_inputs, plot_tracking};
 pub use record::{IterationStats, SimulationSummary, SIMULATION_FORMAT};
 
@@ -88,6 +98,15 @@ pub struct SimulateArgs {
     /// Seed of the disturbance.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// A constant disturbance added to the plant's input (m comma-separated values).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub input_disturbance: Vec<f64>,
+    /// A constant disturbance added to the plant's output (p comma-separated values).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub output_disturbance: Vec<f64>,
+    /// The first step at which the constant disturbances act.
+    #[arg(long, default_value_t = 0)]
+    pub disturbance_start: usize,
     /// Output folder.
     #[arg(long, default_value = "sim-out")]
     pub out: PathBuf,
@@ -124,6 +143,11 @@ pub fn config_from_args(args: &SimulateArgs) -> Result<SimulationConfig, BenchEr
         plant,
         disturbance: args.disturbance,
         seed: args.seed,
+        constant_disturbance: ConstantDisturbance {
+            input: args.input_disturbance.clone(),
+            output: args.output_disturbance.clone(),
+            from_step: args.disturbance_start,
+        },
     })
 }
 
