@@ -582,6 +582,9 @@ impl crate::controller::ControlledQp for OffsetFreeQp {
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.qp.shift(z, out)
     }
+    fn plan_inputs(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.qp.inputs_into(z, out)
+    }
     fn restart(&mut self) {
         OffsetFreeQp::restart(self);
     }

@@ -51,7 +51,7 @@ use qp_backends::{CscMatrix, Qp};
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
 use super::rows::{
-    refresh_bounds, shift_blocks, Family, FamilyBounds, Moving, Rows, Shift, SoftLayout,
+    refresh_bounds, shift_blocks, Family, FamilyBounds, FreeResponse, Rows, Shift, SoftLayout,
 };
 use super::skeleton::{Refresh, Skeleton};
 use super::{Formulation, LqCost, MpcFormulation};
@@ -220,17 +220,18 @@ impl Refresh for SparseWork {
 
     fn bounds(&self, sk: &mut Skeleton) {
         let (l, u) = sk.qp.bounds_mut();
-        let at = Moving {
-            u_prev: &sk.params.u_prev,
-            free: &self.free,
+        let free = FreeResponse {
+            x: &self.free,
             n: sk.params.n,
-            free_y: &[],
+            y: &[],
             p: 0,
-            free_t: &[],
-            offset_x: &sk.params.offset_x,
-            offset_y: &sk.params.offset_y,
+            u: &[],
+            m: 0,
+            t: &[],
+            e: &sk.params.offset_x,
+            f: &sk.params.offset_y,
         };
-        refresh_bounds(&sk.rows, &at, l, u);
+        refresh_bounds(&sk.rows, &sk.params.u_prev, free, l, u);
     }
 
     fn cost(&mut self, sk: &mut Skeleton) {
