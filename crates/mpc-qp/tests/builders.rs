@@ -699,7 +699,17 @@ fn with_constant_state(pb: &MpcProblem, e: &[f64], f: &[f64]) -> MpcProblem {
 
 #[test]
 fn model_offsets_equal_an_augmented_constant_state() {
-    let pb = constrained(6, true);
+    let stable = constrained(6, true);
+    // An unstable plant: the condensed form is pre-stabilized (z holds v).
+    let mut unstable = constrained(6, true);
+    unstable.model.a[(0, 0)] = 1.15;
+    for pb in [stable, unstable] {
+        check_offsets_against_a_constant_state(&pb);
+    }
+}
+
+fn check_offsets_against_a_constant_state(pb: &MpcProblem) {
+    let pb = pb.clone();
     let (e, f) = ([0.1, -0.05, 0.2], [0.3, -0.1]);
     let aug = with_constant_state(&pb, &e, &f);
     let (z_aug, obj_aug) = solve(build(&aug, Formulation::Sparse).unwrap().qp());
@@ -728,6 +738,12 @@ fn model_offsets_equal_an_augmented_constant_state() {
         assert!(rel(obj, obj_aug) < 1e-7, "{form}: {obj} vs {obj_aug}");
         let u = mq.inputs(&z).unwrap();
         assert!(rel_diff(&u, &u_aug) < 1e-5, "{form}: inputs differ");
+        // the formulation's own states follow x⁺ = Ax + Bu + e
+        let x = mq.states(&z).unwrap();
+        let xa = aug.rollout(&u);
+        for k in 0..=pb.horizon {
+            assert!((&x[k] - xa[k].rows(0, 3)).amax() < 1e-9, "{form}: x_{k}");
+        }
         // back to zero offsets: bitwise the fresh build
         mq.update_offsets(&[0.0; 3], &[0.0; 2]).unwrap();
         assert_same_qp(mq.qp(), build(&pb, form).unwrap().qp(), "zero offsets");

@@ -413,3 +413,18 @@ fn the_kalman_gain_satisfies_the_filter_riccati_equation() {
     }
     let _ = Status::Solved;
 }
+
+#[test]
+fn an_unstable_plant_is_tracked_without_offset_in_both_formulations() {
+    // ρ(A) > 1: the condensed form is pre-stabilized; the plan's inputs are
+    // mapped back through it.
+    for kind in ["output", "input"] {
+        let mut v = doc(Some(kind), false);
+        v["model"]["A"][0][0] = 1.05.into();
+        let pb = MpcProblem::from_json(&v).unwrap();
+        for formulation in Formulation::ALL {
+            let e = offset_free_error(&pb, formulation, Backend::Clarabel, 300);
+            assert!(e < 1e-6, "{kind} {formulation}: error {e:e}");
+        }
+    }
+}

@@ -471,3 +471,49 @@ fn the_terminal_key_is_checked_and_names_terminal_set() {
         "{e}"
     );
 }
+
+#[test]
+fn an_unstable_plant_gets_the_set_in_both_formulations() {
+    // ρ(A) > 1: the condensed form is pre-stabilized, its terminal rows in v.
+    let doc = r#"{
+        "format": "mpc-problem/1",
+        "model": {"A": [[1.1, 0.1], [0, 0.95]], "B": [[0.0], [0.1]]},
+        "horizon": 8,
+        "cost": {"Q": {"diag": [1, 1]}, "R": [[0.1]]},
+        "constraints": {"u_min": [-1], "u_max": [1], "x_min": [-1, -1], "x_max": [1, 1]},
+        "x0": [0, 0],
+        "terminal": {"set": "lqr-invariant"}
+    }"#;
+    let mut pb = MpcProblem::from_json_str(doc).unwrap();
+    let x0 = feasible_starts(&pb, 1, 0.6).remove(0);
+    pb.x0 = DVector::from_column_slice(&x0);
+    let set = pb.terminal_set.as_ref().unwrap();
+    check_set(&pb, set, &lqr(&pb));
+    let mpc_qp::MpcQp::Condensed(c) = build(&pb, Formulation::Condensed).unwrap() else {
+        unreachable!()
+    };
+    assert!(c.prestabilizing_gain().is_some());
+    let settings = CommonSettings {
+        tol: 1e-10,
+        ..CommonSettings::default()
+    };
+    let mut us = Vec::new();
+    for f in Formulation::ALL {
+        let mq = build(&pb, f).unwrap();
+        let mut s = Backend::Clarabel.setup(mq.qp(), &settings).unwrap();
+        assert_eq!(s.solve().unwrap().status, Status::Solved);
+        let u = mq.inputs(s.solution().z).unwrap();
+        let x = mq.states(s.solution().z).unwrap();
+        assert!(set.max_violation(x[8].as_slice()) <= 1e-7, "{f}");
+        us.push(u);
+    }
+    let diff = us[0]
+        .iter()
+        .zip(&us[1])
+        .map(|(a, b)| (a - b).amax())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-6, "sparse and condensed differ by {diff:e}");
+    for formulation in Formulation::ALL {
+        closed_loop(&pb, formulation, &x0, 200);
+    }
+}
