@@ -72,6 +72,7 @@ fn quadrotor(horizon: usize) -> MpcProblem {
         u_reference: Vec::new(),
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     }
 }
 
@@ -121,6 +122,7 @@ fn oscillating_masses(horizon: usize) -> MpcProblem {
         u_reference: Vec::new(),
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     }
 }
 

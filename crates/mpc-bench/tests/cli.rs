@@ -149,6 +149,36 @@ fn bad_input_exits_two_naming_the_key() {
             Box::new(|d| d["model"]["sample_time"] = serde_json::json!(-1)),
             "model.sample_time",
         ),
+        (
+            "blocking_sum",
+            Box::new(|d| d["move_blocking"] = serde_json::json!([5, 5])),
+            "move_blocking",
+        ),
+        (
+            "blocking_entry",
+            Box::new(|d| d["move_blocking"] = serde_json::json!([5, 0, 20])),
+            "move_blocking[1]",
+        ),
+        (
+            "offset_free_undetectable",
+            Box::new(|d| {
+                // n = 3 states, one output: an input disturbance is detectable,
+                // a second output-disturbance channel is not asked for; an
+                // output disturbance on a plant with an integrator is not.
+                d["model"]["A"] = serde_json::json!([[0, 1, 0], [0, 0, 1], [0, 0, 0]]);
+                d["model"]["time"] = "continuous".into();
+                d["cost"] = serde_json::json!({"track": "output", "Q": [[1]], "R": [[0.1]]});
+                d["reference"] = serde_json::json!([[1]]);
+                d.as_object_mut().unwrap().remove("u_reference");
+                d["offset_free"] = serde_json::json!({"disturbance": "output"});
+            }),
+            "offset_free.disturbance",
+        ),
+        (
+            "terminal_set_value",
+            Box::new(|d| d["terminal"] = serde_json::json!({"set": "maximal"})),
+            "terminal.set",
+        ),
     ];
     for (tag, edit, key) in cases {
         let mut doc = base.clone();

@@ -69,6 +69,9 @@
 //!   the steady-state target), and the validator checks the design
 //!   ([`crate::offset_free::OffsetFreeDesign::new`]): a disturbance that is
 //!   not detectable is an error naming `offset_free.disturbance`.
+//! * **Move blocking.** `move_blocking` is a list of positive integers
+//!   (block lengths) summing to the horizon; an entry that is not a
+//!   positive integer names `move_blocking[i]`, a wrong sum `move_blocking`.
 //! * **Lists.** `reference` is a (possibly empty) list of vectors of length n
 //!   (state tracking) or p (output tracking); `u_reference` a list of
 //!   length-m vectors; `u_prev` defaults to zeros.
@@ -115,7 +118,7 @@ pub const FORMAT: &str = "mpc-problem/1";
 pub const DOCUMENT_KEY: &str = "(document)";
 
 const TOP_KEYS_DOC: &str = "format, name, model, horizon, cost, constraints, x0, u_prev, \
-                            reference, u_reference, terminal, offset_free";
+                            reference, u_reference, terminal, offset_free, move_blocking";
 const MODEL_KEYS: &[&str] = &["time", "sample_time", "A", "B", "C", "D"];
 const COST_KEYS: &[&str] = &["track", "Q", "R", "P"];
 const CONSTRAINT_KEYS: &[&str] = &[
@@ -248,6 +251,7 @@ impl MpcProblem {
         };
 
         let offset_free = parse_offset_free(optional(top, "offset_free"), &model)?;
+        let move_blocking = parse_move_blocking(optional(top, "move_blocking"))?;
         let mut problem = MpcProblem {
             name,
             model,
@@ -263,6 +267,7 @@ impl MpcProblem {
             u_reference,
             terminal_set: None,
             offset_free,
+            move_blocking,
         };
         problem.terminal_set = parse_terminal(optional(top, "terminal"), &problem)?;
         problem.validate()?;
@@ -521,6 +526,54 @@ fn parse_terminal(
                 .join(", "),
         )),
     }
+}
+
+/// `move_blocking`: a non-empty list of positive integers (an integral
+/// float such as `2.0` is accepted, like the horizon); the sum is checked
+/// against N by the validator.
+fn parse_move_blocking(value: Option<&Value>) -> Result<Option<Vec<usize>>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let items = array(
+        value,
+        "move_blocking",
+        "a list of positive integers summing to N",
+    )?;
+    if items.is_empty() {
+        return Err(MpcError::Invalid {
+            key: "move_blocking".into(),
+            reason: "expected a non-empty list of positive integers summing to N, got []".into(),
+        });
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let key = format!("move_blocking[{i}]");
+            let bad = || MpcError::Invalid {
+                key: key.clone(),
+                reason: format!(
+                    "expected a positive integer block length, got {}",
+                    describe(v)
+                ),
+            };
+            match v {
+                Value::Number(num) => match (num.as_u64(), num.as_f64()) {
+                    (Some(k), _) if k >= 1 => usize::try_from(k).map_err(|_| bad()),
+                    (None, Some(f))
+                        if f.is_finite()
+                            && f >= 1.0
+                            && f.fract() == 0.0
+                            && f <= 9_007_199_254_740_992.0 =>
+                    {
+                        usize::try_from(f as u64).map_err(|_| bad())
+                    }
+                    _ => Err(bad()),
+                },
+                _ => Err(bad()),
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
 }
 
 /// `offset_free`: `{"disturbance": "output" | "input", "process_noise": S,

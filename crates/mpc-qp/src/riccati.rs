@@ -62,10 +62,23 @@ impl RiccatiSolution {
 
 /// Solves the unconstrained problem by the Riccati recursion (module docs).
 ///
-/// Errors: a shape or value the recursion cannot use, or an `S_k` that is
-/// not positive definite (only possible when R is not).
+/// Errors: a shape or value the recursion cannot use, move blocking with a
+/// block longer than one step, or an `S_k` that is not positive definite
+/// (only possible when R is not).
 pub fn solve_riccati(problem: &MpcProblem) -> Result<RiccatiSolution, MpcError> {
     problem.validate()?;
+    if problem
+        .move_blocking
+        .as_ref()
+        .is_some_and(|b| b.iter().any(|&l| l > 1))
+    {
+        return Err(MpcError::Invalid {
+            key: "move_blocking".into(),
+            reason: "the Riccati recursion decides one input per step; it cannot hold the \
+                     input within blocks"
+                .into(),
+        });
+    }
     let pb = problem;
     let (n, m, nh) = (pb.n(), pb.m(), pb.horizon);
     let a = &pb.model.a;

@@ -512,6 +512,7 @@ fn random_problem(s: &Spec) -> MpcProblem {
         u_reference: Vec::new(),
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     }
 }
 

@@ -298,6 +298,7 @@ fn case(model: &Model, horizon: usize, past: usize, warmup: usize, seed: u64) ->
         u_reference: vec![],
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     };
     problem.validate().expect("a valid problem");
     Case { problem, u_p, y_p }

@@ -130,6 +130,7 @@ fn start(model: &Model, y0_max: f64) -> Start {
         u_reference: vec![],
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     };
     problem.validate().expect("a valid problem");
     Start { problem, warmup }

@@ -111,6 +111,7 @@ fn problem(
         u_reference: Vec::new(),
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     }
 }
 

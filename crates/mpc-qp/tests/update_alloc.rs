@@ -36,6 +36,10 @@ fn updates_allocate_nothing() {
     );
     pb.constraints.y_min = Some(DVector::from_row_slice(&[-1.0, -1.0]));
     cases.push(pb);
+    // Move blocking (the per-step terms summed into blocks, the blocked shift).
+    let mut pb = constrained(12, true);
+    pb.move_blocking = Some(vec![1, 2, 4, 5]);
+    cases.push(pb);
 
     for pb in &cases {
         for f in Formulation::ALL {
@@ -56,6 +60,7 @@ fn updates_allocate_nothing() {
             let mut fy = vec![0.0; pb.p()];
             let z = vec![0.1; mq.qp().n()];
             let mut zs = vec![0.0; mq.qp().n()];
+            let mut u_all = vec![0.0; pb.horizon * m];
             let mut u0 = vec![0.0; m];
             let mut checksum = 0.0;
 
@@ -94,6 +99,8 @@ fn updates_allocate_nothing() {
                 mq.first_input_into(&z, &mut u0).unwrap();
                 checksum += u0[0];
                 mq.shift(&z, &mut zs).unwrap();
+                mq.inputs_into(&z, &mut u_all).unwrap();
+                checksum += u_all[0];
                 checksum += mq.qp().c() + mq.qp().q()[0] + zs[0];
             }
             let count = allocations() - before;

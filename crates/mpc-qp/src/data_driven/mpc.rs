@@ -142,7 +142,7 @@ impl DataDrivenMpc {
     /// invalid problem ([`MpcProblem::validate`]), state
     /// tracking, a DARE or state terminal term, state bounds, soft
     /// constraints, a terminal set or offset-free tracking (the predictor has
-    /// no state), dimensions that differ from
+    /// no state), move blocking, dimensions that differ from
     /// the predictor's, a future window other than N+1 (or N with P = 0 and no
     /// output bounds).
     pub fn new(predictor: &Predictor, problem: &MpcProblem) -> Result<Self, MpcError> {
@@ -183,6 +183,16 @@ impl DataDrivenMpc {
             return Err(unsupported(
                 "offset_free",
                 "the disturbance model is a state-space model; the predictor is fitted from data",
+            ));
+        }
+        if problem
+            .move_blocking
+            .as_ref()
+            .is_some_and(|b| b.iter().any(|&l| l > 1))
+        {
+            return Err(unsupported(
+                "move_blocking",
+                "the data-driven QP decides one input per step",
             ));
         }
         let (m, p, nh) = (predictor.m(), predictor.p(), problem.horizon);

@@ -24,6 +24,18 @@
 //! bounds stay single-entry rows, which the active-set backend treats as
 //! simple bounds. [`CondensedQp::prestabilizing_gain`] says which applies.
 //!
+//! # Move blocking
+//! With `move_blocking` (see [`super`]), z holds one input w_b per block
+//! (`z = [w_0, …, w_{k−1}, s]`, k·m input variables), u_j = w_{β(j)}:
+//! the Hessian is Σ_{i ∈ b, j ∈ c} M(i, j) per pair of blocks, the linear
+//! term Σ_{j ∈ b} f_j, every row in u sums its coefficients over a block's
+//! steps, the input bounds are one row per block and the rate bounds apply
+//! between consecutive blocks. A held input is not a function of v, so a
+//! blocked problem is **not pre-stabilized**: it condenses in w with the
+//! powers of A even on an unstable plant (prefer the sparse form there for
+//! long horizons). Blocks of one step each are the unblocked form exactly,
+//! pre-stabilization included.
+//!
 //! # Prediction
 //! `x_k = x̃_k + Σ_{j<k} Γ_{k,j} v_j` with `Γ_{k,j} = Â^{k−1−j}B` (Â = A and
 //! v = u without pre-stabilization) and the free response `x̃_0 = x₀`,
@@ -74,6 +86,7 @@
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{CscMatrix, Qp};
 
+use super::blocking::Blocking;
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
 use super::rows::{
@@ -160,8 +173,14 @@ impl CondensedQp {
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
         let lq = LqCost::new(pb);
+        let blk = Blocking::new(pb);
 
-        let gain = prestabilizing_gain(pb, &lq);
+        // Blocked inputs are held u, not a function of v: no pre-stabilization.
+        let gain = if blk.is_identity() {
+            prestabilizing_gain(pb, &lq)
+        } else {
+            None
+        };
         let (a_hat, qx_hat, s_hat, c_hat) = match &gain {
             Some(h) => {
                 let sh = &lq.s * h;
@@ -202,47 +221,57 @@ impl CondensedQp {
 
         let xb = FamilyBounds::new(&pb.constraints.x_min, &pb.constraints.x_max, n);
         let yb = FamilyBounds::new(&pb.constraints.y_min, &pb.constraints.y_max, p);
-        let nu = nh * m;
+        let nu = blk.count() * m;
         let soft = SoftLayout::new(pb, nu, &xb, &yb);
         let slack_w = soft.weights_per_step();
         let nz = nu + soft.total();
 
-        // P: upper triangle, column by column.
+        // P: the blocks M(i, j), i ≤ j, summed into the blocks of w (block
+        // b gets Σ_{i, j ∈ b} M(i, j); one step per block: M itself), upper
+        // triangle; then column by column into CSC.
+        let mut mb = DMatrix::<f64>::zeros(nu, nu);
+        for j in 0..nh {
+            for i in 0..=j {
+                let mut blk_ij = ab[j - i].transpose() * &g[j];
+                if i == j {
+                    blk_ij += &lq.ru;
+                } else {
+                    blk_ij += ab[j - 1 - i].transpose() * &s_hat;
+                }
+                let same = blk.col(i, 0) == blk.col(j, 0);
+                for bcol in 0..m {
+                    for arow in 0..m {
+                        let (r, c) = (blk.col(i, arow), blk.col(j, bcol));
+                        if i == j {
+                            // The diagonal block is symmetric in exact arithmetic: average it.
+                            if arow <= bcol {
+                                mb[(r, c)] += 0.5 * (blk_ij[(arow, bcol)] + blk_ij[(bcol, arow)]);
+                            }
+                        } else if same {
+                            // M(i, j) and M(j, i) = M(i, j)ᵀ both land in block b.
+                            if arow <= bcol {
+                                mb[(r, c)] += blk_ij[(arow, bcol)] + blk_ij[(bcol, arow)];
+                            }
+                        } else {
+                            mb[(r, c)] += blk_ij[(arow, bcol)];
+                        }
+                    }
+                }
+            }
+        }
         let mut colptr = Vec::with_capacity(nz + 1);
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
         colptr.push(0);
-        for j in 0..nh {
-            // Blocks M(i, j) for i ≤ j, each m×m.
-            let blocks: Vec<DMatrix<f64>> = (0..=j)
-                .map(|i| {
-                    let mut blk = ab[j - i].transpose() * &g[j];
-                    if i == j {
-                        blk += &lq.ru;
-                    } else {
-                        blk += ab[j - 1 - i].transpose() * &s_hat;
-                    }
-                    blk
-                })
-                .collect();
-            for bcol in 0..m {
-                for (i, blk) in blocks.iter().enumerate() {
-                    let amax = if i == j { bcol + 1 } else { m };
-                    for arow in 0..amax {
-                        // The diagonal block is symmetric in exact arithmetic: average it.
-                        let v = if i == j {
-                            0.5 * (blk[(arow, bcol)] + blk[(bcol, arow)])
-                        } else {
-                            blk[(arow, bcol)]
-                        };
-                        if v != 0.0 {
-                            rowval.push(i * m + arow);
-                            nzval.push(2.0 * v);
-                        }
-                    }
+        for col in 0..nu {
+            for row in 0..=col {
+                let v = mb[(row, col)];
+                if v != 0.0 {
+                    rowval.push(row);
+                    nzval.push(2.0 * v);
                 }
-                colptr.push(rowval.len());
             }
+            colptr.push(rowval.len());
         }
         for k in 1..=nh {
             for (jj, w) in slack_w.iter().enumerate() {
@@ -264,11 +293,12 @@ impl CondensedQp {
         // Constraint rows.
         let ubd = FamilyBounds::new(&pb.constraints.u_min, &pb.constraints.u_max, m);
         let dub = FamilyBounds::new(&pb.constraints.du_min, &pb.constraints.du_max, m);
+        let blk_cols = &blk;
         let mut rows = Rows::default();
         if gain.is_some() {
             rows.push_prestabilized_input_rows(nh, m, &ubd, &dub, &hab);
         } else {
-            rows.push_input_rows(nh, m, &ubd, &dub);
+            rows.push_input_rows(blk.count(), m, &ubd, &dub);
         }
         rows.push_state_output_rows(
             &soft,
@@ -277,18 +307,18 @@ impl CondensedQp {
             nh,
             |family, k, i, out| {
                 for j in 0..k {
-                    let blk = match family {
+                    let coef = match family {
                         Family::State => &ab[k - 1 - j],
                         Family::Output if k < nh => &cab[k - 1 - j],
                         Family::Output => &cab_n[k - 1 - j],
                     };
                     for bc in 0..m {
-                        out.push((j * m + bc, blk[(i, bc)]));
+                        out.push((blk_cols.col(j, bc), coef[(i, bc)]));
                     }
                 }
                 if family == Family::Output && k < nh {
                     for bc in 0..m {
-                        out.push((k * m + bc, d[(i, bc)]));
+                        out.push((blk_cols.col(k, bc), d[(i, bc)]));
                     }
                 }
             },
@@ -302,10 +332,10 @@ impl CondensedQp {
             pb.terminal_set.as_ref(),
             |h, i, out| {
                 for j in 0..nh {
-                    let blk = &ab[nh - 1 - j];
+                    let coef = &ab[nh - 1 - j];
                     for bc in 0..m {
-                        let v: f64 = (0..n).map(|t| h[(i, t)] * blk[(t, bc)]).sum();
-                        out.push((j * m + bc, v));
+                        let v: f64 = (0..n).map(|t| h[(i, t)] * coef[(t, bc)]).sum();
+                        out.push((blk_cols.col(j, bc), v));
                     }
                 }
             },
@@ -313,7 +343,7 @@ impl CondensedQp {
         );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
-        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
+        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb, blk);
         let mut work = CondensedWork {
             free_u: if gain.is_some() {
                 vec![0.0; nh * m]
@@ -361,6 +391,7 @@ impl CondensedQp {
             &self.sk.params.offset_x,
             &self.sk.params.x0,
             z,
+            &self.sk.blocking,
             out,
             (&mut w.x_cur, &mut w.x_next),
         );
@@ -369,7 +400,7 @@ impl CondensedQp {
 
 /// u_k = v_k + H x_k from z's v, the states rolled out with the stable
 /// `Â = A + BH` from x₀ (and the model offset e; a copy of z's inputs
-/// without pre-stabilization);
+/// without pre-stabilization, expanded from the blocks with move blocking);
 /// `states` are two n-vectors of scratch.
 fn recover_inputs(
     gain: Option<&DMatrix<f64>>,
@@ -378,13 +409,14 @@ fn recover_inputs(
     e: &[f64],
     x0: &[f64],
     z: &[f64],
+    blocking: &Blocking,
     out: &mut [f64],
     states: (&mut Vec<f64>, &mut Vec<f64>),
 ) {
     let m = b.ncols();
     let nm = out.len();
     let Some(h) = gain else {
-        out.copy_from_slice(&z[..nm]);
+        blocking.expand(z, out);
         return;
     };
     let (mut x_cur, mut x_next) = states;
@@ -467,6 +499,8 @@ impl Refresh for CondensedWork {
             model,
             soft,
             slack_w,
+            blocking,
+            per_step,
             ..
         } = sk;
         let b = &model.b;
@@ -503,8 +537,9 @@ impl Refresh for CondensedWork {
         for i in 0..n {
             mu[i] += qx_all[nh * n + i];
         }
+        // 2f_j per step into `per_step`, then summed into the blocks of w.
         for j in (0..nh).rev() {
-            let qj = &mut q[j * m..(j + 1) * m];
+            let qj = &mut per_step[j * m..(j + 1) * m];
             mat_tr_vec(b, mu, qj, false);
             mat_tr_vec(s_hat, &free[j * n..(j + 1) * n], qj, true);
             for i in 0..m {
@@ -518,6 +553,7 @@ impl Refresh for CondensedWork {
                 }
             }
         }
+        blocking.sum_into_blocks(per_step, q);
         for k in 1..=nh {
             let off = soft.first_col(k);
             for (jj, w) in slack_w.iter().enumerate() {
@@ -612,6 +648,7 @@ impl MpcFormulation for CondensedQp {
             &self.sk.params.offset_x,
             &self.sk.params.x0,
             z,
+            &self.sk.blocking,
             &mut flat,
             (&mut vec![0.0; n], &mut vec![0.0; n]),
         );
@@ -655,7 +692,8 @@ impl MpcFormulation for CondensedQp {
         let mut x = Vec::with_capacity(nh + 1);
         x.push(DVector::from_column_slice(&self.sk.params.x0));
         for k in 0..nh {
-            let vk = DVector::from_column_slice(&z[k * m..(k + 1) * m]);
+            let col = self.sk.blocking.col(k, 0);
+            let vk = DVector::from_column_slice(&z[col..col + m]);
             let next = &self.work.a_hat * &x[k] + &self.sk.model.b * vk + &e;
             x.push(next);
         }
@@ -663,7 +701,7 @@ impl MpcFormulation for CondensedQp {
     }
     fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
         let x = self.sk.rollout(u)?;
-        let mut z = self.sk.lift_with(u, &x, None);
+        let mut z = self.sk.lift_with(u, &x, None)?;
         if let Some(h) = &self.work.gain {
             // v_k = u_k − H x_k.
             let m = self.sk.params.m;
@@ -678,8 +716,11 @@ impl MpcFormulation for CondensedQp {
     }
     fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;
-        let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
+        check_len("shift output", out.len(), z.len())?;
+        let nh = self.sk.params.horizon;
+        let nu = self.sk.n_block_inputs();
         let soft = &self.sk.soft;
-        shift_blocks(z, out, &[(0, m, nh), (soft.offset, soft.per_step(), nh)])
+        self.sk.blocking.shift(&z[..nu], &mut out[..nu]);
+        shift_blocks(z, out, &[(soft.offset, soft.per_step(), nh)])
     }
 }

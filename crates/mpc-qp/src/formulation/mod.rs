@@ -9,11 +9,16 @@
 //! (`s = max(0, lo − v, v − hi)`), which is what [`MpcFormulation::lift`]
 //! builds.
 //!
-//! Both start z with the inputs u_0..u_{N−1} (so `u_0 = z[0..m]`); the
-//! sparse one continues with x_1..x_N, both end with the slacks of the soft
-//! constraints, ordered by step k = 1..N, and inside a step the slacks of the
-//! state rows (in row order, rows with a finite bound only) before those of
-//! the output rows.
+//! Both start z with the inputs u_0..u_{N−1} (so `u_0 = z[0..m]`), or with
+//! move blocking (`move_blocking`) the block inputs w_0..w_{k−1}, u_j = w_{β(j)}
+//! (still `u_0 = z[0..m]`); the sparse one continues with x_1..x_N, both end
+//! with the slacks of the soft constraints, ordered by step k = 1..N, and
+//! inside a step the slacks of the state rows (in row order, rows with a
+//! finite bound only) before those of the output rows. With move blocking
+//! every term and row in u reads w_{β(j)} for u_j (duplicates summed: the
+//! cost stays summed over all N steps), the input bounds are one row per
+//! block, and the rate bounds apply between consecutive blocks (the first
+//! block against u_prev); inside a block the change is zero.
 //!
 //! # Where things live
 //! * `cost.rs`: the cost in LQ form (the stage and terminal weights both
@@ -23,6 +28,7 @@
 //!   vectors each setter recomputes);
 //! * `params.rs`: the per-step parameters and the checks of runtime arguments;
 //! * `rows.rs`: the constraint rows, their blocks, the slack layout;
+//! * `blocking.rs`: move blocking, the block layout of the inputs;
 //! * `dense.rs`: the allocation-free dense kernels;
 //! * [`condensed`], [`sparse`]: the two builders.
 use nalgebra::DVector;
@@ -32,6 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::MpcError;
 use crate::problem::MpcProblem;
 
+mod blocking;
 pub mod condensed;
 mod cost;
 pub(crate) mod dense;

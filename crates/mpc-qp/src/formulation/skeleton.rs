@@ -23,8 +23,9 @@
 use nalgebra::{DMatrix, DVector};
 use qp_backends::Qp;
 
+use super::blocking::Blocking;
 use super::cost::LqCost;
-use super::params::{check_inputs, Params};
+use super::params::{check_inputs, check_len, Params};
 use super::rows::{BoundRow, FamilyBounds, Rows, SoftLayout};
 use crate::error::MpcError;
 use crate::model::Model;
@@ -69,6 +70,10 @@ pub(crate) struct Skeleton {
     pub xb: FamilyBounds,
     /// Output bounds.
     pub yb: FamilyBounds,
+    /// The block layout of the inputs (one step per block without move blocking).
+    pub blocking: Blocking,
+    /// Scratch of N·m: the per-step input terms before they are summed into blocks.
+    pub per_step: Vec<f64>,
 }
 
 impl Skeleton {
@@ -83,6 +88,7 @@ impl Skeleton {
         soft: SoftLayout,
         xb: FamilyBounds,
         yb: FamilyBounds,
+        blocking: Blocking,
     ) -> Self {
         let (n, m, p) = (pb.n(), pb.m(), pb.p());
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
@@ -102,7 +108,22 @@ impl Skeleton {
             slack_w,
             xb,
             yb,
+            blocking,
+            per_step: vec![0.0; pb.horizon * m],
         }
+    }
+
+    /// u_0..u_{N−1} (N·m, flat) of z's block inputs, allocation-free.
+    pub fn expand_inputs(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        check_len("z", z.len(), self.qp.n())?;
+        check_len("inputs", out.len(), self.params.horizon * self.params.m)?;
+        self.blocking.expand(z, out);
+        Ok(())
+    }
+
+    /// Number of input entries in z: k·m (N·m without move blocking).
+    pub fn n_block_inputs(&self) -> usize {
+        self.blocking.count() * self.params.m
     }
 
     /// Fills every vector of the QP from the current parameters (the build
@@ -200,18 +221,21 @@ impl Skeleton {
         Ok(x)
     }
 
-    /// A z of length n with the inputs `u` in front, the states `x` (when
-    /// `states_at` is the offset of x_1) and the slacks at their optimal values.
+    /// A z of length n with the inputs `u` in front (one per block: `u` must
+    /// be constant within each block), the states `x` (when `states_at` is
+    /// the offset of x_1) and the slacks at their optimal values.
     pub fn lift_with(
         &self,
         u: &[DVector<f64>],
         x: &[DVector<f64>],
         states_at: Option<usize>,
-    ) -> Vec<f64> {
+    ) -> Result<Vec<f64>, MpcError> {
+        self.blocking.check_blocked(u)?;
         let (n, m) = (self.params.n, self.params.m);
         let mut z = vec![0.0; self.qp.n()];
         for (k, uk) in u.iter().enumerate() {
-            z[k * m..(k + 1) * m].copy_from_slice(uk.as_slice());
+            let col = self.blocking.col(k, 0);
+            z[col..col + m].copy_from_slice(uk.as_slice());
         }
         if let Some(off) = states_at {
             for (k, xk) in x.iter().enumerate().skip(1) {
@@ -229,6 +253,6 @@ impl Skeleton {
             u,
             &mut z,
         );
-        z
+        Ok(z)
     }
 }

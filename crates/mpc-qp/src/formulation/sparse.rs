@@ -2,7 +2,9 @@
 //!
 //! # Variables
 //! `z = [u_0, …, u_{N−1}, x_1, …, x_N, s]`, `s` the slacks of the soft
-//! constraints (see [`super`] for their order).
+//! constraints (see [`super`] for their order). With `move_blocking`, z
+//! starts with one input w_b per block instead (u_j = w_{β(j)}, shared by
+//! the block's steps in every term and row; see [`super`]).
 //!
 //! # Objective (block banded)
 //! With the LQ form of the stage (see [`super`]):
@@ -48,6 +50,7 @@
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{CscMatrix, Qp};
 
+use super::blocking::Blocking;
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
 use super::rows::{
@@ -88,8 +91,11 @@ impl SparseQp {
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
         let lq = LqCost::new(pb);
+        let blk = Blocking::new(pb);
+        // u_j's entry i lives at z[ucol(j, i)] (w_{β(j)} with move blocking).
+        let ucol = |j: usize, i: usize| blk.col(j, i);
 
-        let nu = nh * m;
+        let nu = blk.count() * m;
         let xcol = |k: usize| nu + (k - 1) * n;
         let xb = FamilyBounds::new(&pb.constraints.x_min, &pb.constraints.x_max, n);
         let yb = FamilyBounds::new(&pb.constraints.y_min, &pb.constraints.y_max, p);
@@ -109,7 +115,7 @@ impl SparseQp {
         for k in 0..nh {
             for bc in 0..m {
                 for ar in 0..=bc {
-                    put(k * m + ar, k * m + bc, lq.ru[(ar, bc)] + lq.ru[(bc, ar)]);
+                    put(ucol(k, ar), ucol(k, bc), lq.ru[(ar, bc)] + lq.ru[(bc, ar)]);
                 }
             }
         }
@@ -123,7 +129,7 @@ impl SparseQp {
             if k < nh {
                 for bc in 0..n {
                     for ar in 0..m {
-                        put(k * m + ar, xcol(k) + bc, 2.0 * lq.s[(bc, ar)]);
+                        put(ucol(k, ar), xcol(k) + bc, 2.0 * lq.s[(bc, ar)]);
                     }
                 }
             }
@@ -140,7 +146,7 @@ impl SparseQp {
             for i in 0..n {
                 entries.clear();
                 for bc in 0..m {
-                    entries.push((k * m + bc, -b[(i, bc)]));
+                    entries.push((ucol(k, bc), -b[(i, bc)]));
                 }
                 if k >= 1 {
                     for j in 0..n {
@@ -159,7 +165,7 @@ impl SparseQp {
         rows.end_block(nh);
         let ubd = FamilyBounds::new(&pb.constraints.u_min, &pb.constraints.u_max, m);
         let dub = FamilyBounds::new(&pb.constraints.du_min, &pb.constraints.du_max, m);
-        rows.push_input_rows(nh, m, &ubd, &dub);
+        rows.push_input_rows(blk.count(), m, &ubd, &dub);
         rows.push_state_output_rows(
             &soft,
             &xb,
@@ -170,7 +176,7 @@ impl SparseQp {
                 Family::Output => {
                     if k < nh {
                         for bc in 0..m {
-                            out.push((k * m + bc, d[(i, bc)]));
+                            out.push((ucol(k, bc), d[(i, bc)]));
                         }
                     }
                     for j in 0..n {
@@ -194,7 +200,7 @@ impl SparseQp {
         );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
-        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
+        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb, blk);
         let mut work = SparseWork {
             free: vec![0.0; 2 * n],
             qx0: vec![0.0; n],
@@ -241,15 +247,17 @@ impl Refresh for SparseWork {
             lq,
             soft,
             slack_w,
+            blocking,
+            per_step,
             ..
         } = sk;
         let Self { qx0, zero_n, .. } = self;
         let (n, m, nh) = (params.n, params.m, params.horizon);
-        let nu = nh * m;
+        let nu = blocking.count() * m;
         let q = qp.q_mut();
         let (qu_all, rest) = q.split_at_mut(nu);
         for k in 0..nh {
-            let quk = &mut qu_all[k * m..(k + 1) * m];
+            let quk = &mut per_step[k * m..(k + 1) * m];
             if k == 0 {
                 lq.stage_linear(params.r(0), params.ub(0), qx0, quk);
                 mat_tr_vec(&lq.s, &params.x0, quk, true);
@@ -267,6 +275,7 @@ impl Refresh for SparseWork {
             &params.offset_x,
             &mut rest[(nh - 1) * n..nh * n],
         );
+        blocking.sum_into_blocks(per_step, qu_all);
         for v in qu_all.iter_mut().chain(rest[..nh * n].iter_mut()) {
             *v *= 2.0;
         }
@@ -346,34 +355,42 @@ impl MpcFormulation for SparseQp {
     fn row_blocks(&self) -> &[(usize, usize, usize)] {
         &self.sk.row_blocks
     }
+    fn inputs(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
+        let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
+        let mut flat = vec![0.0; nh * m];
+        self.sk.expand_inputs(z, &mut flat)?;
+        Ok(flat
+            .chunks_exact(m.max(1))
+            .take(nh)
+            .map(DVector::from_column_slice)
+            .collect())
+    }
+    fn inputs_into(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.sk.expand_inputs(z, out)
+    }
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;
-        let (n, m, nh) = (self.sk.params.n, self.sk.params.m, self.sk.params.horizon);
+        let (n, nh) = (self.sk.params.n, self.sk.params.horizon);
+        let nu = self.sk.n_block_inputs();
         let mut x = Vec::with_capacity(nh + 1);
         x.push(DVector::from_column_slice(&self.sk.params.x0));
         for k in 1..=nh {
-            let off = nh * m + (k - 1) * n;
+            let off = nu + (k - 1) * n;
             x.push(DVector::from_column_slice(&z[off..off + n]));
         }
         Ok(x)
     }
     fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
         let x = self.sk.rollout(u)?;
-        let states_at = self.sk.params.horizon * self.sk.params.m;
-        Ok(self.sk.lift_with(u, &x, Some(states_at)))
+        self.sk.lift_with(u, &x, Some(self.sk.n_block_inputs()))
     }
     fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;
-        let (n, m, nh) = (self.sk.params.n, self.sk.params.m, self.sk.params.horizon);
+        let (n, nh) = (self.sk.params.n, self.sk.params.horizon);
+        let nu = self.sk.n_block_inputs();
         let soft = &self.sk.soft;
-        shift_blocks(
-            z,
-            out,
-            &[
-                (0, m, nh),
-                (nh * m, n, nh),
-                (soft.offset, soft.per_step(), nh),
-            ],
-        )
+        check_len("shift output", out.len(), z.len())?;
+        self.sk.blocking.shift(&z[..nu], &mut out[..nu]);
+        shift_blocks(z, out, &[(nu, n, nh), (soft.offset, soft.per_step(), nh)])
     }
 }

@@ -112,6 +112,10 @@ pub struct MpcProblem {
     /// Offset-free tracking (`offset_free`): the disturbance model and the
     /// noise of its Kalman filter ([`crate::offset_free`]); `None` for none.
     pub offset_free: Option<OffsetFree>,
+    /// Move blocking (`move_blocking`): block lengths b₁, …, b_k ≥ 1 with
+    /// Σ b_i = N, the input held constant within each block; `None` for one
+    /// input per step.
+    pub move_blocking: Option<Vec<usize>>,
 }
 
 impl MpcProblem {

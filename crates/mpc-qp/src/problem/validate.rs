@@ -37,7 +37,9 @@ impl MpcProblem {
     /// columns, one bound per row, finite, and for `offset_free` no
     /// `u_reference` and a design that exists
     /// ([`crate::offset_free::OffsetFreeDesign::new`]: output tracking, noise
-    /// diagonals, detectability, the filter's DARE). Errors use the keys of the
+    /// diagonals, detectability, the filter's DARE), and move-blocking
+    /// lengths ≥ 1 summing to N (with rate bounds that allow zero change
+    /// when a block is longer than one step). Errors use the keys of the
     /// file format (`cost.P` for the terminal weight).
     pub fn validate(&self) -> Result<(), MpcError> {
         self.model.validate()?;
@@ -108,6 +110,7 @@ impl MpcProblem {
             check_vector(u, &format!("u_reference[{k}]"), m, "m")?;
         }
         check_terminal_set(self.terminal_set.as_ref(), n)?;
+        check_move_blocking(self)?;
         if let Some(spec) = &self.offset_free {
             if !self.u_reference.is_empty() {
                 return Err(MpcError::Invalid {
@@ -121,6 +124,57 @@ impl MpcProblem {
         }
         Ok(())
     }
+}
+
+/// Move blocking: entries ≥ 1 summing to N; a block longer than one step
+/// holds u, so zero change must lie within the rate bounds.
+fn check_move_blocking(pb: &MpcProblem) -> Result<(), MpcError> {
+    let Some(blocks) = &pb.move_blocking else {
+        return Ok(());
+    };
+    let key = "move_blocking";
+    if blocks.is_empty() {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "expected block lengths summing to the horizon N = {}, got none",
+                pb.horizon
+            ),
+        });
+    }
+    if let Some(i) = blocks.iter().position(|&b| b == 0) {
+        return Err(MpcError::Invalid {
+            key: format!("{key}[{i}]"),
+            reason: "expected a positive integer block length, got 0".into(),
+        });
+    }
+    let sum = blocks.iter().fold(0usize, |acc, &b| acc.saturating_add(b));
+    if sum != pb.horizon {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "the block lengths sum to {sum}, expected the horizon N = {}",
+                pb.horizon
+            ),
+        });
+    }
+    if blocks.iter().any(|&b| b > 1) {
+        let c = &pb.constraints;
+        for i in 0..pb.m() {
+            let lo = c.du_min.as_ref().map_or(f64::NEG_INFINITY, |v| v[i]);
+            let hi = c.du_max.as_ref().map_or(f64::INFINITY, |v| v[i]);
+            if lo > 0.0 || hi < 0.0 {
+                return Err(MpcError::Invalid {
+                    key: key.into(),
+                    reason: format!(
+                        "a block holds u, a zero change, but the rate bounds of input {i} are \
+                         [{lo}, {hi}]"
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A terminal set: H with n columns and at least one row, h of one entry

@@ -84,6 +84,7 @@ pub fn problem(model: Model, horizon: usize, track: Tracking, terminal: Terminal
         u_reference: Vec::new(),
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     }
 }
 

@@ -122,6 +122,7 @@ pub fn aircraft_problem() -> Result<MpcProblem, BenchError> {
         u_reference: vec![],
         terminal_set: None,
         offset_free: None,
+        move_blocking: None,
     };
     let xbar: Vec<f64> = probe
         .steady_state(&DVector::from_element(1, theta))
