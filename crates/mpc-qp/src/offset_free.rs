@@ -83,6 +83,7 @@ use qp_backends::Qp;
 use crate::dare::{fmt_complex, solve_dare, unreachable_mode, DareError, UnreachableMode};
 use crate::error::MpcError;
 use crate::formulation::dense::mat_vec;
+use crate::formulation::params::check_len;
 use crate::formulation::{MpcFormulation, MpcQp};
 use crate::model::Model;
 use crate::problem::{MpcProblem, Tracking};
@@ -482,8 +483,10 @@ impl OffsetFreeQp {
     }
 
     /// One estimator step and the QP around its target (see the module
-    /// docs); nothing changes when a result would not be finite.
-    fn load(&mut self, y: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
+    /// docs), with the sample's reference window `refs` (r_k..r_{k+N},
+    /// flat), in one recomputation of the QP; nothing changes when a result
+    /// would not be finite.
+    fn load(&mut self, y: &[f64], u_prev: &[f64], refs: &[f64]) -> Result<(), MpcError> {
         let Self {
             qp,
             design,
@@ -501,6 +504,9 @@ impl OffsetFreeQp {
         let model = &design.model;
         let n = model.n();
         let m = model.b.ncols();
+        let p = model.c.nrows();
+        let nh = qp.horizon();
+        check_len("reference window", refs.len(), (nh + 1) * p)?;
         if *started {
             mat_vec(&model.a, xi, prior, false);
             mat_vec(&model.b, u_prev, prior, true);
@@ -517,9 +523,8 @@ impl OffsetFreeQp {
         let d_hat = &next[n..];
         mat_vec(&model.bd, d_hat, e, false);
         mat_vec(&model.cd, d_hat, f, false);
-        for j in 0..qp.horizon() {
-            let r = qp.reference(j).unwrap_or(&[]);
-            mat_vec(&design.target_r, r, target_j, false);
+        for j in 0..nh {
+            mat_vec(&design.target_r, &refs[j * p..(j + 1) * p], target_j, false);
             mat_vec(&design.target_d, d_hat, target_j, true);
             ubar[j * m..(j + 1) * m].copy_from_slice(&target_j[n..]);
         }
@@ -535,10 +540,7 @@ impl OffsetFreeQp {
                 index,
             });
         }
-        qp.set_u_references_with(&mut |j, u| u.copy_from_slice(&ubar[j * m..(j + 1) * m]))?;
-        qp.update_u_prev(u_prev)?;
-        qp.update_offsets(e, f)?;
-        qp.update_x0(&next[..n])?;
+        qp.update_step_with_offsets(&next[..n], u_prev, refs, ubar, e, f)?;
         std::mem::swap(xi, next);
         *started = true;
         self.compute_target();
@@ -554,27 +556,22 @@ impl crate::controller::ControlledQp for OffsetFreeQp {
         self.qp.qp()
     }
     /// The estimator step with y = y_k and u_prev = u_{k−1}, then the QP
-    /// around the target (x̂, the offsets, ū = u_s).
-    fn load_measurement(&mut self, y: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
-        self.load(y, u_prev)
-    }
-    fn load_references_with(
+    /// around the target (x̂, the offsets, the reference window, ū = u_s);
+    /// `urefs` is not used: the input reference is the target's.
+    fn load_step(
         &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
+        y: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        _urefs: &[f64],
     ) -> Result<(), MpcError> {
-        self.qp.set_references_with(fill)
+        self.load(y, u_prev, refs)
     }
-    /// Refused: the input reference is the target u_s.
-    fn load_u_references_with(
-        &mut self,
-        _fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        Err(MpcError::Invalid {
-            key: "u_reference".into(),
-            reason: "offset-free tracking sets the input reference to the steady-state target \
-                     u_s at every step; it cannot be set"
-                .into(),
-        })
+    fn reference_at(&self, j: usize) -> Option<&[f64]> {
+        self.qp.reference(j)
+    }
+    fn u_reference_at(&self, j: usize) -> Option<&[f64]> {
+        self.qp.u_reference(j)
     }
     fn takes_u_reference(&self) -> bool {
         false

@@ -703,7 +703,11 @@ fn model_offsets_equal_an_augmented_constant_state() {
     let stable = constrained(6, true);
     // An unstable plant: the condensed form is pre-stabilized (z holds v).
     let mut unstable = constrained(6, true);
-    unstable.model.a[(0, 0)] = 1.15;
+    unstable.model.a[(0, 0)] = 1.5;
+    let MpcQp::Condensed(c) = build(&unstable, Formulation::Condensed).unwrap() else {
+        unreachable!()
+    };
+    assert!(c.prestabilizing_gain().is_some());
     for pb in [stable, unstable] {
         check_offsets_against_a_constant_state(&pb);
     }

@@ -105,8 +105,12 @@ fn problems() -> Vec<MpcProblem> {
     // From closer to the origin: blocked inputs cannot hold its state bounds
     // from the default x0.
     let mut pb = constrained(9, false);
-    pb.model.a[(0, 0)] = 1.15;
-    pb.x0 *= 0.3;
+    pb.model.a[(0, 0)] = 1.4;
+    pb.x0 *= 0.05;
+    let mpc_qp::MpcQp::Condensed(c) = build(&pb, Formulation::Condensed).unwrap() else {
+        unreachable!()
+    };
+    assert!(c.prestabilizing_gain().is_some());
     out.push(pb);
     out
 }

@@ -420,8 +420,12 @@ fn an_unstable_plant_is_tracked_without_offset_in_both_formulations() {
     // mapped back through it.
     for kind in ["output", "input"] {
         let mut v = doc(Some(kind), false);
-        v["model"]["A"][0][0] = 1.05.into();
+        v["model"]["A"][0][0] = 1.2.into();
         let pb = MpcProblem::from_json(&v).unwrap();
+        let mpc_qp::MpcQp::Condensed(c) = build(&pb, Formulation::Condensed).unwrap() else {
+            unreachable!()
+        };
+        assert!(c.prestabilizing_gain().is_some());
         for formulation in Formulation::ALL {
             let e = offset_free_error(&pb, formulation, Backend::Clarabel, 300);
             assert!(e < 1e-6, "{kind} {formulation}: error {e:e}");

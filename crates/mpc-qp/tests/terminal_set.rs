@@ -477,7 +477,7 @@ fn an_unstable_plant_gets_the_set_in_both_formulations() {
     // ρ(A) > 1: the condensed form is pre-stabilized, its terminal rows in v.
     let doc = r#"{
         "format": "mpc-problem/1",
-        "model": {"A": [[1.1, 0.1], [0, 0.95]], "B": [[0.0], [0.1]]},
+        "model": {"A": [[1.5, 0.1], [0, 0.95]], "B": [[0.0], [0.1]]},
         "horizon": 8,
         "cost": {"Q": {"diag": [1, 1]}, "R": [[0.1]]},
         "constraints": {"u_min": [-1], "u_max": [1], "x_min": [-1, -1], "x_max": [1, 1]},

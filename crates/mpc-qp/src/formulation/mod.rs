@@ -141,6 +141,48 @@ pub trait MpcFormulation {
     /// The current offsets (e, f).
     fn offsets(&self) -> (&[f64], &[f64]);
 
+    /// One sample's parameters at once: x₀, u_prev and both reference
+    /// windows (flat: r_0..r_N, then ū_0..ū_{N−1}), with one recomputation of
+    /// the QP's vectors (the receding-horizon controller's per-step update;
+    /// the builders override the default, which calls the setters one by
+    /// one). On an error nothing changes.
+    fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        let (n, m, nh) = (self.n_states(), self.n_inputs(), self.horizon());
+        params::check_vec("x0", x0, n)?;
+        params::check_vec("u_prev", u_prev, m)?;
+        let rl = refs.len() / (nh + 1);
+        params::check_vec("reference", refs, (nh + 1) * rl)?;
+        params::check_vec("u_reference", urefs, nh * m)?;
+        self.set_references_with(&mut |j, r| r.copy_from_slice(&refs[j * rl..(j + 1) * rl]))?;
+        self.set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
+        self.update_u_prev(u_prev)?;
+        self.update_x0(x0)
+    }
+
+    /// As [`MpcFormulation::update_step`], with the model offsets e and f of
+    /// [`MpcFormulation::update_offsets`] set in the same recomputation (the
+    /// offset-free controller's per-step update). On an error nothing changes.
+    fn update_step_with_offsets(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        e: &[f64],
+        f: &[f64],
+    ) -> Result<(), MpcError> {
+        params::check_vec("offset_x", e, self.n_states())?;
+        params::check_vec("offset_y", f, self.offsets().1.len())?;
+        self.update_step(x0, u_prev, refs, urefs)?;
+        self.update_offsets(e, f)
+    }
+
     /// Sets r_k (k = 0..=N; length n for state tracking, p for output tracking).
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError>;
 
@@ -318,6 +360,27 @@ impl MpcFormulation for MpcQp {
     }
     fn inputs_into(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.inner_mut().inputs_into(z, out)
+    }
+    fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        self.inner_mut().update_step(x0, u_prev, refs, urefs)
+    }
+    fn update_step_with_offsets(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        e: &[f64],
+        f: &[f64],
+    ) -> Result<(), MpcError> {
+        self.inner_mut()
+            .update_step_with_offsets(x0, u_prev, refs, urefs, e, f)
     }
     fn first_input_into(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.inner().first_input_into(z, out)

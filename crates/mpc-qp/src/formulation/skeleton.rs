@@ -13,6 +13,7 @@
 //! | [`Skeleton::update_x0`] | free response, l and u, q and c |
 //! | [`Skeleton::update_u_prev`] | l and u |
 //! | [`Skeleton::update_offsets`] | free response, l and u, q and c |
+//! | [`Skeleton::update_step`] (all of a sample's parameters) | free response, l and u, q and c, once |
 //! | [`Skeleton::set_reference`], [`Skeleton::set_u_reference`] and the window setters | q and c |
 //!
 //! How each is recomputed is the builder's own [`Refresh`] (see
@@ -25,7 +26,7 @@ use qp_backends::Qp;
 
 use super::blocking::Blocking;
 use super::cost::LqCost;
-use super::params::{check_inputs, check_len, Params};
+use super::params::{check_inputs, check_len, check_vec, Params};
 use super::rows::{BoundRow, FamilyBounds, Rows, SoftLayout};
 use crate::error::MpcError;
 use crate::model::Model;
@@ -150,6 +151,43 @@ impl Skeleton {
         k: &mut impl Refresh,
     ) -> Result<(), MpcError> {
         self.params.set_offsets(e, f)?;
+        self.refresh_all(k);
+        Ok(())
+    }
+
+    /// One sample's parameters at once — the reference windows (flat:
+    /// r_0..r_N, ū_0..ū_{N−1}), u_prev and x₀, and the model offsets (e, f)
+    /// when given — with one recomputation of every vector (the controller's
+    /// per-step update). Every argument is checked first: on an error
+    /// nothing changes.
+    pub fn update_step(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        offsets: Option<(&[f64], &[f64])>,
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        let p = &self.params;
+        check_vec("x0", x0, p.n)?;
+        check_vec("u_prev", u_prev, p.m)?;
+        check_vec("reference", refs, (p.horizon + 1) * p.rl)?;
+        check_vec("u_reference", urefs, p.horizon * p.m)?;
+        if let Some((e, f)) = offsets {
+            check_vec("offset_x", e, p.n)?;
+            check_vec("offset_y", f, p.offset_y.len())?;
+        }
+        let (rl, m) = (p.rl, p.m);
+        self.params
+            .set_references_with(&mut |j, r| r.copy_from_slice(&refs[j * rl..(j + 1) * rl]))?;
+        self.params
+            .set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
+        self.params.set_u_prev(u_prev)?;
+        self.params.set_x0(x0)?;
+        if let Some((e, f)) = offsets {
+            self.params.set_offsets(e, f)?;
+        }
         self.refresh_all(k);
         Ok(())
     }
