@@ -813,3 +813,34 @@ fn model_offsets_move_the_steady_state_of_the_dare_terminal_term() {
         }
     }
 }
+
+#[test]
+fn one_step_update_with_offsets_equals_the_setters_one_by_one() {
+    for pb in [constrained(7, true), {
+        let mut pb = constrained(7, false);
+        pb.model.a[(0, 0)] = 1.6; // pre-stabilized condensed form
+        pb
+    }] {
+        let (n, m, rl, nh) = (pb.n(), pb.m(), pb.reference_len(), pb.horizon);
+        let x0: Vec<f64> = (0..n).map(|i| 0.1 * i as f64 - 0.2).collect();
+        let u_prev = vec![0.05; m];
+        let refs: Vec<f64> = (0..(nh + 1) * rl).map(|i| (0.3 * i as f64).sin()).collect();
+        let urefs: Vec<f64> = (0..nh * m).map(|i| 0.01 * i as f64).collect();
+        let (e, f) = (vec![0.02, -0.01, 0.03], vec![0.1, -0.2]);
+        for form in Formulation::ALL {
+            let mut one = build(&pb, form).unwrap();
+            one.update_step_with_offsets(&x0, &u_prev, &refs, &urefs, &e, &f)
+                .unwrap();
+            let mut many = build(&pb, form).unwrap();
+            many.update_offsets(&e, &f).unwrap();
+            many.update_step(&x0, &u_prev, &refs, &urefs).unwrap();
+            assert_same_qp(one.qp(), many.qp(), "one step vs setters");
+            // a bad offset changes nothing
+            let before = one.qp().clone();
+            assert!(one
+                .update_step_with_offsets(&x0, &u_prev, &refs, &urefs, &e, &[f64::NAN, 0.0])
+                .is_err());
+            assert_same_qp(one.qp(), &before, "refused update");
+        }
+    }
+}
