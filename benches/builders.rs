@@ -70,6 +70,9 @@ fn quadrotor(horizon: usize) -> MpcProblem {
         u_prev: DVector::zeros(1),
         reference: vec![DVector::from_element(1, 1.0)],
         u_reference: Vec::new(),
+        terminal_set: None,
+        offset_free: None,
+        move_blocking: None,
     }
 }
 
@@ -117,6 +120,9 @@ fn oscillating_masses(horizon: usize) -> MpcProblem {
         u_prev: DVector::zeros(m),
         reference: Vec::new(),
         u_reference: Vec::new(),
+        terminal_set: None,
+        offset_free: None,
+        move_blocking: None,
     }
 }
 

@@ -27,7 +27,7 @@
 //!    exists, from the previous plan shifted one step
 //!    ([`MpcFormulation::shift`]) and its multipliers shifted likewise (each
 //!    block of constraint rows — dynamics, input and rate rows, state and
-//!    output rows, slack rows, as the formulation records them in
+//!    output rows, slack rows, terminal-set rows, as the formulation records them in
 //!    [`MpcFormulation::row_blocks`] — moved one step earlier, the last repeated);
 //! 5. solves, and returns u_0 of the accepted plan (see below); the applied
 //!    input becomes u_prev of the next step and the counter advances.
@@ -110,6 +110,7 @@ use crate::error::MpcError;
 use crate::formulation::params::{check_len, check_vec};
 use crate::formulation::rows::{shift_blocks, FamilyBounds};
 use crate::formulation::{Formulation, MpcFormulation, MpcQp};
+use crate::offset_free::OffsetFreeQp;
 use crate::problem::MpcProblem;
 
 mod sealed {
@@ -117,6 +118,7 @@ mod sealed {
     pub trait Sealed {}
     impl Sealed for crate::formulation::MpcQp {}
     impl Sealed for crate::data_driven::DataDrivenMpc {}
+    impl Sealed for crate::offset_free::OffsetFreeQp {}
 }
 
 /// The QP a [`Controller`] drives: built once, then at every sample
@@ -162,6 +164,17 @@ pub trait ControlledQp: sealed::Sealed {
         out.copy_from_slice(&z[..out.len()]);
         Ok(())
     }
+
+    /// Whether the input-reference window is the caller's (false when the
+    /// QP sets ū itself: the offset-free target); the controller then
+    /// refuses to have it set by hand.
+    fn takes_u_reference(&self) -> bool {
+        true
+    }
+
+    /// Back to the state before the first step (an estimator's initial
+    /// estimate); called by [`Controller::reset`].
+    fn restart(&mut self) {}
 }
 
 impl ControlledQp for MpcQp {
@@ -364,6 +377,11 @@ pub struct Controller<F: ControlledQp = MpcQp> {
 /// [module docs](self#data-driven-control)).
 pub type DataDrivenController = Controller<DataDrivenMpc>;
 
+/// The offset-free controller: steps on measured outputs, estimates a
+/// constant disturbance and tracks without offset (see
+/// [`crate::offset_free`] and [`Controller::offset_free`]).
+pub type OffsetFreeController = Controller<OffsetFreeQp>;
+
 impl<F: ControlledQp> std::fmt::Debug for Controller<F> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Controller")
@@ -425,6 +443,14 @@ impl Controller<MpcQp> {
     where
         F: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
     {
+        if problem.offset_free.is_some() {
+            return Err(MpcError::Invalid {
+                key: "offset_free".into(),
+                reason: "the problem asks for offset-free tracking: build the controller with \
+                         Controller::offset_free, which steps on measured outputs"
+                    .into(),
+            });
+        }
         let build = crate::BuildOptions {
             max_memory: options.max_memory,
         };
@@ -435,6 +461,79 @@ impl Controller<MpcQp> {
 
     /// Number of states n (the length of the measurement).
     pub fn n_states(&self) -> usize {
+        self.n
+    }
+}
+
+impl Controller<OffsetFreeQp> {
+    /// The offset-free controller of a problem with `offset_free` (see
+    /// [`crate::offset_free`]): builds the formulation and the estimator,
+    /// sets `backend` up with `settings`; the policy is
+    /// [`ControllerOptions::for_backend`]. Its step takes the measured
+    /// output y_k = C x_k + D u_{k−1} (+ the disturbance) of the sample, not
+    /// the state.
+    ///
+    /// Errors: the problem has no `offset_free` key or cannot be formulated,
+    /// or the backend cannot be set up.
+    pub fn offset_free(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+    ) -> Result<Self, MpcError> {
+        Self::offset_free_with_options(
+            problem,
+            formulation,
+            backend,
+            settings,
+            ControllerOptions::for_backend(backend),
+        )
+    }
+
+    /// As [`Controller::offset_free`] with an explicit policy.
+    pub fn offset_free_with_options(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError> {
+        Self::offset_free_with_solver(
+            problem,
+            formulation,
+            |qp| backend.setup(qp, settings),
+            options,
+        )
+    }
+
+    /// Builds the offset-free QP and hands it to `factory`, which sets up any
+    /// [`QpSolver`] on it.
+    pub fn offset_free_with_solver<G>(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        factory: G,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError>
+    where
+        G: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
+    {
+        let qp = OffsetFreeQp::new(problem, formulation)?;
+        let y_blocks = qp.formulation().row_blocks().to_vec();
+        Self::from_parts(qp, factory, options, problem, "y", problem.p(), y_blocks)
+    }
+
+    /// The estimate (x̂, d̂) of the last step (x0 and zero before the first).
+    pub fn estimate(&self) -> (&[f64], &[f64]) {
+        (self.qp.state_estimate(), self.qp.disturbance_estimate())
+    }
+
+    /// The steady-state target (x_s, u_s) of the last step for r_k.
+    pub fn target(&self) -> (&[f64], &[f64]) {
+        self.qp.target()
+    }
+
+    /// Number of outputs p (the length of the measurement).
+    pub fn n_outputs(&self) -> usize {
         self.n
     }
 }
@@ -802,6 +901,14 @@ impl<F: ControlledQp> Controller<F> {
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
+        if !self.qp.takes_u_reference() {
+            return Err(MpcError::Invalid {
+                key: "u_reference".into(),
+                reason: "offset-free tracking sets the input reference to the steady-state \
+                         target u_s at every step; it cannot be set"
+                    .into(),
+            });
+        }
         fill_window(
             &mut self.urefs,
             &mut self.window_scratch,
@@ -843,11 +950,13 @@ impl<F: ControlledQp> Controller<F> {
         self.manual_u_reference = false;
     }
 
-    /// Back to sample 0: the problem's u_prev, no plan, no last step; the
-    /// schedules and the hand-set windows are kept, and so is a data-driven
-    /// controller's past window (the plant's history; replace it with
+    /// Back to sample 0: the problem's u_prev, no plan, no last step, an
+    /// offset-free controller's estimate back at (x0, 0); the schedules and
+    /// the hand-set windows are kept, and so is a data-driven controller's
+    /// past window (the plant's history; replace it with
     /// [`Controller::set_past`]).
     pub fn reset(&mut self) {
+        self.qp.restart();
         self.u_prev.copy_from_slice(&self.u_prev_initial);
         self.have_plan = false;
         self.plan.fill(0.0);

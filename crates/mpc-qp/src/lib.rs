@@ -33,6 +33,12 @@
 //!   (corrected: the m×m form, cross terms for output tracking).
 //! * [`stability`]: DARE, LQR gain, closed-loop eigenvalues, Lyapunov and
 //!   LMI (31) certificates, the MPC-vs-LQR gain check.
+//! * [`terminal_set`]: the maximal positively invariant set of the LQR closed
+//!   loop inside the bounds (Gilbert & Tan), imposed on x_N by
+//!   `"terminal": {"set": "lqr-invariant"}`.
+//! * [`offset_free`]: offset-free tracking: the disturbance model, its
+//!   steady-state Kalman filter and the target ([`OffsetFreeController`]
+//!   steps on measured outputs).
 //! * [`controller`]: the receding-horizon [`Controller`] (update, warm start
 //!   from the shifted plan, solve, failure policy; allocation-free per step),
 //!   also driving the data-driven predictor of [`data_driven`].
@@ -70,14 +76,17 @@ pub mod data_driven;
 pub mod error;
 pub mod formulation;
 pub mod model;
+pub mod offset_free;
 pub mod parse;
 pub mod problem;
 pub mod riccati;
 pub mod stability;
+pub mod terminal_set;
 
 pub use condensed::CondensedQp;
 pub use controller::{
-    ControlledQp, Controller, ControllerOptions, DataDrivenController, StepOutcome, StepReport,
+    ControlledQp, Controller, ControllerOptions, DataDrivenController, OffsetFreeController,
+    StepOutcome, StepReport,
 };
 pub use error::MpcError;
 pub use formulation::{

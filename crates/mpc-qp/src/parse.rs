@@ -64,6 +64,23 @@
 //!   `y`; each takes `l1` and/or `l2` (finite, ≥ 0). Omitting both, or
 //!   giving both as 0, is an error (the bounds would be void); so is a family
 //!   whose bounds have no finite entry.
+//! * **Terminal set.** `terminal` accepts the key `set`, whose one value
+//!   `"lqr-invariant"` imposes x_N ∈ O∞, the maximal positively invariant set
+//!   of the LQR closed loop inside the state, input and output bounds
+//!   ([`crate::terminal_set`]), computed here; when it cannot be computed (no
+//!   bounds, the origin outside them, a cap reached) the error names
+//!   `terminal.set` and says why.
+//! * **Offset-free tracking.** `offset_free` accepts `disturbance` (required:
+//!   `"output"` or `"input"`), `process_noise` and `measurement_noise` (each
+//!   a number, times the identity, or `{"diag": [...]}` of n + n_d and p
+//!   entries; defaults 1 and 10⁻², [`OffsetFree::new`]). It needs `model.C`
+//!   and output tracking, refuses a `u_reference` (the input reference is
+//!   the steady-state target), and the validator checks the design
+//!   ([`crate::offset_free::OffsetFreeDesign::new`]): a disturbance that is
+//!   not detectable is an error naming `offset_free.disturbance`.
+//! * **Move blocking.** `move_blocking` is a list of positive integers
+//!   (block lengths) summing to the horizon; an entry that is not a
+//!   positive integer names `move_blocking[i]`, a wrong sum `move_blocking`.
 //! * **Lists.** `reference` is a (possibly empty) list of vectors of length n
 //!   (state tracking) or p (output tracking); `u_reference` a list of
 //!   length-m vectors; `u_prev` defaults to zeros.
@@ -92,6 +109,7 @@ use crate::dare::{solve_dare, DareError};
 use crate::error::MpcError;
 use crate::model::Model;
 pub use crate::model::MAX_DIMENSION;
+use crate::offset_free::{Disturbance, OffsetFree};
 use crate::problem::validate::{
     check_bound_pair, check_soft, check_soft_used, check_symmetric, check_weight, Definiteness,
 };
@@ -99,6 +117,7 @@ pub use crate::problem::validate::{EIGEN_REL_TOL, SYMMETRY_REL_TOL};
 use crate::problem::{
     output_tracking_weights, symmetrized, Constraints, MpcProblem, SoftWeights, Terminal, Tracking,
 };
+use crate::terminal_set::{lqr_invariant_set, InvariantSet};
 
 /// The `format` string this reader accepts.
 pub const FORMAT: &str = "mpc-problem/1";
@@ -121,6 +140,9 @@ pub const TOP_KEYS: &[&str] = &[
     "u_prev",
     "reference",
     "u_reference",
+    "terminal",
+    "offset_free",
+    "move_blocking",
 ];
 const MODEL_KEYS: &[&str] = &["time", "sample_time", "A", "B", "C", "D"];
 const COST_KEYS: &[&str] = &["track", "Q", "R", "P"];
@@ -129,6 +151,11 @@ const CONSTRAINT_KEYS: &[&str] = &[
 ];
 const SOFT_KEYS: &[&str] = &["x", "y"];
 const SOFT_WEIGHT_KEYS: &[&str] = &["l1", "l2"];
+const TERMINAL_KEYS: &[&str] = &["set"];
+const OFFSET_FREE_KEYS: &[&str] = &["disturbance", "process_noise", "measurement_noise"];
+
+/// The accepted values of `terminal.set`.
+pub const TERMINAL_SETS: &[&str] = &["lqr-invariant"];
 
 impl MpcProblem {
     /// Parses an `mpc-problem/1` document (formats.md §1) and validates it.
@@ -272,7 +299,9 @@ impl MpcProblem {
             Some(v) => vector_list(v, "u_reference", m, "m")?,
         };
 
-        let problem = MpcProblem {
+        let offset_free = parse_offset_free(optional(top, "offset_free"), &model)?;
+        let move_blocking = parse_move_blocking(optional(top, "move_blocking"))?;
+        let mut problem = MpcProblem {
             name,
             model,
             horizon,
@@ -285,7 +314,11 @@ impl MpcProblem {
             u_prev,
             reference,
             u_reference,
+            terminal_set: None,
+            offset_free,
+            move_blocking,
         };
+        problem.terminal_set = parse_terminal(optional(top, "terminal"), &problem)?;
         problem.validate()?;
         Ok(problem)
     }
@@ -514,6 +547,154 @@ fn parse_constraints(value: &Value, model: &Model) -> Result<Constraints, MpcErr
     check_soft_used(&c.soft_x, &c.x_min, &c.x_max, "x")?;
     check_soft_used(&c.soft_y, &c.y_min, &c.y_max, "y")?;
     Ok(constraints)
+}
+
+/// `terminal`: `{"set": "lqr-invariant"}` computes the invariant set of the
+/// LQR closed loop of the rest of the problem (an error naming `terminal.set`
+/// when there is none).
+fn parse_terminal(
+    value: Option<&Value>,
+    problem: &MpcProblem,
+) -> Result<Option<InvariantSet>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let obj = object(value, "terminal", TERMINAL_KEYS)?;
+    match string(required(obj, "terminal", "set")?, "terminal.set")? {
+        "lqr-invariant" => lqr_invariant_set(problem)
+            .map(Some)
+            .map_err(|e| MpcError::Invalid {
+                key: "terminal.set".into(),
+                reason: format!("no invariant set of the LQR closed loop: {e}"),
+            }),
+        other => Err(unknown_value(
+            "terminal.set",
+            other,
+            &TERMINAL_SETS
+                .iter()
+                .map(|s| format!("{s:?}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+        )),
+    }
+}
+
+/// `move_blocking`: a non-empty list of positive integers (an integral
+/// float such as `2.0` is accepted, like the horizon); the sum is checked
+/// against N by the validator.
+fn parse_move_blocking(value: Option<&Value>) -> Result<Option<Vec<usize>>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let items = array(
+        value,
+        "move_blocking",
+        "a list of positive integers summing to N",
+    )?;
+    if items.is_empty() {
+        return Err(MpcError::Invalid {
+            key: "move_blocking".into(),
+            reason: "expected a non-empty list of positive integers summing to N, got []".into(),
+        });
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let key = format!("move_blocking[{i}]");
+            let bad = || MpcError::Invalid {
+                key: key.clone(),
+                reason: format!(
+                    "expected a positive integer block length, got {}",
+                    describe(v)
+                ),
+            };
+            match v {
+                Value::Number(num) => match (num.as_u64(), num.as_f64()) {
+                    (Some(k), _) if k >= 1 => usize::try_from(k).map_err(|_| bad()),
+                    (None, Some(f))
+                        if f.is_finite()
+                            && f >= 1.0
+                            && f.fract() == 0.0
+                            && f <= 9_007_199_254_740_992.0 =>
+                    {
+                        usize::try_from(f as u64).map_err(|_| bad())
+                    }
+                    _ => Err(bad()),
+                },
+                _ => Err(bad()),
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
+/// `offset_free`: `{"disturbance": "output" | "input", "process_noise": S,
+/// "measurement_noise": S}`, S a number (times the identity) or `{"diag":
+/// [...]}` (n + n_d and p entries); the design is checked by the validator.
+fn parse_offset_free(value: Option<&Value>, model: &Model) -> Result<Option<OffsetFree>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let obj = object(value, "offset_free", OFFSET_FREE_KEYS)?;
+    let disturbance = match string(
+        required(obj, "offset_free", "disturbance")?,
+        "offset_free.disturbance",
+    )? {
+        "output" => Disturbance::Output,
+        "input" => Disturbance::Input,
+        other => {
+            return Err(unknown_value(
+                "offset_free.disturbance",
+                other,
+                "\"output\", \"input\"",
+            ))
+        }
+    };
+    model.c_or_err("offset_free")?;
+    let mut spec = OffsetFree::new(disturbance, model);
+    let (nx, p) = (spec.process_noise.len(), spec.measurement_noise.len());
+    if let Some(v) = optional(obj, "process_noise") {
+        spec.process_noise = noise(v, "offset_free.process_noise", nx, "n + n_d", false)?;
+    }
+    if let Some(v) = optional(obj, "measurement_noise") {
+        spec.measurement_noise = noise(v, "offset_free.measurement_noise", p, "p", true)?;
+    }
+    Ok(Some(spec))
+}
+
+/// A noise covariance S: a number (times the identity of size `len`) or
+/// `{"diag": [...]}` of `len` entries; a number must be ≥ 0 (> 0 when `positive`).
+fn noise(
+    value: &Value,
+    key: &str,
+    len: usize,
+    sym: &str,
+    positive: bool,
+) -> Result<DVector<f64>, MpcError> {
+    match value {
+        Value::Number(_) => {
+            let s = number(value, key)?;
+            if s < 0.0 || (positive && s == 0.0) {
+                return Err(MpcError::Invalid {
+                    key: key.into(),
+                    reason: format!(
+                        "expected a variance {}, got {s}",
+                        if positive { "> 0" } else { "≥ 0" }
+                    ),
+                });
+            }
+            Ok(DVector::from_element(len, s))
+        }
+        Value::Object(_) => {
+            let obj = object(value, key, &["diag"])?;
+            vector(
+                required(obj, key, "diag")?,
+                &format!("{key}.diag"),
+                len,
+                sym,
+            )
+        }
+        other => Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("a number or {{\"diag\": [...]}} of {len} entries ({sym})"),
+            got: describe(other),
+        }),
+    }
 }
 
 fn soft_weights(value: &Value, key: &str) -> Result<SoftWeights, MpcError> {

@@ -419,5 +419,8 @@ fn statuses_and_errors() {
     let err = ActiveSetBackend::setup(&empty, ActiveSetSettings::default())
         .err()
         .expect("n = 0 is refused");
-    assert!(matches!(err, SolverError::Qp(QpError::NoVariables)), "{err}");
+    assert!(
+        matches!(err, SolverError::Qp(QpError::NoVariables)),
+        "{err}"
+    );
 }

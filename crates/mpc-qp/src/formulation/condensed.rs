@@ -27,10 +27,23 @@
 //! horizon) H = 0: z holds u and the input bounds stay single-entry rows,
 //! which the active-set backend treats as simple bounds. [`CondensedQp::prestabilizing_gain`] says which applies.
 //!
+//! # Move blocking
+//! With `move_blocking` (see [`super`]), z holds one input w_b per block
+//! (`z = [w_0, …, w_{k−1}, s]`, k·m input variables), u_j = w_{β(j)}:
+//! the Hessian is Σ_{i ∈ b, j ∈ c} M(i, j) per pair of blocks, the linear
+//! term Σ_{j ∈ b} f_j, every row in u sums its coefficients over a block's
+//! steps, the input bounds are one row per block and the rate bounds apply
+//! between consecutive blocks. A held input is not a function of v, so a
+//! blocked problem is **not pre-stabilized**: it condenses in w with the
+//! powers of A even on an unstable plant (prefer the sparse form there for
+//! long horizons). Blocks of one step each are the unblocked form exactly,
+//! pre-stabilization included.
+//!
 //! # Prediction
-//! `x_k = Φ_k x₀ + Σ_{j<k} Γ_{k,j} v_j` with `Φ_k = Â^k`, `Γ_{k,j} = Â^{k−1−j}B`
-//! (Â = A and v = u without pre-stabilization). The free response
-//! `x̃_k = Â^k x₀` is kept in a buffer.
+//! `x_k = x̃_k + Σ_{j<k} Γ_{k,j} v_j` with `Γ_{k,j} = Â^{k−1−j}B` (Â = A and
+//! v = u without pre-stabilization) and the free response `x̃_0 = x₀`,
+//! `x̃_{k+1} = Â x̃_k + e` (`x̃_k = Â^k x₀` when the model offset e is zero, as
+//! at build; see [`MpcFormulation::update_offsets`]), kept in a buffer.
 //!
 //! # Objective
 //! `J = vᵀMv + 2fᵀv + c₀ + Σ (l1·s + l2·s²)`, stored as `P = 2M` (a dense
@@ -52,18 +65,20 @@
 //!    (pre-stabilized: `u_k = H x̃_k + v_k + Σ_{j<k} HÂ^{k−1−j}B v_j` in each
 //!    row, the bounds moved by `−H x̃_k`);
 //! 2. for k = 1..N: state rows `x_min − x̃_k ≤ Γ_k v ≤ x_max − x̃_k`, then
-//!    output rows `y_min − Ĉ x̃_k ≤ (ĈΓ_k + D E_k) v ≤ y_max − Ĉ x̃_k`
-//!    (`Ĉ = C + DH`, `E_k` selects v_k; at k = N, C and no D term). A soft
-//!    row becomes `Γ_k v + s ≥ x_min − x̃_k` and `Γ_k v − s ≤ x_max − x̃_k`
-//!    (one row per finite side, both sharing s);
-//! 3. `s ≥ 0`.
+//!    output rows `y_min − Ĉ x̃_k − f ≤ (ĈΓ_k + D E_k) v ≤ y_max − Ĉ x̃_k − f`
+//!    (`Ĉ = C + DH`, `E_k` selects v_k; at k = N, C and no D term; f the
+//!    model's output offset). A soft row becomes `Γ_k v + s ≥ x_min − x̃_k`
+//!    and `Γ_k v − s ≤ x_max − x̃_k` (one row per finite side, both sharing s);
+//! 3. `s ≥ 0`;
+//! 4. the terminal set, when the problem has one: `H_set Γ_N v ≤ h − H_set x̃_N`.
 //!
 //! # What changes with the parameters (P and A never change)
 //! | parameter | q | c | l, u |
 //! | --- | --- | --- | --- |
-//! | x₀ | input entries | yes | state and output rows (and input and rate rows when pre-stabilized) |
+//! | x₀ | input entries | yes | state, output and terminal-set rows (and input and rate rows when pre-stabilized) |
 //! | r_k, ū_k | input entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
+//! | e, f | input entries | yes | state, output and terminal-set rows |
 //!
 //! Each setter (the update path of the shared skeleton) recomputes, in
 //! place, the whole of the vectors its row lists (`O(N n² + N n m)` for q
@@ -74,6 +89,7 @@
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{CscMatrix, Qp};
 
+use super::blocking::Blocking;
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
 use super::rows::{
@@ -117,6 +133,10 @@ struct CondensedWork {
     qu_all: Vec<f64>,
     mu: Vec<f64>,
     tmp: Vec<f64>,
+    /// H_set of the terminal set, when there is one.
+    terminal_h: Option<DMatrix<f64>>,
+    /// H_set x̃_N.
+    free_t: Vec<f64>,
     /// Scratch of the input-recovering rollout: a state and an input.
     x_cur: Vec<f64>,
     x_next: Vec<f64>,
@@ -188,8 +208,14 @@ impl CondensedQp {
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
         let lq = LqCost::new(pb);
+        let blk = Blocking::new(pb);
 
-        let gain = prestabilizing_gain(pb, &lq);
+        // Blocked inputs are held u, not a function of v: no pre-stabilization.
+        let gain = if blk.is_identity() {
+            prestabilizing_gain(pb, &lq)
+        } else {
+            None
+        };
         let (a_hat, qx_hat, s_hat, c_hat) = match &gain {
             Some(h) => {
                 let sh = &lq.s * h;
@@ -231,47 +257,57 @@ impl CondensedQp {
 
         let xb = FamilyBounds::new(&pb.constraints.x_min, &pb.constraints.x_max, n);
         let yb = FamilyBounds::new(&pb.constraints.y_min, &pb.constraints.y_max, p);
-        let nu = nh * m;
+        let nu = blk.count() * m;
         let soft = SoftLayout::new(pb, nu, &xb, &yb);
         let slack_w = soft.weights_per_step();
         let nz = nu + soft.total();
 
-        // P: upper triangle, column by column.
+        // P: the blocks M(i, j), i ≤ j, summed into the blocks of w (block
+        // b gets Σ_{i, j ∈ b} M(i, j); one step per block: M itself), upper
+        // triangle; then column by column into CSC.
+        let mut mb = DMatrix::<f64>::zeros(nu, nu);
+        for j in 0..nh {
+            for i in 0..=j {
+                let mut blk_ij = ab[j - i].transpose() * &g[j];
+                if i == j {
+                    blk_ij += &lq.ru;
+                } else {
+                    blk_ij += ab[j - 1 - i].transpose() * &s_hat;
+                }
+                let same = blk.col(i, 0) == blk.col(j, 0);
+                for bcol in 0..m {
+                    for arow in 0..m {
+                        let (r, c) = (blk.col(i, arow), blk.col(j, bcol));
+                        if i == j {
+                            // The diagonal block is symmetric in exact arithmetic: average it.
+                            if arow <= bcol {
+                                mb[(r, c)] += 0.5 * (blk_ij[(arow, bcol)] + blk_ij[(bcol, arow)]);
+                            }
+                        } else if same {
+                            // M(i, j) and M(j, i) = M(i, j)ᵀ both land in block b.
+                            if arow <= bcol {
+                                mb[(r, c)] += blk_ij[(arow, bcol)] + blk_ij[(bcol, arow)];
+                            }
+                        } else {
+                            mb[(r, c)] += blk_ij[(arow, bcol)];
+                        }
+                    }
+                }
+            }
+        }
         let mut colptr = Vec::with_capacity(nz + 1);
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
         colptr.push(0);
-        for j in 0..nh {
-            // Blocks M(i, j) for i ≤ j, each m×m.
-            let blocks: Vec<DMatrix<f64>> = (0..=j)
-                .map(|i| {
-                    let mut blk = ab[j - i].transpose() * &g[j];
-                    if i == j {
-                        blk += &lq.ru;
-                    } else {
-                        blk += ab[j - 1 - i].transpose() * &s_hat;
-                    }
-                    blk
-                })
-                .collect();
-            for bcol in 0..m {
-                for (i, blk) in blocks.iter().enumerate() {
-                    let amax = if i == j { bcol + 1 } else { m };
-                    for arow in 0..amax {
-                        // The diagonal block is symmetric in exact arithmetic: average it.
-                        let v = if i == j {
-                            0.5 * (blk[(arow, bcol)] + blk[(bcol, arow)])
-                        } else {
-                            blk[(arow, bcol)]
-                        };
-                        if v != 0.0 {
-                            rowval.push(i * m + arow);
-                            nzval.push(2.0 * v);
-                        }
-                    }
+        for col in 0..nu {
+            for row in 0..=col {
+                let v = mb[(row, col)];
+                if v != 0.0 {
+                    rowval.push(row);
+                    nzval.push(2.0 * v);
                 }
-                colptr.push(rowval.len());
             }
+            colptr.push(rowval.len());
         }
         for k in 1..=nh {
             for (jj, w) in slack_w.iter().enumerate() {
@@ -293,11 +329,12 @@ impl CondensedQp {
         // Constraint rows.
         let ubd = FamilyBounds::new(&pb.constraints.u_min, &pb.constraints.u_max, m);
         let dub = FamilyBounds::new(&pb.constraints.du_min, &pb.constraints.du_max, m);
+        let blk_cols = &blk;
         let mut rows = Rows::default();
         if gain.is_some() {
             rows.push_prestabilized_input_rows(nh, m, &ubd, &dub, &hab);
         } else {
-            rows.push_input_rows(nh, m, &ubd, &dub);
+            rows.push_input_rows(blk.count(), m, &ubd, &dub);
         }
         rows.push_state_output_rows(
             &soft,
@@ -306,18 +343,18 @@ impl CondensedQp {
             nh,
             |family, k, i, out| {
                 for j in 0..k {
-                    let blk = match family {
+                    let coef = match family {
                         Family::State => &ab[k - 1 - j],
                         Family::Output if k < nh => &cab[k - 1 - j],
                         Family::Output => &cab_n[k - 1 - j],
                     };
                     for bc in 0..m {
-                        out.push((j * m + bc, blk[(i, bc)]));
+                        out.push((blk_cols.col(j, bc), coef[(i, bc)]));
                     }
                 }
                 if family == Family::Output && k < nh {
                     for bc in 0..m {
-                        out.push((k * m + bc, d[(i, bc)]));
+                        out.push((blk_cols.col(k, bc), d[(i, bc)]));
                     }
                 }
             },
@@ -326,9 +363,23 @@ impl CondensedQp {
                 Family::Output => Shift::MinusFreeOutput(k, i),
             },
         );
+        // H_set x_N = H_set x̃_N + Σ_j H_set Â^{N−1−j} B v_j.
+        rows.push_terminal_rows(
+            pb.terminal_set.as_ref(),
+            |h, i, out| {
+                for j in 0..nh {
+                    let coef = &ab[nh - 1 - j];
+                    for bc in 0..m {
+                        let v: f64 = (0..n).map(|t| h[(i, t)] * coef[(t, bc)]).sum();
+                        out.push((blk_cols.col(j, bc), v));
+                    }
+                }
+            },
+            Shift::MinusFreeTerminal,
+        );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
-        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
+        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb, blk);
         let mut work = CondensedWork {
             free_u: if gain.is_some() {
                 vec![0.0; nh * m]
@@ -346,6 +397,8 @@ impl CondensedQp {
             qu_all: vec![0.0; nh * m],
             mu: vec![0.0; n],
             tmp: vec![0.0; n],
+            terminal_h: pb.terminal_set.as_ref().map(|s| s.matrix.clone()),
+            free_t: vec![0.0; pb.terminal_set.as_ref().map_or(0, |s| s.rows())],
             x_cur: vec![0.0; n],
             x_next: vec![0.0; n],
         };
@@ -371,8 +424,10 @@ impl CondensedQp {
             w.gain.as_ref(),
             &w.a_hat,
             &self.sk.model.b,
+            &self.sk.params.offset_x,
             &self.sk.params.x0,
             z,
+            &self.sk.blocking,
             out,
             (&mut w.x_cur, &mut w.x_next),
         );
@@ -380,21 +435,24 @@ impl CondensedQp {
 }
 
 /// u_k = v_k + H x_k from z's v, the states rolled out with the stable
-/// `Â = A + BH` from x₀ (a copy of z's inputs without pre-stabilization);
+/// `Â = A + BH` from x₀ (and the model offset e; a copy of z's inputs
+/// without pre-stabilization, expanded from the blocks with move blocking);
 /// `states` are two n-vectors of scratch.
 fn recover_inputs(
     gain: Option<&DMatrix<f64>>,
     a_hat: &DMatrix<f64>,
     b: &DMatrix<f64>,
+    e: &[f64],
     x0: &[f64],
     z: &[f64],
+    blocking: &Blocking,
     out: &mut [f64],
     states: (&mut Vec<f64>, &mut Vec<f64>),
 ) {
     let m = b.ncols();
     let nm = out.len();
     let Some(h) = gain else {
-        out.copy_from_slice(&z[..nm]);
+        blocking.expand(z, out);
         return;
     };
     let (mut x_cur, mut x_next) = states;
@@ -408,28 +466,34 @@ fn recover_inputs(
         }
         mat_vec(a_hat, x_cur, x_next, false);
         mat_vec(b, vk, x_next, true);
+        for (v, ei) in x_next.iter_mut().zip(e) {
+            *v += ei;
+        }
         std::mem::swap(&mut x_cur, &mut x_next);
     }
 }
 
 impl Refresh for CondensedWork {
-    /// x̃_k = Â^k x₀, the output part Ĉ x̃_k (C x̃_N), and H x̃_k.
+    /// x̃_0 = x₀, x̃_{k+1} = Â x̃_k + e, the output part Ĉ x̃_k + f (C x̃_N + f),
+    /// H x̃_k, and H_set x̃_N.
     fn free(&mut self, sk: &Skeleton) {
         let (n, m, p, nh) = (sk.params.n, sk.params.m, sk.p, sk.params.horizon);
         self.free[..n].copy_from_slice(&sk.params.x0);
         for k in 0..nh {
             let (done, rest) = self.free.split_at_mut((k + 1) * n);
             mat_vec(&self.a_hat, &done[k * n..], &mut rest[..n], false);
+            for (v, e) in rest[..n].iter_mut().zip(&sk.params.offset_x) {
+                *v += e;
+            }
         }
         if p > 0 {
             for k in 0..=nh {
                 let cm = if k < nh { &self.c_hat } else { &sk.c };
-                mat_vec(
-                    cm,
-                    &self.free[k * n..(k + 1) * n],
-                    &mut self.free_y[k * p..(k + 1) * p],
-                    false,
-                );
+                let fy = &mut self.free_y[k * p..(k + 1) * p];
+                mat_vec(cm, &self.free[k * n..(k + 1) * n], fy, false);
+                for (v, f) in fy.iter_mut().zip(&sk.params.offset_y) {
+                    *v += f;
+                }
             }
         }
         if let Some(h) = &self.gain {
@@ -442,6 +506,9 @@ impl Refresh for CondensedWork {
                 );
             }
         }
+        if let Some(h) = &self.terminal_h {
+            mat_vec(h, &self.free[nh * n..(nh + 1) * n], &mut self.free_t, false);
+        }
     }
 
     fn bounds(&self, sk: &mut Skeleton) {
@@ -452,6 +519,9 @@ impl Refresh for CondensedWork {
             p: sk.p,
             u: &self.free_u,
             m: sk.params.m,
+            t: &self.free_t,
+            e: &sk.params.offset_x,
+            f: &sk.params.offset_y,
         };
         let (l, u) = sk.qp.bounds_mut();
         refresh_bounds(&sk.rows, &sk.params.u_prev, free, l, u);
@@ -465,6 +535,8 @@ impl Refresh for CondensedWork {
             model,
             soft,
             slack_w,
+            blocking,
+            per_step,
             ..
         } = sk;
         let b = &model.b;
@@ -494,15 +566,16 @@ impl Refresh for CondensedWork {
                 mat_tr_vec(h, quk, qxk, true);
             }
         }
-        lq.terminal_linear(params.r(nh), &mut qx_all[nh * n..]);
+        lq.terminal_linear(params.r(nh), &params.offset_x, &mut qx_all[nh * n..]);
         let q = qp.q_mut();
         // μ_{N−1} = Pₓ x̃_N + pₓ.
         mat_vec(&lq.px, &free[nh * n..], mu, false);
         for i in 0..n {
             mu[i] += qx_all[nh * n + i];
         }
+        // 2f_j per step into `per_step`, then summed into the blocks of w.
         for j in (0..nh).rev() {
-            let qj = &mut q[j * m..(j + 1) * m];
+            let qj = &mut per_step[j * m..(j + 1) * m];
             mat_tr_vec(b, mu, qj, false);
             mat_tr_vec(s_hat, &free[j * n..(j + 1) * n], qj, true);
             for i in 0..m {
@@ -516,6 +589,7 @@ impl Refresh for CondensedWork {
                 }
             }
         }
+        blocking.sum_into_blocks(per_step, q);
         for k in 1..=nh {
             let off = soft.first_col(k);
             for (jj, w) in slack_w.iter().enumerate() {
@@ -531,7 +605,7 @@ impl Refresh for CondensedWork {
                 lq.stage_value_at_zero_input(xk, params.r(k), params.ub(k))
             };
         }
-        cst += lq.terminal_value(&free[nh * n..], params.r(nh));
+        cst += lq.terminal_value(&free[nh * n..], params.r(nh), &params.offset_x);
         *qp.c_mut() = cst;
     }
 }
@@ -575,10 +649,28 @@ impl MpcFormulation for CondensedQp {
         urefs: &[f64],
     ) -> Result<(), MpcError> {
         self.sk
-            .update_step(x0, u_prev, refs, urefs, &mut *self.work)
+            .update_step(x0, u_prev, refs, urefs, None, &mut *self.work)
+    }
+    fn update_step_with_offsets(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        e: &[f64],
+        f: &[f64],
+    ) -> Result<(), MpcError> {
+        self.sk
+            .update_step(x0, u_prev, refs, urefs, Some((e, f)), &mut *self.work)
     }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.sk.update_u_prev(u_prev, &mut *self.work)
+    }
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_offsets(e, f, &mut *self.work)
+    }
+    fn offsets(&self) -> (&[f64], &[f64]) {
+        (&self.sk.params.offset_x, &self.sk.params.offset_y)
     }
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
         self.sk.set_reference(k, r, &mut *self.work)
@@ -611,8 +703,10 @@ impl MpcFormulation for CondensedQp {
             w.gain.as_ref(),
             &w.a_hat,
             &self.sk.model.b,
+            &self.sk.params.offset_x,
             &self.sk.params.x0,
             z,
+            &self.sk.blocking,
             &mut flat,
             (&mut vec![0.0; n], &mut vec![0.0; n]),
         );
@@ -650,19 +744,22 @@ impl MpcFormulation for CondensedQp {
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;
         let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
-        // The prediction itself: x_{k+1} = Â x_k + B v_k (stable when pre-stabilized).
-        let v: Vec<DVector<f64>> = (0..nh)
-            .map(|k| DVector::from_column_slice(&z[k * m..(k + 1) * m]))
-            .collect();
-        let closed = crate::model::Model {
-            a: self.work.a_hat.clone(),
-            ..self.sk.model.clone()
-        };
-        Ok(closed.rollout(&self.sk.params.x0, &v))
+        // The prediction itself: x_{k+1} = Â x_k + B v_k + e (stable when
+        // pre-stabilized).
+        let e = DVector::from_column_slice(&self.sk.params.offset_x);
+        let mut x = Vec::with_capacity(nh + 1);
+        x.push(DVector::from_column_slice(&self.sk.params.x0));
+        for k in 0..nh {
+            let col = self.sk.blocking.col(k, 0);
+            let vk = DVector::from_column_slice(&z[col..col + m]);
+            let next = &self.work.a_hat * &x[k] + &self.sk.model.b * vk + &e;
+            x.push(next);
+        }
+        Ok(x)
     }
     fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
         let x = self.sk.rollout(u)?;
-        let mut z = self.sk.lift_with(u, &x, None);
+        let mut z = self.sk.lift_with(u, &x, None)?;
         if let Some(h) = &self.work.gain {
             // v_k = u_k − H x_k.
             let m = self.sk.params.m;
@@ -677,8 +774,11 @@ impl MpcFormulation for CondensedQp {
     }
     fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;
-        let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
+        check_len("shift output", out.len(), z.len())?;
+        let nh = self.sk.params.horizon;
+        let nu = self.sk.n_block_inputs();
         let soft = &self.sk.soft;
-        shift_blocks(z, out, &[(0, m, nh), (soft.offset, soft.per_step(), nh)])
+        self.sk.blocking.shift(&z[..nu], &mut out[..nu]);
+        shift_blocks(z, out, &[(soft.offset, soft.per_step(), nh)])
     }
 }

@@ -9,11 +9,16 @@
 //! (`s = max(0, lo − v, v − hi)`), which is what [`MpcFormulation::lift`]
 //! builds.
 //!
-//! Both start z with the inputs u_0..u_{N−1} (so `u_0 = z[0..m]`); the
-//! sparse one continues with x_1..x_N, both end with the slacks of the soft
-//! constraints, ordered by step k = 1..N, and inside a step the slacks of the
-//! state rows (in row order, rows with a finite bound only) before those of
-//! the output rows.
+//! Both start z with the inputs u_0..u_{N−1} (so `u_0 = z[0..m]`), or with
+//! move blocking (`move_blocking`) the block inputs w_0..w_{k−1}, u_j = w_{β(j)}
+//! (still `u_0 = z[0..m]`); the sparse one continues with x_1..x_N, both end
+//! with the slacks of the soft constraints, ordered by step k = 1..N, and
+//! inside a step the slacks of the state rows (in row order, rows with a
+//! finite bound only) before those of the output rows. With move blocking
+//! every term and row in u reads w_{β(j)} for u_j (duplicates summed: the
+//! cost stays summed over all N steps), the input bounds are one row per
+//! block, and the rate bounds apply between consecutive blocks (the first
+//! block against u_prev); inside a block the change is zero.
 //!
 //! # Where things live
 //! * `cost.rs`: the cost in LQ form (the stage and terminal weights both
@@ -23,6 +28,7 @@
 //!   vectors each setter recomputes);
 //! * `params.rs`: the per-step parameters and the checks of runtime arguments;
 //! * `rows.rs`: the constraint rows, their blocks, the slack layout;
+//! * `blocking.rs`: move blocking, the block layout of the inputs;
 //! * `dense.rs`: the allocation-free dense kernels;
 //! * [`condensed`], [`sparse`]: the two builders.
 use nalgebra::DVector;
@@ -32,10 +38,11 @@ use serde::{Deserialize, Serialize};
 use crate::error::MpcError;
 use crate::problem::MpcProblem;
 
+mod blocking;
 pub mod budget;
 pub mod condensed;
 mod cost;
-mod dense;
+pub(crate) mod dense;
 pub(crate) mod params;
 pub(crate) mod rows;
 mod skeleton;
@@ -125,6 +132,17 @@ pub trait MpcFormulation {
     /// Sets the previous input u_prev (length m) and recomputes the rate bounds of step 0.
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError>;
 
+    /// Sets the constant offsets of the prediction model, x⁺ = Ax + Bu + e
+    /// and y = Cx + Du + f (`e` of length n, `f` of length p): a known or
+    /// estimated constant disturbance (the offset-free controller's
+    /// B_d d̂ and C_d d̂), zero at build. Recomputes what depends on them
+    /// (free response, l, u, q, c); the x̄ of a `"dare"` terminal term
+    /// becomes the steady state of the offset model.
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError>;
+
+    /// The current offsets (e, f).
+    fn offsets(&self) -> (&[f64], &[f64]);
+
     /// One sample's parameters at once: x₀, u_prev and both reference
     /// windows (flat: r_0..r_N, then ū_0..ū_{N−1}), with one recomputation of
     /// the QP's vectors (the receding-horizon controller's per-step update;
@@ -147,6 +165,24 @@ pub trait MpcFormulation {
         self.set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
         self.update_u_prev(u_prev)?;
         self.update_x0(x0)
+    }
+
+    /// As [`MpcFormulation::update_step`], with the model offsets e and f of
+    /// [`MpcFormulation::update_offsets`] set in the same recomputation (the
+    /// offset-free controller's per-step update). On an error nothing changes.
+    fn update_step_with_offsets(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        e: &[f64],
+        f: &[f64],
+    ) -> Result<(), MpcError> {
+        params::check_vec("offset_x", e, self.n_states())?;
+        params::check_vec("offset_y", f, self.offsets().1.len())?;
+        self.update_step(x0, u_prev, refs, urefs)?;
+        self.update_offsets(e, f)
     }
 
     /// Sets r_k (k = 0..=N; length n for state tracking, p for output tracking).
@@ -173,7 +209,8 @@ pub trait MpcFormulation {
 
     /// The blocks `(offset, rows per step, N)` of constraint rows that move
     /// with the time step, in row order (e.g. dynamics, input and rate rows,
-    /// state and output rows, slack rows), recorded where the rows are
+    /// state and output rows, slack rows; the terminal-set rows are one
+    /// block of count 1, kept in place), recorded where the rows are
     /// built: the multipliers of a warm start shift block by block.
     fn row_blocks(&self) -> &[(usize, usize, usize)];
 
@@ -305,6 +342,12 @@ impl MpcFormulation for MpcQp {
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.inner_mut().update_u_prev(u_prev)
     }
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError> {
+        self.inner_mut().update_offsets(e, f)
+    }
+    fn offsets(&self) -> (&[f64], &[f64]) {
+        self.inner().offsets()
+    }
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
         self.inner_mut().set_reference(k, r)
     }
@@ -340,6 +383,18 @@ impl MpcFormulation for MpcQp {
         urefs: &[f64],
     ) -> Result<(), MpcError> {
         self.inner_mut().update_step(x0, u_prev, refs, urefs)
+    }
+    fn update_step_with_offsets(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        e: &[f64],
+        f: &[f64],
+    ) -> Result<(), MpcError> {
+        self.inner_mut()
+            .update_step_with_offsets(x0, u_prev, refs, urefs, e, f)
     }
     fn first_input_into(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.inner().first_input_into(z, out)

@@ -1,4 +1,5 @@
-//! The constraint rows of both formulations: each row's constant bounds and
+//! The constraint rows of both formulations (input and rate rows, state and
+//! output rows, slack rows, terminal-set rows): each row's constant bounds and
 //! how they move with the parameters ([`BoundRow`], [`Shift`]), the
 //! triplets of A gathered at build ([`Rows`]), the blocks of rows that move
 //! with the time step, the bounds of a family ([`FamilyBounds`]), the slack
@@ -12,6 +13,7 @@ use qp_backends::Qp;
 use super::params::check_len;
 use crate::error::MpcError;
 use crate::problem::{MpcProblem, SoftWeights};
+use crate::terminal_set::InvariantSet;
 
 /// Lower and upper bounds of a family, ±∞ for an absent side.
 #[derive(Debug, Clone)]
@@ -51,12 +53,18 @@ pub(crate) enum Shift {
     None,
     /// `+ u_prev[i]` (rate bound of step 0).
     UPrev(usize),
-    /// `+ x̃_k[i]`, x̃ the free response A^k x₀ (sparse dynamics of step 0: `+ (A x₀)_i`).
+    /// `+ x̃_k[i]`, x̃ the free response A^k x₀ (sparse dynamics of step 0: `+ (A x₀ + e)_i`).
     PlusFree(usize, usize),
+    /// `+ e[i]`, the state offset of the model (sparse dynamics of steps k ≥ 1).
+    PlusOffsetX(usize),
+    /// `− f[i]`, the output offset of the model (sparse output rows).
+    MinusOffsetY(usize),
     /// `− x̃_k[i]` (condensed state rows).
     MinusFree(usize, usize),
     /// `− (C x̃_k)[i]` (condensed output rows).
     MinusFreeOutput(usize, usize),
+    /// `− (H_set x̃_N)[i]` (condensed terminal-set rows, H_set of the set).
+    MinusFreeTerminal(usize),
     /// `− (H x̃_k)[i]` (pre-stabilized condensed input rows, u_k = H x_k + v_k).
     MinusFreeInput(usize, usize),
     /// `− (H x̃_k − H x̃_{k−1})[i]` (pre-stabilized condensed rate rows, k ≥ 1).
@@ -266,6 +274,25 @@ impl Rows {
         }
         self.end_block(horizon);
     }
+
+    /// Rows of the terminal set `H x_N ≤ h` (one block of one step, so that
+    /// a warm start keeps their multipliers): `expr(H, i, out)` writes the
+    /// entries of row i of H x_N into `out`, `shift(i)` says how its bound moves.
+    pub fn push_terminal_rows(
+        &mut self,
+        set: Option<&InvariantSet>,
+        mut expr: impl FnMut(&DMatrix<f64>, usize, &mut Vec<(usize, f64)>),
+        shift: impl Fn(usize) -> Shift,
+    ) {
+        let Some(set) = set else { return };
+        let mut entries = Vec::new();
+        for i in 0..set.rows() {
+            entries.clear();
+            expr(&set.matrix, i, &mut entries);
+            self.push(&entries, f64::NEG_INFINITY, set.bound[i], shift(i));
+        }
+        self.end_block(1);
+    }
 }
 
 /// Where the slacks of the soft constraints live in z, and what they cost.
@@ -319,11 +346,13 @@ impl SoftLayout {
         w
     }
 
-    /// Fills the slacks of z at their optimal values for states x_0..x_N and inputs u.
+    /// Fills the slacks of z at their optimal values for states x_0..x_N,
+    /// inputs u and the output offset f (y = Cx + Du + f).
     pub fn fill_optimal(
         &self,
         pb_c: &DMatrix<f64>,
         pb_d: &DMatrix<f64>,
+        offset_y: &[f64],
         xb: &FamilyBounds,
         yb: &FamilyBounds,
         x: &[DVector<f64>],
@@ -344,6 +373,9 @@ impl SoftLayout {
                 if k < self.horizon && pb_d.nrows() == y.len() {
                     y += pb_d * &u[k];
                 }
+                for (yi, fi) in y.iter_mut().zip(offset_y) {
+                    *yi += fi;
+                }
                 for &i in rows {
                     z[col] = opt(y[i], yb.lo[i], yb.hi[i]);
                     col += 1;
@@ -353,9 +385,11 @@ impl SoftLayout {
     }
 }
 
-/// The free responses the bounds move with: x̃_k at `x[k n..]`, the output
-/// part of the condensed output rows at `y[k p..]`, and H x̃_k at `u[k m..]`
-/// (pre-stabilized condensed form only; empty otherwise).
+/// The free responses the bounds move with: x̃_k at `x[k n..]` (the model
+/// offset e included), the output part of the condensed output rows at
+/// `y[k p..]` (f included), H x̃_k at `u[k m..]` (pre-stabilized condensed
+/// form only; empty otherwise), H_set x̃_N at `t` (the condensed terminal-set
+/// rows), and the model offsets e and f themselves (the sparse rows).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct FreeResponse<'a> {
     pub x: &'a [f64],
@@ -364,6 +398,9 @@ pub(crate) struct FreeResponse<'a> {
     pub p: usize,
     pub u: &'a [f64],
     pub m: usize,
+    pub t: &'a [f64],
+    pub e: &'a [f64],
+    pub f: &'a [f64],
 }
 
 /// Recomputes l and u from the constant bounds of each row, u_prev and the
@@ -382,14 +419,20 @@ pub(crate) fn refresh_bounds(
         p,
         u: fu,
         m,
+        t,
+        e,
+        f,
     } = free;
     for (row, b) in rows.iter().enumerate() {
         let v = match b.shift {
             Shift::None => 0.0,
             Shift::UPrev(i) => u_prev[i],
             Shift::PlusFree(k, i) => x[k * n + i],
+            Shift::PlusOffsetX(i) => e[i],
+            Shift::MinusOffsetY(i) => -f[i],
             Shift::MinusFree(k, i) => -x[k * n + i],
             Shift::MinusFreeOutput(k, i) => -y[k * p + i],
+            Shift::MinusFreeTerminal(i) => -t[i],
             Shift::MinusFreeInput(k, i) => -fu[k * m + i],
             Shift::MinusFreeInputRate(k, i) => -(fu[k * m + i] - fu[(k - 1) * m + i]),
             Shift::UPrevMinusFreeInput(i) => u_prev[i] - fu[i],

@@ -12,6 +12,8 @@
 //! | --- | --- |
 //! | [`Skeleton::update_x0`] | free response, l and u, q and c |
 //! | [`Skeleton::update_u_prev`] | l and u |
+//! | [`Skeleton::update_offsets`] | free response, l and u, q and c |
+//! | [`Skeleton::update_step`] (all of a sample's parameters) | free response, l and u, q and c, once |
 //! | [`Skeleton::set_reference`], [`Skeleton::set_u_reference`] and the window setters | q and c |
 //!
 //! How each is recomputed is the builder's own [`Refresh`] (see
@@ -22,8 +24,9 @@
 use nalgebra::{DMatrix, DVector};
 use qp_backends::Qp;
 
+use super::blocking::Blocking;
 use super::cost::LqCost;
-use super::params::{check_inputs, check_vec, Params};
+use super::params::{check_inputs, check_len, check_vec, Params};
 use super::rows::{BoundRow, FamilyBounds, Rows, SoftLayout};
 use crate::error::MpcError;
 use crate::model::Model;
@@ -68,6 +71,10 @@ pub(crate) struct Skeleton {
     pub xb: FamilyBounds,
     /// Output bounds.
     pub yb: FamilyBounds,
+    /// The block layout of the inputs (one step per block without move blocking).
+    pub blocking: Blocking,
+    /// Scratch of N·m: the per-step input terms before they are summed into blocks.
+    pub per_step: Vec<f64>,
 }
 
 impl Skeleton {
@@ -82,6 +89,7 @@ impl Skeleton {
         soft: SoftLayout,
         xb: FamilyBounds,
         yb: FamilyBounds,
+        blocking: Blocking,
     ) -> Self {
         let (n, m, p) = (pb.n(), pb.m(), pb.p());
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
@@ -101,7 +109,22 @@ impl Skeleton {
             slack_w,
             xb,
             yb,
+            blocking,
+            per_step: vec![0.0; pb.horizon * m],
         }
+    }
+
+    /// u_0..u_{N−1} (N·m, flat) of z's block inputs, allocation-free.
+    pub fn expand_inputs(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        check_len("z", z.len(), self.qp.n())?;
+        check_len("inputs", out.len(), self.params.horizon * self.params.m)?;
+        self.blocking.expand(z, out);
+        Ok(())
+    }
+
+    /// Number of input entries in z: k·m (N·m without move blocking).
+    pub fn n_block_inputs(&self) -> usize {
+        self.blocking.count() * self.params.m
     }
 
     /// Fills every vector of the QP from the current parameters (the build
@@ -119,16 +142,31 @@ impl Skeleton {
         Ok(())
     }
 
+    /// Sets the model offsets e, f (x⁺ = Ax + Bu + e, y = Cx + Du + f) and
+    /// recomputes the free response, l, u, q and c.
+    pub fn update_offsets(
+        &mut self,
+        e: &[f64],
+        f: &[f64],
+        k: &mut impl Refresh,
+    ) -> Result<(), MpcError> {
+        self.params.set_offsets(e, f)?;
+        self.refresh_all(k);
+        Ok(())
+    }
+
     /// One sample's parameters at once — the reference windows (flat:
-    /// r_0..r_N, ū_0..ū_{N−1}), u_prev and x₀ — with one recomputation of
-    /// every vector (the controller's per-step update). Every argument is
-    /// checked first: on an error nothing changes.
+    /// r_0..r_N, ū_0..ū_{N−1}), u_prev and x₀, and the model offsets (e, f)
+    /// when given — with one recomputation of every vector (the controller's
+    /// per-step update). Every argument is checked first: on an error
+    /// nothing changes.
     pub fn update_step(
         &mut self,
         x0: &[f64],
         u_prev: &[f64],
         refs: &[f64],
         urefs: &[f64],
+        offsets: Option<(&[f64], &[f64])>,
         k: &mut impl Refresh,
     ) -> Result<(), MpcError> {
         let p = &self.params;
@@ -136,6 +174,10 @@ impl Skeleton {
         check_vec("u_prev", u_prev, p.m)?;
         check_vec("reference", refs, (p.horizon + 1) * p.rl)?;
         check_vec("u_reference", urefs, p.horizon * p.m)?;
+        if let Some((e, f)) = offsets {
+            check_vec("offset_x", e, p.n)?;
+            check_vec("offset_y", f, p.offset_y.len())?;
+        }
         let (rl, m) = (p.rl, p.m);
         self.params
             .set_references_with(&mut |j, r| r.copy_from_slice(&refs[j * rl..(j + 1) * rl]))?;
@@ -143,6 +185,9 @@ impl Skeleton {
             .set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
         self.params.set_u_prev(u_prev)?;
         self.params.set_x0(x0)?;
+        if let Some((e, f)) = offsets {
+            self.params.set_offsets(e, f)?;
+        }
         self.refresh_all(k);
         Ok(())
     }
@@ -200,24 +245,35 @@ impl Skeleton {
         Ok(())
     }
 
-    /// The states x_0..x_N of inputs `u` from the current x₀, after checking `u`.
+    /// The states x_0..x_N of inputs `u` from the current x₀ (x⁺ = Ax + Bu + e
+    /// with the current offset e), after checking `u`.
     pub fn rollout(&self, u: &[DVector<f64>]) -> Result<Vec<DVector<f64>>, MpcError> {
         check_inputs(u, self.params.horizon, self.params.m)?;
-        Ok(self.model.rollout(&self.params.x0, u))
+        let mut x = self.model.rollout(&self.params.x0, u);
+        let e = DVector::from_column_slice(&self.params.offset_x);
+        if e.iter().any(|v| *v != 0.0) {
+            for k in 0..u.len() {
+                x[k + 1] = &self.model.a * &x[k] + &self.model.b * &u[k] + &e;
+            }
+        }
+        Ok(x)
     }
 
-    /// A z of length n with the inputs `u` in front, the states `x` (when
-    /// `states_at` is the offset of x_1) and the slacks at their optimal values.
+    /// A z of length n with the inputs `u` in front (one per block: `u` must
+    /// be constant within each block), the states `x` (when `states_at` is
+    /// the offset of x_1) and the slacks at their optimal values.
     pub fn lift_with(
         &self,
         u: &[DVector<f64>],
         x: &[DVector<f64>],
         states_at: Option<usize>,
-    ) -> Vec<f64> {
+    ) -> Result<Vec<f64>, MpcError> {
+        self.blocking.check_blocked(u)?;
         let (n, m) = (self.params.n, self.params.m);
         let mut z = vec![0.0; self.qp.n()];
         for (k, uk) in u.iter().enumerate() {
-            z[k * m..(k + 1) * m].copy_from_slice(uk.as_slice());
+            let col = self.blocking.col(k, 0);
+            z[col..col + m].copy_from_slice(uk.as_slice());
         }
         if let Some(off) = states_at {
             for (k, xk) in x.iter().enumerate().skip(1) {
@@ -225,8 +281,16 @@ impl Skeleton {
                 z[at..at + n].copy_from_slice(xk.as_slice());
             }
         }
-        self.soft
-            .fill_optimal(&self.c, &self.d, &self.xb, &self.yb, x, u, &mut z);
-        z
+        self.soft.fill_optimal(
+            &self.c,
+            &self.d,
+            &self.params.offset_y,
+            &self.xb,
+            &self.yb,
+            x,
+            u,
+            &mut z,
+        );
+        Ok(z)
     }
 }

@@ -2,7 +2,9 @@
 //!
 //! # Variables
 //! `z = [u_0, …, u_{N−1}, x_1, …, x_N, s]`, `s` the slacks of the soft
-//! constraints (see [`super`] for their order).
+//! constraints (see [`super`] for their order). With `move_blocking`, z
+//! starts with one input w_b per block instead (u_j = w_{β(j)}, shared by
+//! the block's steps in every term and row; see [`super`]).
 //!
 //! # Objective (block banded)
 //! With the LQ form of the stage (see [`super`]):
@@ -17,16 +19,19 @@
 //!   evaluated as the costs themselves.
 //!
 //! # Constraints (rows of A, in this order)
-//! 1. dynamics, k = 0..N−1: `x_{k+1} − A x_k − B u_k = 0`, the step-0 rows
-//!    reading `x_1 − B u_0 = A x₀` (l = u);
+//! 1. dynamics, k = 0..N−1: `x_{k+1} − A x_k − B u_k = e` (e the model's
+//!    state offset, zero unless set by [`MpcFormulation::update_offsets`]),
+//!    the step-0 rows reading `x_1 − B u_0 = A x₀ + e` (l = u);
 //! 2. input bounds `u_min ≤ u_k ≤ u_max` (rows with a finite side) and rate
 //!    bounds `du_min ≤ u_k − u_{k−1} ≤ du_max`, per step k = 0..N−1, the step-0
 //!    rate row being `du_min + u_prev ≤ u_0 ≤ du_max + u_prev`;
 //! 3. for k = 1..N: state rows `x_min ≤ x_k ≤ x_max`, then output rows
-//!    `y_min ≤ C x_k + D u_k ≤ y_max` (no D at k = N). A soft row becomes
+//!    `y_min − f ≤ C x_k + D u_k ≤ y_max − f` (no D at k = N; f the output
+//!    offset). A soft row becomes
 //!    `x_k + s ≥ x_min`, `x_k − s ≤ x_max` (one row per finite side, both
 //!    sharing s);
-//! 4. `s ≥ 0`.
+//! 4. `s ≥ 0`;
+//! 5. the terminal set `H x_N ≤ h`, when the problem has one.
 //!
 //! # What changes with the parameters (P and A never change)
 //! | parameter | q | c | l, u |
@@ -35,6 +40,7 @@
 //! | r_k | x_k entries (k ≥ 1), u_k entries (output tracking with D ≠ 0) | yes | — |
 //! | ū_k | u_k entries | yes | — |
 //! | u_prev | — | — | rate rows of step 0 |
+//! | e, f | as for r_k (f moves the references of output tracking; e the x̄ of `"dare"`) | yes | dynamics rows (e), output rows (f) |
 //!
 //! Each setter (the update path of the shared skeleton) recomputes, in
 //! place, the whole of the vectors its row lists (`O(N(n² + m²))`) through
@@ -44,6 +50,7 @@
 use nalgebra::{DMatrix, DVector};
 use qp_backends::{CscMatrix, Qp};
 
+use super::blocking::Blocking;
 use super::dense::{mat_tr_vec, mat_vec};
 use super::params::check_len;
 use super::rows::{
@@ -96,8 +103,11 @@ impl SparseQp {
         let c = pb.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = pb.model.d.clone().unwrap_or_else(|| DMatrix::zeros(p, m));
         let lq = LqCost::new(pb);
+        let blk = Blocking::new(pb);
+        // u_j's entry i lives at z[ucol(j, i)] (w_{β(j)} with move blocking).
+        let ucol = |j: usize, i: usize| blk.col(j, i);
 
-        let nu = nh * m;
+        let nu = blk.count() * m;
         let xcol = |k: usize| nu + (k - 1) * n;
         let xb = FamilyBounds::new(&pb.constraints.x_min, &pb.constraints.x_max, n);
         let yb = FamilyBounds::new(&pb.constraints.y_min, &pb.constraints.y_max, p);
@@ -117,7 +127,7 @@ impl SparseQp {
         for k in 0..nh {
             for bc in 0..m {
                 for ar in 0..=bc {
-                    put(k * m + ar, k * m + bc, lq.ru[(ar, bc)] + lq.ru[(bc, ar)]);
+                    put(ucol(k, ar), ucol(k, bc), lq.ru[(ar, bc)] + lq.ru[(bc, ar)]);
                 }
             }
         }
@@ -131,7 +141,7 @@ impl SparseQp {
             if k < nh {
                 for bc in 0..n {
                     for ar in 0..m {
-                        put(k * m + ar, xcol(k) + bc, 2.0 * lq.s[(bc, ar)]);
+                        put(ucol(k, ar), xcol(k) + bc, 2.0 * lq.s[(bc, ar)]);
                     }
                 }
             }
@@ -148,7 +158,7 @@ impl SparseQp {
             for i in 0..n {
                 entries.clear();
                 for bc in 0..m {
-                    entries.push((k * m + bc, -b[(i, bc)]));
+                    entries.push((ucol(k, bc), -b[(i, bc)]));
                 }
                 if k >= 1 {
                     for j in 0..n {
@@ -159,7 +169,7 @@ impl SparseQp {
                 let shift = if k == 0 {
                     Shift::PlusFree(1, i)
                 } else {
-                    Shift::None
+                    Shift::PlusOffsetX(i)
                 };
                 rows.push(&entries, 0.0, 0.0, shift);
             }
@@ -167,7 +177,7 @@ impl SparseQp {
         rows.end_block(nh);
         let ubd = FamilyBounds::new(&pb.constraints.u_min, &pb.constraints.u_max, m);
         let dub = FamilyBounds::new(&pb.constraints.du_min, &pb.constraints.du_max, m);
-        rows.push_input_rows(nh, m, &ubd, &dub);
+        rows.push_input_rows(blk.count(), m, &ubd, &dub);
         rows.push_state_output_rows(
             &soft,
             &xb,
@@ -178,7 +188,7 @@ impl SparseQp {
                 Family::Output => {
                     if k < nh {
                         for bc in 0..m {
-                            out.push((k * m + bc, d[(i, bc)]));
+                            out.push((ucol(k, bc), d[(i, bc)]));
                         }
                     }
                     for j in 0..n {
@@ -186,11 +196,23 @@ impl SparseQp {
                     }
                 }
             },
-            |_, _, _| Shift::None,
+            |family, _, i| match family {
+                Family::State => Shift::None,
+                Family::Output => Shift::MinusOffsetY(i),
+            },
+        );
+        rows.push_terminal_rows(
+            pb.terminal_set.as_ref(),
+            |h, i, out| {
+                for j in 0..n {
+                    out.push((xcol(nh) + j, h[(i, j)]));
+                }
+            },
+            |_| Shift::None,
         );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
 
-        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb);
+        let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb, blk);
         let mut work = SparseWork {
             free: vec![0.0; 2 * n],
             qx0: vec![0.0; n],
@@ -203,12 +225,15 @@ impl SparseQp {
 }
 
 impl Refresh for SparseWork {
-    /// x₀ and A x₀.
+    /// x₀ and A x₀ + e.
     fn free(&mut self, sk: &Skeleton) {
         let n = sk.params.n;
         self.free[..n].copy_from_slice(&sk.params.x0);
         let (x0, ax0) = self.free.split_at_mut(n);
         mat_vec(&sk.model.a, x0, ax0, false);
+        for (v, e) in ax0.iter_mut().zip(&sk.params.offset_x) {
+            *v += e;
+        }
     }
 
     fn bounds(&self, sk: &mut Skeleton) {
@@ -220,6 +245,9 @@ impl Refresh for SparseWork {
             p: 0,
             u: &[],
             m: 0,
+            t: &[],
+            e: &sk.params.offset_x,
+            f: &sk.params.offset_y,
         };
         refresh_bounds(&sk.rows, &sk.params.u_prev, free, l, u);
     }
@@ -231,15 +259,17 @@ impl Refresh for SparseWork {
             lq,
             soft,
             slack_w,
+            blocking,
+            per_step,
             ..
         } = sk;
         let Self { qx0, zero_n, .. } = self;
         let (n, m, nh) = (params.n, params.m, params.horizon);
-        let nu = nh * m;
+        let nu = blocking.count() * m;
         let q = qp.q_mut();
         let (qu_all, rest) = q.split_at_mut(nu);
         for k in 0..nh {
-            let quk = &mut qu_all[k * m..(k + 1) * m];
+            let quk = &mut per_step[k * m..(k + 1) * m];
             if k == 0 {
                 lq.stage_linear(params.r(0), params.ub(0), qx0, quk);
                 mat_tr_vec(&lq.s, &params.x0, quk, true);
@@ -252,7 +282,12 @@ impl Refresh for SparseWork {
                 );
             }
         }
-        lq.terminal_linear(params.r(nh), &mut rest[(nh - 1) * n..nh * n]);
+        lq.terminal_linear(
+            params.r(nh),
+            &params.offset_x,
+            &mut rest[(nh - 1) * n..nh * n],
+        );
+        blocking.sum_into_blocks(per_step, qu_all);
         for v in qu_all.iter_mut().chain(rest[..nh * n].iter_mut()) {
             *v *= 2.0;
         }
@@ -266,7 +301,7 @@ impl Refresh for SparseWork {
         for k in 1..nh {
             cst += lq.stage_value_at_zero_input(zero_n, params.r(k), params.ub(k));
         }
-        cst += lq.terminal_value(zero_n, params.r(nh));
+        cst += lq.terminal_value(zero_n, params.r(nh), &params.offset_x);
         *qp.c_mut() = cst;
     }
 }
@@ -309,10 +344,29 @@ impl MpcFormulation for SparseQp {
         refs: &[f64],
         urefs: &[f64],
     ) -> Result<(), MpcError> {
-        self.sk.update_step(x0, u_prev, refs, urefs, &mut self.work)
+        self.sk
+            .update_step(x0, u_prev, refs, urefs, None, &mut self.work)
+    }
+    fn update_step_with_offsets(
+        &mut self,
+        x0: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+        e: &[f64],
+        f: &[f64],
+    ) -> Result<(), MpcError> {
+        self.sk
+            .update_step(x0, u_prev, refs, urefs, Some((e, f)), &mut self.work)
     }
     fn update_u_prev(&mut self, u_prev: &[f64]) -> Result<(), MpcError> {
         self.sk.update_u_prev(u_prev, &mut self.work)
+    }
+    fn update_offsets(&mut self, e: &[f64], f: &[f64]) -> Result<(), MpcError> {
+        self.sk.update_offsets(e, f, &mut self.work)
+    }
+    fn offsets(&self) -> (&[f64], &[f64]) {
+        (&self.sk.params.offset_x, &self.sk.params.offset_y)
     }
     fn set_reference(&mut self, k: usize, r: &[f64]) -> Result<(), MpcError> {
         self.sk.set_reference(k, r, &mut self.work)
@@ -335,34 +389,42 @@ impl MpcFormulation for SparseQp {
     fn row_blocks(&self) -> &[(usize, usize, usize)] {
         &self.sk.row_blocks
     }
+    fn inputs(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
+        let (m, nh) = (self.sk.params.m, self.sk.params.horizon);
+        let mut flat = vec![0.0; nh * m];
+        self.sk.expand_inputs(z, &mut flat)?;
+        Ok(flat
+            .chunks_exact(m.max(1))
+            .take(nh)
+            .map(DVector::from_column_slice)
+            .collect())
+    }
+    fn inputs_into(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.sk.expand_inputs(z, out)
+    }
     fn states(&self, z: &[f64]) -> Result<Vec<DVector<f64>>, MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;
-        let (n, m, nh) = (self.sk.params.n, self.sk.params.m, self.sk.params.horizon);
+        let (n, nh) = (self.sk.params.n, self.sk.params.horizon);
+        let nu = self.sk.n_block_inputs();
         let mut x = Vec::with_capacity(nh + 1);
         x.push(DVector::from_column_slice(&self.sk.params.x0));
         for k in 1..=nh {
-            let off = nh * m + (k - 1) * n;
+            let off = nu + (k - 1) * n;
             x.push(DVector::from_column_slice(&z[off..off + n]));
         }
         Ok(x)
     }
     fn lift(&self, u: &[DVector<f64>]) -> Result<Vec<f64>, MpcError> {
         let x = self.sk.rollout(u)?;
-        let states_at = self.sk.params.horizon * self.sk.params.m;
-        Ok(self.sk.lift_with(u, &x, Some(states_at)))
+        self.sk.lift_with(u, &x, Some(self.sk.n_block_inputs()))
     }
     fn shift(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         check_len("z", z.len(), self.sk.qp.n())?;
-        let (n, m, nh) = (self.sk.params.n, self.sk.params.m, self.sk.params.horizon);
+        let (n, nh) = (self.sk.params.n, self.sk.params.horizon);
+        let nu = self.sk.n_block_inputs();
         let soft = &self.sk.soft;
-        shift_blocks(
-            z,
-            out,
-            &[
-                (0, m, nh),
-                (nh * m, n, nh),
-                (soft.offset, soft.per_step(), nh),
-            ],
-        )
+        check_len("shift output", out.len(), z.len())?;
+        self.sk.blocking.shift(&z[..nu], &mut out[..nu]);
+        shift_blocks(z, out, &[(nu, n, nh), (soft.offset, soft.per_step(), nh)])
     }
 }

@@ -9,6 +9,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::model::Model;
+use crate::offset_free::OffsetFree;
+use crate::terminal_set::InvariantSet;
 
 pub mod range;
 pub mod validate;
@@ -104,6 +106,17 @@ pub struct MpcProblem {
     pub reference: Vec<DVector<f64>>,
     /// Input references ū_0, ū_1, ... (last entry held); empty means zeros.
     pub u_reference: Vec<DVector<f64>>,
+    /// The terminal set x_N ∈ {x : H x ≤ h} imposed as hard rows (`"terminal":
+    /// {"set": "lqr-invariant"}`: the set of [`crate::terminal_set::lqr_invariant_set`]);
+    /// `None` for no terminal constraint.
+    pub terminal_set: Option<InvariantSet>,
+    /// Offset-free tracking (`offset_free`): the disturbance model and the
+    /// noise of its Kalman filter ([`crate::offset_free`]); `None` for none.
+    pub offset_free: Option<OffsetFree>,
+    /// Move blocking (`move_blocking`): block lengths b₁, …, b_k ≥ 1 with
+    /// Σ b_i = N, the input held constant within each block; `None` for one
+    /// input per step.
+    pub move_blocking: Option<Vec<usize>>,
 }
 
 impl MpcProblem {
@@ -133,9 +146,23 @@ impl MpcProblem {
         held(&self.reference, k, self.reference_len())
     }
 
-    /// ū_k: entry k of the input reference list, held like the reference.
+    /// ū_k: entry k of the input reference list, held like the reference;
+    /// with `offset_free`, the input u_s of the steady-state target of r_k at
+    /// a zero disturbance estimate (the offset-free controller replaces it
+    /// at every step with the target of its estimate).
     pub fn u_reference_at(&self, k: usize) -> DVector<f64> {
-        held(&self.u_reference, k, self.m())
+        match self.offset_free {
+            None => held(&self.u_reference, k, self.m()),
+            Some(_) => {
+                let (n, m, p) = (self.n(), self.m(), self.p());
+                let r = self.reference_at(k);
+                if r.len() != p {
+                    return DVector::zeros(m);
+                }
+                let pinv = self.steady_state_pinv();
+                pinv.view((n, n), (m, p)) * r
+            }
+        }
     }
 
     /// The state trajectory x_0..x_N produced by inputs u_0..u_{N−1} from x_0.
@@ -170,6 +197,17 @@ impl MpcProblem {
     /// pseudo-inverse of `[[A − I, B], [C, D]]` applied to `[0; I]` (the
     /// cut-off of [`MpcProblem::steady_state`]; zero when the SVD fails).
     pub fn steady_state_map(&self) -> DMatrix<f64> {
+        let (n, p) = (self.n(), self.p());
+        self.steady_state_pinv().view((0, n), (n, p)).into_owned()
+    }
+
+    /// The (n+m)×(n+p) pseudo-inverse of `[[A − I, B], [C, D]]` (singular
+    /// values below `max(n+m, n+p)·ε·σ_max` dropped; zero when the SVD
+    /// fails): `(x̄, u_s) = pinv · (−e, r − f)` is the minimum-norm
+    /// least-squares steady state of x = Ax + Bu + e, y = Cx + Du + f = r.
+    /// The one home of the steady-state solve ([`MpcProblem::steady_state`],
+    /// the offset-free target).
+    pub fn steady_state_pinv(&self) -> DMatrix<f64> {
         let (n, m, p) = (self.n(), self.m(), self.p());
         let c = self.model.c.clone().unwrap_or_else(|| DMatrix::zeros(0, n));
         let d = self.model.d_or_zero();
@@ -179,14 +217,13 @@ impl MpcProblem {
         mat.view_mut((0, n), (n, m)).copy_from(&self.model.b);
         mat.view_mut((n, 0), (p, n)).copy_from(&c);
         mat.view_mut((n, n), (p, m)).copy_from(&d);
-        let mut rhs = DMatrix::zeros(n + p, p);
-        rhs.view_mut((n, 0), (p, p)).fill_with_identity();
         let svd = mat.svd(true, true);
         let smax = svd.singular_values.iter().cloned().fold(0.0, f64::max);
         let eps = (n + m).max(n + p) as f64 * f64::EPSILON * smax;
-        match svd.solve(&rhs, eps) {
-            Ok(sol) => sol.rows(0, n).into_owned(),
-            Err(_) => DMatrix::zeros(n, p),
+        let identity = DMatrix::identity(n + p, n + p);
+        match svd.solve(&identity, eps) {
+            Ok(sol) => sol,
+            Err(_) => DMatrix::zeros(n + m, n + p),
         }
     }
 

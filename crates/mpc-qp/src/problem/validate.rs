@@ -13,6 +13,8 @@ use qp_backends::CscMatrix;
 use super::{MpcProblem, SoftWeights, Terminal, Tracking};
 use crate::error::MpcError;
 use crate::model::{check_finite, shape};
+use crate::offset_free::OffsetFreeDesign;
+use crate::terminal_set::InvariantSet;
 
 /// Relative tolerance of the symmetry test of Q, R and P:
 /// |W_ij − W_ji| ≤ `SYMMETRY_REL_TOL`·max|W|.
@@ -32,8 +34,14 @@ impl MpcProblem {
     /// no lower bound of +∞ or upper bound of −∞, lower ≤ upper, C present
     /// for output tracking and y bounds, soft weights finite and ≥ 0 (the
     /// reader also refuses a void soft family: both weights zero, or no
-    /// finite bound to soften), and x0, u_prev and every
-    /// reference of the right length and finite. Errors use the keys of the
+    /// finite bound to soften), x0, u_prev and every
+    /// reference of the right length and finite, a terminal set of n
+    /// columns, one bound per row, finite, and for `offset_free` no
+    /// `u_reference` and a design that exists
+    /// ([`crate::offset_free::OffsetFreeDesign::new`]: output tracking, noise
+    /// diagonals, detectability, the filter's DARE), and move-blocking
+    /// lengths ≥ 1 summing to N (with rate bounds that allow zero change
+    /// when a block is longer than one step). Errors use the keys of the
     /// file format (`cost.P` for the terminal weight).
     pub fn validate(&self) -> Result<(), MpcError> {
         self.model.validate()?;
@@ -103,8 +111,103 @@ impl MpcProblem {
         for (k, u) in self.u_reference.iter().enumerate() {
             check_vector(u, &format!("u_reference[{k}]"), m, "m")?;
         }
+        check_terminal_set(self.terminal_set.as_ref(), n)?;
+        check_move_blocking(self)?;
+        if let Some(spec) = &self.offset_free {
+            if !self.u_reference.is_empty() {
+                return Err(MpcError::Invalid {
+                    key: "u_reference".into(),
+                    reason: "not with offset_free: the input reference is the steady-state \
+                             target u_s of the reference and the disturbance estimate"
+                        .into(),
+                });
+            }
+            OffsetFreeDesign::new(self, spec)?;
+        }
         Ok(())
     }
+}
+
+/// Move blocking: entries ≥ 1 summing to N; a block longer than one step
+/// holds u, so zero change must lie within the rate bounds.
+fn check_move_blocking(pb: &MpcProblem) -> Result<(), MpcError> {
+    let Some(blocks) = &pb.move_blocking else {
+        return Ok(());
+    };
+    let key = "move_blocking";
+    if blocks.is_empty() {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "expected block lengths summing to the horizon N = {}, got none",
+                pb.horizon
+            ),
+        });
+    }
+    if let Some(i) = blocks.iter().position(|&b| b == 0) {
+        return Err(MpcError::Invalid {
+            key: format!("{key}[{i}]"),
+            reason: "expected a positive integer block length, got 0".into(),
+        });
+    }
+    let sum = blocks.iter().fold(0usize, |acc, &b| acc.saturating_add(b));
+    if sum != pb.horizon {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: format!(
+                "the block lengths sum to {sum}, expected the horizon N = {}",
+                pb.horizon
+            ),
+        });
+    }
+    if blocks.iter().any(|&b| b > 1) {
+        let c = &pb.constraints;
+        for i in 0..pb.m() {
+            let lo = c.du_min.as_ref().map_or(f64::NEG_INFINITY, |v| v[i]);
+            let hi = c.du_max.as_ref().map_or(f64::INFINITY, |v| v[i]);
+            if lo > 0.0 || hi < 0.0 {
+                return Err(MpcError::Invalid {
+                    key: key.into(),
+                    reason: format!(
+                        "a block holds u, a zero change, but the rate bounds of input {i} are \
+                         [{lo}, {hi}]"
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A terminal set: H with n columns and at least one row, h of one entry
+/// per row, everything finite.
+fn check_terminal_set(set: Option<&InvariantSet>, n: usize) -> Result<(), MpcError> {
+    let Some(set) = set else { return Ok(()) };
+    let key = "terminal.set";
+    if set.matrix.ncols() != n || set.matrix.nrows() == 0 || set.bound.len() != set.matrix.nrows() {
+        return Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("H of r×{n} (r ≥ 1, r×n) and h of length r"),
+            got: format!(
+                "H of {}×{}, h of length {}",
+                set.matrix.nrows(),
+                set.matrix.ncols(),
+                set.bound.len()
+            ),
+        });
+    }
+    if set
+        .matrix
+        .iter()
+        .chain(set.bound.iter())
+        .any(|v| !v.is_finite())
+    {
+        return Err(MpcError::Invalid {
+            key: key.into(),
+            reason: "H and h must be finite".into(),
+        });
+    }
+    Ok(())
 }
 
 /// Which definiteness a weight must have.

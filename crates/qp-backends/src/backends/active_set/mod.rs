@@ -645,7 +645,9 @@ impl QpSolver for ActiveSetBackend {
             // The stationarity error the step leaves, relative to the size
             // of the gradient terms (‖Aᵀy‖ = ‖Pz + q‖ ≤ ‖Pz‖ + ‖q‖ there).
             let rel_step = eps * step / qmax.max(self.pz_norm);
-            if rel_step <= self.settings.prox_tol {
+            // prox_tol, or tighter when the solve's tolerance asks for it
+            // (the final residual test holds the point to `tol`).
+            if rel_step <= self.settings.prox_tol.min(0.5 * self.settings.common.tol) {
                 status = Status::Solved;
                 break;
             }

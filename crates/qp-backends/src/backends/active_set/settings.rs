@@ -38,7 +38,7 @@ pub struct ActiveSetSettings {
     pub prox_weight: f64,
     /// The proximal iterations stop when `ε‖z_{k+1} − z_k‖∞` (the stationarity
     /// error it leaves) falls below `prox_tol·max(1, ‖q‖∞, ‖Pz‖∞)` (default
-    /// 1e-11).
+    /// 1e-11; `tol / 2` of the common settings when that is smaller).
     pub prox_tol: f64,
     /// Outer proximal iterations per solve (default 1000).
     pub max_prox_iter: usize,
