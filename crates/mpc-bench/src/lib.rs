@@ -31,6 +31,7 @@ pub mod error;
 pub mod files;
 pub mod harness;
 pub mod noise;
+pub mod value;
 pub mod violation;
 
 pub use commands::solve::{solve_text, solve_value, SolveOptions};

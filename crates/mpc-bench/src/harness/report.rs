@@ -402,8 +402,9 @@ pub fn markdown(
     md.push_str(&summary_table(&summary));
     md.push_str(&format!(
         "\n* gap = |value − reference| / max(1, |reference|), value = the MPC cost J of formats.md \
-         on the formulation's own trajectory (the solver's states on the sparse form, the prediction \
-         on the condensed one) or the QP objective.\n\
+         of a solution on the formulation's own trajectory (the solver's states on the sparse form, \
+         the prediction on the condensed one), of a budget-limited iterate on its inputs rolled out \
+         through the model; or the QP objective.\n\
          * success: `solved`/`solved_inaccurate` with gap ≤ {SUCCESS_GAP:.0e}; `max_iterations`/`time_limit` \
          (the fixed-budget subgradient methods end there by design) with gap ≤ {SUCCESS_GAP:.0e} of the \
          returned iterate and constraint violation ≤ {SUCCESS_VIOLATION:.0e}; for an infeasible reference, \

@@ -13,12 +13,12 @@
 //!   same start before each repeat; the outcome reported is the first
 //!   re-solve's (later repeats only add timings). The scaling suite runs
 //!   cold only.
-//! * **Value**: the MPC cost J of formats.md on the formulation's own
-//!   trajectory (`problem.cost_of_trajectory(x, u)` with u and x read from
-//!   the returned z: the solver's states on the sparse form, the
-//!   (pre-stabilized) prediction on the condensed one), or the QP objective
-//!   ½zᵀPz + qᵀz + c. A budget-limited solve (`max_iterations`,
-//!   `time_limit`) is evaluated at its returned iterate when that is finite.
+//! * **Value**: the MPC cost J of formats.md by the rule of
+//!   [`crate::value`]: a solution on the formulation's own trajectory (the
+//!   solver's states on the sparse form, the (pre-stabilized) prediction on
+//!   the condensed one), a budget-limited iterate (`max_iterations`,
+//!   `time_limit`) as the cost of its inputs rolled out through the model;
+//!   or the QP objective ½zᵀPz + qᵀz + c.
 //! * **Residuals**: recomputed from the returned (z, y) on the QP
 //!   ([`qp_backends::Qp::residuals`]); **violation**: for MPC the largest
 //!   violation of the problem's hard bounds (input, rate, state, output) by
@@ -42,6 +42,7 @@ use super::suites::{
     self, BenchProblem, ProblemData, RefSource, Reference, SuiteOptions, SuiteSpec,
 };
 use crate::error::BenchError;
+use crate::value::plan_value;
 use crate::violation::plan_violation;
 
 /// Tolerance of the reference solves.
@@ -216,10 +217,7 @@ pub fn clarabel_reference(data: &ProblemData) -> Reference {
     }
     let z = solver.solution().z;
     let value = match (data, formulated) {
-        (ProblemData::Mpc(pb), Some(f)) => match (f.inputs(z), f.states(z)) {
-            (Ok(u), Ok(x)) => Some(pb.cost_of_trajectory(&x, &u)),
-            _ => None,
-        },
+        (ProblemData::Mpc(pb), Some(f)) => plan_value(pb, &f, z, status).map(|(_, _, j)| j),
         _ => Some(qp.objective(z)),
     };
     Reference {
@@ -484,8 +482,8 @@ fn measure(
             dual = r.dual.is_finite().then_some(r.dual);
             match (problem, formulated) {
                 (Some(pb), Some(f)) => {
-                    if let (Ok(u), Ok(x)) = (f.inputs(z), f.states(z)) {
-                        value = Some(pb.cost_of_trajectory(&x, &u)).filter(|v| v.is_finite());
+                    if let Some((u, _, j)) = plan_value(pb, f, z, status) {
+                        value = Some(j).filter(|v| v.is_finite());
                         violation = Some(plan_violation(pb, &u)).filter(|v| v.is_finite());
                     }
                 }

@@ -9,6 +9,7 @@ use serde_json::Value;
 
 use super::{gap_bound_key, solve_once, SolveOptions};
 use crate::error::BenchError;
+use crate::value::plan_value;
 
 /// The `format` string of an MPC solution document.
 pub const MPC_SOLUTION_FORMAT: &str = "mpc-solution/1";
@@ -82,19 +83,19 @@ pub fn solve_problem(
     // A budget-limited solve still returns its best iterate (the subgradient
     // methods run a fixed budget by design): report it, with its status.
     let has = summary.status.has_usable_point(solver.solution().z);
-    let (cost, u, x) = if has {
-        // The formulation's own trajectory: the solver's states (sparse), the
-        // (pre-stabilized) prediction (condensed); see docs/formats.md.
-        let u = formulated.inputs(solver.solution().z)?;
-        let x = formulated.states(solver.solution().z)?;
-        let cost = problem.cost_of_trajectory(&x, &u);
-        (
+    let plan = if has {
+        // J by the one rule of crate::value (see docs/formats.md).
+        plan_value(problem, &formulated, solver.solution().z, summary.status)
+    } else {
+        None
+    };
+    let (cost, u, x) = match plan {
+        Some((u, x, cost)) => (
             cost.is_finite().then_some(cost),
             Some(rows(&u)),
             Some(rows(&x)),
-        )
-    } else {
-        (None, None, None)
+        ),
+        None => (None, None, None),
     };
     // A point whose cost J or rolled-out states overflow is no answer,
     // whatever the backend's status: never `solved` with a non-finite cost.
