@@ -34,6 +34,9 @@ use mpc_qp::{MpcFormulation, MpcProblem};
 use nalgebra::DVector;
 use qp_backends::Status;
 
+/// A plan's inputs u_0..u_{N−1}, states x_0..x_N and cost J.
+pub type PlanValue = (Vec<DVector<f64>>, Vec<DVector<f64>>, f64);
+
 /// The inputs u_0..u_{N−1}, states x_0..x_N and cost J of the point `z`
 /// that ended with `status` (see the module docs); `None` when `z` does
 /// not map to a plan (a wrong length).
@@ -42,7 +45,7 @@ pub fn plan_value(
     formulated: &dyn MpcFormulation,
     z: &[f64],
     status: Status,
-) -> Option<(Vec<DVector<f64>>, Vec<DVector<f64>>, f64)> {
+) -> Option<PlanValue> {
     let u = formulated.inputs(z).ok()?;
     let x = if status.has_solution() {
         formulated.states(z).ok()?
