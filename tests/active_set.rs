@@ -235,3 +235,38 @@ fn oscillating_masses_closed_loop_equals_the_exact_mpc_law() {
         );
     }
 }
+
+/// Infeasible random plants (`tests/data/infeasible/`: input, rate and
+/// state or output bounds that no trajectory from x₀ meets) are
+/// `primal_infeasible` with a checked certificate in both formulations, as
+/// Clarabel (the independent check) finds them. On these the joining rows
+/// never become linearly dependent on the working set: the certificate is
+/// the dual iterate, whose objective grows without bound.
+#[test]
+fn infeasible_random_plants_are_certified() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/infeasible");
+    let mut checked = 0;
+    for name in ["random_112", "random_16"] {
+        let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
+        let doc: Value = serde_json::from_str(&text).unwrap();
+        for (backend, formulation) in [
+            (Backend::Clarabel, Formulation::Sparse),
+            (Backend::ActiveSet, Formulation::Condensed),
+            (Backend::ActiveSet, Formulation::Sparse),
+        ] {
+            let opts = SolveOptions {
+                backend,
+                formulation,
+                settings: CommonSettings::default(),
+                ..SolveOptions::default()
+            };
+            let sol = solve_value(&doc, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(
+                sol["status"], "primal_infeasible",
+                "{name} ({backend}, {formulation:?})"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 6);
+}

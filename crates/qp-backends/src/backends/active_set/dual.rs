@@ -21,6 +21,13 @@
 //! dual is unbounded and p is a Farkas certificate of primal infeasibility:
 //! `N_{W∪j}ᵀ p = 0`, `p ≥ 0` on inequalities, `d̃ᵀp < 0`.
 //!
+//! On an infeasible problem the joining rows need not become dependent on
+//! W: the dual objective then grows without bound and the iterate runs off
+//! along nearly dependent rows. Whenever ‖w‖∞ passes `1e4·(1 + max|d̂|)`
+//! (and again at each doubling), and at the iteration limit, the dual
+//! iterate λ itself is tested as the certificate: with g the dual
+//! objective, ‖N_Wᵀλ‖ / (−d̃ᵀλ) ≤ √(2/g), so it becomes one as g grows.
+//!
 //! Every multiplier of an equality row is free: equalities never block and
 //! never leave.
 
@@ -36,6 +43,11 @@ const W_ROUNDING: f64 = 1e-15;
 
 /// The largest step along a null direction, relative to the multipliers.
 const MAX_NULL_STEP: f64 = 1e8;
+
+/// ‖w‖∞ beyond this multiple of `1 + max |d̂|` makes the iteration test its
+/// dual iterate as an infeasibility certificate (then again at every
+/// doubling of ‖w‖∞).
+const GROWTH_CHECK: f64 = 1e4;
 
 /// How the iteration on one least-distance problem ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -92,6 +104,8 @@ pub(crate) struct Engine {
     skip: Vec<bool>,
     skipped: Vec<usize>,
     n_skipped: usize,
+    /// ‖w‖∞ at which the dual iterate is next tested as a certificate.
+    w_check: f64,
 }
 
 /// What adding a violated row did.
@@ -124,6 +138,7 @@ impl Engine {
             skip: vec![false; m],
             skipped: vec![0; m],
             n_skipped: 0,
+            w_check: f64::INFINITY,
             ldp,
         }
     }
@@ -318,6 +333,25 @@ impl Engine {
             && norm_inf(&self.rw) <= 1e-8 * (-support)
     }
 
+    /// Whether the current dual iterate, normalized, is a Farkas certificate
+    /// (checked as in [`Engine::certificate_holds`]). On an infeasible
+    /// problem the dual objective grows without bound, and with it the
+    /// quality of λ/‖λ‖ as a certificate: with g the dual objective,
+    /// ‖N_Wᵀλ‖ / (−d̃ᵀλ) ≤ √(2/g). This catches infeasibility that no
+    /// linearly dependent joining row reveals (the iterate then runs off
+    /// along nearly dependent rows instead).
+    fn dual_certificate(&mut self, bounds: (&[f64], &[f64])) -> bool {
+        let len = self.ws.len();
+        if len == 0 {
+            return false;
+        }
+        for k in 0..len {
+            self.cert[k] = (self.ws.row[k], self.ws.lam[k] * self.ws.sigma[k]);
+        }
+        self.cert_len = len;
+        self.certificate_holds(bounds)
+    }
+
     /// Removes the member at position k; rows skipped as degenerate become
     /// candidates again (their dependence on W may be gone).
     fn remove(&mut self, k: usize) {
@@ -344,8 +378,21 @@ impl Engine {
         deadline: Option<Instant>,
     ) -> LdpEnd {
         self.clear_skipped();
+        let mut dmax = 0.0f64;
+        for i in 0..self.ldp.m {
+            for d in [self.dl[i], self.du[i]] {
+                if d.is_finite() {
+                    dmax = dmax.max(d.abs());
+                }
+            }
+        }
+        self.w_check = GROWTH_CHECK * (1.0 + dmax);
         loop {
             if *iters >= max_iter {
+                self.primal_from_dual();
+                if self.dual_certificate(bounds) {
+                    return LdpEnd::Infeasible;
+                }
                 return LdpEnd::IterationLimit;
             }
             if let Some(t) = deadline {
@@ -364,6 +411,13 @@ impl Engine {
                     self.ws.lam[k] = if self.ws.is_eq[k] { v } else { v.max(0.0) };
                 }
                 self.primal_from_dual();
+                let wn = norm_inf(&self.w);
+                if wn > self.w_check {
+                    self.w_check = 2.0 * wn;
+                    if self.dual_certificate(bounds) {
+                        return LdpEnd::Infeasible;
+                    }
+                }
                 match self.most_violated() {
                     None => return LdpEnd::Optimal,
                     Some((j, sigma, violation)) => {
