@@ -67,6 +67,19 @@
 //! allocates after setup, the first solve included; every buffer is owned
 //! by the backend (no thread-local scratch), so a backend set up on one
 //! thread solves allocation-free on another.
+//!
+//! # Limits
+//! Measured on 350 random MPC problems (1–6 states, N up to 80, plants with
+//! spectral radius up to 1.5, every bound family, soft bounds) against
+//! Clarabel at 1e-10: on the condensed form every problem Clarabel solves is
+//! solved to ≤ 1e-8 relative cost (inputs within 1e-5), and of the 32 it
+//! calls infeasible 29 are certified `primal_infeasible`. The misses end
+//! `max_iterations` or `solved_inaccurate`, never `solved`: plants whose
+//! open-loop growth (costs of 1e13–1e29) leaves no digit to decide
+//! feasibility, where Clarabel itself is wrong or inaccurate. On the sparse
+//! form with a singular P (output tracking: the proximal iterations of an
+//! `εI`-regularized P) infeasibility is often only found at the iteration
+//! limit; the condensed form, the preferred one, certifies it.
 
 mod dual;
 mod kernels;
