@@ -270,3 +270,41 @@ fn infeasible_random_plants_are_certified() {
     }
     assert_eq!(checked, 6);
 }
+
+/// A plant with weights over eight decades (`tests/data/ill_conditioned/`):
+/// the condensed Hessian is numerically singular and the proximal steps
+/// contract by about 0.99 each, which once looked like a stall and ended
+/// `solved` 8.7e-4 from the optimum. Both formulations now reach the
+/// optimum of an independent solve (newton-pd on the sparse form at 1e-12)
+/// to 1e-8 relative.
+#[test]
+fn an_ill_conditioned_plant_is_solved_to_the_optimum() {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/ill_conditioned/random_122.json");
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let solve = |backend: Backend, formulation: Formulation, tol: f64| {
+        let opts = SolveOptions {
+            backend,
+            formulation,
+            settings: CommonSettings {
+                tol,
+                ..CommonSettings::default()
+            },
+            ..SolveOptions::default()
+        };
+        solve_value(&doc, &opts).expect("solve")
+    };
+    let reference = solve(Backend::NewtonPd, Formulation::Sparse, 1e-12);
+    assert_eq!(reference["status"], "solved");
+    let j_ref = reference["cost"].as_f64().unwrap();
+    for formulation in Formulation::ALL {
+        let sol = solve(Backend::ActiveSet, formulation, 1e-8);
+        assert_eq!(sol["status"], "solved", "{formulation:?}");
+        let j = sol["cost"].as_f64().unwrap();
+        assert!(
+            rel(j, j_ref) <= 1e-8,
+            "{formulation:?}: cost {j} vs {j_ref} ({:.1e})",
+            rel(j, j_ref)
+        );
+    }
+}

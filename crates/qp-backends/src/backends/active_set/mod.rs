@@ -109,6 +109,13 @@ const ROUNDING: f64 = 1e-15;
 /// iterations have stalled at the subproblems' rounding level.
 const PROX_STALL: usize = 10;
 
+/// Further refinement steps when the first leaves the KKT residuals above
+/// [`REFINE_TARGET`] (an ill-conditioned P: cond(P)·ε is not small).
+const EXTRA_REFINE: usize = 3;
+
+/// The relative KKT residual below which no further refinement runs.
+const REFINE_TARGET: f64 = 1e-13;
+
 /// The dual active-set backend set up on one QP.
 pub struct ActiveSetBackend {
     qp: Qp,
@@ -123,6 +130,11 @@ pub struct ActiveSetBackend {
     z: Vec<f64>,
     z_center: Vec<f64>,
     y: Vec<f64>,
+    /// The point and multipliers before a further refinement step (kept
+    /// when the step does not reduce the residuals).
+    z_save: Vec<f64>,
+    y_save: Vec<f64>,
+    lam_save: Vec<f64>,
     work_n: Vec<f64>,
     work_n2: Vec<f64>,
     work_m: Vec<f64>,
@@ -164,6 +176,9 @@ impl ActiveSetBackend {
             z: vec![0.0; n],
             z_center: vec![0.0; n],
             y: vec![0.0; m],
+            z_save: vec![0.0; n],
+            y_save: vec![0.0; m],
+            lam_save: vec![0.0; n],
             work_n: vec![0.0; n],
             work_n2: vec![0.0; n],
             work_m: vec![0.0; m],
@@ -361,12 +376,15 @@ impl ActiveSetBackend {
     fn summary(&mut self, status: Status, iterations: usize, start: Instant) -> SolveSummary {
         let has_point =
             status.has_solution() || matches!(status, Status::MaxIterations | Status::TimeLimit);
-        let (objective, res) = if has_point {
+        let (mut objective, mut res) = if has_point {
             self.qp
                 .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
         } else {
             (f64::NAN, crate::qp::Residuals::NAN)
         };
+        if status == Status::Solved && self.settings.refine && !self.prox {
+            (objective, res) = self.refine_further(objective, res);
+        }
         let mut status = status;
         if status == Status::Solved {
             // work_m holds Az; at a KKT point ‖Aᵀy‖ = ‖Pz + q‖ ≤ ‖Pz‖ + ‖q‖.
@@ -391,6 +409,64 @@ impl ActiveSetBackend {
             gap_bound: None,
             polished: false,
         }
+    }
+
+    /// The KKT residuals of (z, y) relative to the data (work_m holds Az).
+    fn relative_residual(&self, res: &crate::qp::Residuals) -> f64 {
+        let az = norm_inf(&self.work_m).max(1.0);
+        let dual_scale = self.pz_norm.max(norm_inf(self.qp.q())).max(1.0);
+        (res.primal / az).max(res.dual / dual_scale)
+    }
+
+    /// Up to [`EXTRA_REFINE`] more refinement steps on the final working
+    /// set while the relative KKT residual is above [`REFINE_TARGET`] and
+    /// each step at least halves it; a step that does not is undone. On a
+    /// well-conditioned P the first step already reaches rounding level and
+    /// this costs one comparison.
+    fn refine_further(
+        &mut self,
+        objective: f64,
+        res: crate::qp::Residuals,
+    ) -> (f64, crate::qp::Residuals) {
+        let (mut objective, mut res) = (objective, res);
+        let mut rel = self.relative_residual(&res);
+        if self.settings.common.verbose {
+            eprintln!("active-set: relative KKT residual {rel:.3e} (primal {:.3e}, dual {:.3e}, ‖Pz‖ {:.3e}, ‖q‖ {:.3e})", res.primal, res.dual, self.pz_norm, norm_inf(self.qp.q()));
+        }
+        for _ in 0..EXTRA_REFINE {
+            if rel <= REFINE_TARGET || rel.is_nan() {
+                break;
+            }
+            let len = self.engine.ws.len();
+            self.z_save.copy_from_slice(&self.z);
+            self.y_save.copy_from_slice(&self.y);
+            self.lam_save[..len].copy_from_slice(&self.engine.ws.lam[..len]);
+            let pz_save = self.pz_norm;
+            self.refine();
+            self.fill_y();
+            let (o2, r2) =
+                self.qp
+                    .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m);
+            let rel2 = self.relative_residual(&r2);
+            if self.settings.common.verbose {
+                eprintln!(
+                    "active-set: further refinement: relative KKT residual {rel:.3e} -> {rel2:.3e}"
+                );
+            }
+            if rel2 < 0.5 * rel {
+                (objective, res, rel) = (o2, r2, rel2);
+            } else {
+                self.z.copy_from_slice(&self.z_save);
+                self.y.copy_from_slice(&self.y_save);
+                self.engine.ws.lam[..len].copy_from_slice(&self.lam_save[..len]);
+                self.pz_norm = pz_save;
+                (objective, res) =
+                    self.qp
+                        .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m);
+                break;
+            }
+        }
+        (objective, res)
     }
 
     fn max_iter(&self) -> usize {
@@ -576,6 +652,8 @@ impl QpSolver for ActiveSetBackend {
         let mut status = Status::MaxIterations;
         // The smallest relative proximal step so far and when it was reached.
         let (mut best_step, mut best_at) = (f64::INFINITY, 0usize);
+        // The previous relative step and how many steps in a row decreased.
+        let (mut prev_step, mut decreasing) = (f64::INFINITY, 0usize);
         for outer in 0..outer_limit {
             self.f.copy_from_slice(self.qp.q());
             if self.prox {
@@ -667,9 +745,20 @@ impl QpSolver for ActiveSetBackend {
             // Steps that stopped shrinking are the rounding level of the
             // subproblems: within `tol` the point is as good as it gets
             // (the final residual test decides `solved`).
+            // A steady slow decrease (ε far above the smallest curvature of
+            // P: the steps contract by ε/(ε + λ) ≈ 1) is no stall: its
+            // remaining distance is about step/(1 − rate), far above the
+            // step, so it must go on (and ends at the iteration limit, not
+            // at a `solved` that is not one).
+            let steady = rel_step < 0.999 * prev_step;
+            decreasing = if steady { decreasing + 1 } else { 0 };
+            prev_step = rel_step;
             if rel_step < 0.5 * best_step {
                 (best_step, best_at) = (rel_step, outer);
-            } else if outer - best_at >= PROX_STALL && rel_step <= self.settings.common.tol {
+            } else if outer - best_at >= PROX_STALL
+                && decreasing < PROX_STALL
+                && rel_step <= self.settings.common.tol
+            {
                 status = Status::Solved;
                 break;
             }
