@@ -61,6 +61,12 @@ pub enum QpError {
         /// What is wrong with it.
         reason: String,
     },
+    /// A stage descriptor does not match the QP (see [`crate::stages`]).
+    #[error("stages: {reason}")]
+    Stages {
+        /// What does not match, naming the variable, row or entry.
+        reason: String,
+    },
 }
 
 /// Errors a backend reports: misuse, unsupported operations, breakdown.

@@ -55,6 +55,7 @@ pub mod io;
 pub mod qp;
 pub mod settings;
 pub mod solution;
+pub mod stages;
 
 pub use backend::{Backend, Capabilities, QpSolver};
 pub use csc::CscMatrix;
@@ -62,3 +63,4 @@ pub use error::{QpError, SolverError};
 pub use qp::{Qp, Residuals};
 pub use settings::CommonSettings;
 pub use solution::{SolutionView, SolveSummary, Status};
+pub use stages::{Stage, StageStructure};

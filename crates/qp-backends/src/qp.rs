@@ -8,10 +8,15 @@
 //! `P` (n×n) is stored as its upper triangle in CSC form, `A` (m×n) in CSC
 //! form; `l`, `u` may hold `-∞` / `+∞` for an unbounded side; `l_i = u_i` is an
 //! equality row. A [`Qp`] is validated when it is built, so a backend never
-//! sees a malformed one.
+//! sees a malformed one. A QP may carry a checked stage descriptor
+//! ([`Qp::with_stages`], see [`crate::stages`]) for the backends that exploit
+//! a chain of stages.
+
+use std::sync::Arc;
 
 use crate::csc::CscMatrix;
 use crate::error::QpError;
+use crate::stages::StageStructure;
 
 /// A validated convex QP in the standard form.
 #[derive(Debug, Clone, PartialEq)]
@@ -23,6 +28,7 @@ pub struct Qp {
     a: CscMatrix,
     l: Vec<f64>,
     u: Vec<f64>,
+    stages: Option<Arc<StageStructure>>,
 }
 
 /// Residuals of a candidate primal–dual pair, in the infinity norm, computed
@@ -69,9 +75,23 @@ impl Qp {
             a,
             l,
             u,
+            stages: None,
         };
         qp.validate()?;
         Ok(qp)
+    }
+
+    /// Attaches a stage descriptor after checking it against this QP's
+    /// sparsity ([`StageStructure::check`]).
+    pub fn with_stages(mut self, stages: StageStructure) -> Result<Self, QpError> {
+        stages.check(&self)?;
+        self.stages = Some(Arc::new(stages));
+        Ok(self)
+    }
+
+    /// The stage descriptor, when one was attached.
+    pub fn stages(&self) -> Option<&StageStructure> {
+        self.stages.as_deref()
     }
 
     /// Sets the name carried into solution documents.
