@@ -5,6 +5,7 @@ use crate::error::SolverError;
 use crate::qp::Qp;
 use crate::settings::CommonSettings;
 
+mod certificates;
 pub mod clarabel;
 pub mod newton;
 #[cfg(feature = "osqp")]

@@ -19,6 +19,7 @@
 //! system of [`super::kkt`] with `E_i = 1/(w_up + w_lo)` and right-hand side
 //! `[−r_d; −(β_up − β_lo)/W_i]` (`−r_eq,i` for an equality row).
 
+use crate::backends::certificates;
 use crate::csc::CscMatrix;
 use crate::error::SolverError;
 use crate::qp::Qp;
@@ -719,106 +720,39 @@ impl Core {
     }
 
     /// Whether `v` (scaled multipliers, one per row) certifies primal
-    /// infeasibility: `σ(v) = Σ_{v>0} u_i v_i + Σ_{v<0} l_i v_i < 0` with
-    /// every `v_i > 0` on a finite upper side and `v_i < 0` on a finite lower
-    /// side, and `‖Aᵀv‖∞ ≤ ε·(−σ(v))` in unscaled units. Then every z with
-    /// `l ≤ Az ≤ u` would need `‖z‖₁ ≥ 1/ε`. On success the unscaled
-    /// certificate, normalized to `‖y‖∞ = 1`, is left in `y_out`.
+    /// infeasibility ([`crate::backends::certificates`], checked in unscaled
+    /// units on `y = E v`). On success the unscaled certificate, normalized
+    /// to `‖y‖∞ = 1`, is left in `y_out`.
     pub fn primal_certificate(&mut self, which: Which, eps: f64) -> bool {
         let v = match which {
             Which::Iterate => &self.y,
             Which::Direction => &self.dy,
         };
-        let mut sigma = 0.0;
-        for i in 0..self.m {
-            let vi = v[i];
-            if vi == 0.0 {
-                continue;
-            }
-            let upper_ok = self.kind[i] == RowKind::Equality || self.has_u[i];
-            let lower_ok = self.kind[i] == RowKind::Equality || self.has_l[i];
-            if vi > 0.0 {
-                if !upper_ok {
-                    return false;
-                }
-                sigma += self.u[i] * vi;
-            } else {
-                if !lower_ok {
-                    return false;
-                }
-                sigma += self.l[i] * vi;
-            }
-        }
-        if sigma.is_nan() || sigma >= 0.0 {
-            return false;
-        }
-        self.work_n.iter_mut().for_each(|x| *x = 0.0);
-        self.a.tr_mul_add(v, &mut self.work_n);
-        let mut atv: f64 = 0.0;
-        for j in 0..self.n {
-            atv = atv.max((self.work_n[j] / self.sc.d[j]).abs());
-        }
-        if atv > eps * (-sigma) {
-            return false;
-        }
-        let mut norm: f64 = 0.0;
         for i in 0..self.m {
             self.y_out[i] = self.sc.e[i] * v[i];
-            norm = norm.max(self.y_out[i].abs());
         }
-        if norm > 0.0 {
-            self.y_out.iter_mut().for_each(|x| *x /= norm);
-        }
-        true
+        certificates::primal_infeasible(&self.qp, &mut self.y_out, eps, &mut self.work_n)
     }
 
     /// Whether `x` (the scaled primal iterate or direction) certifies dual
-    /// infeasibility: `qᵀx < 0`, `‖Px‖∞ ≤ ε·(−qᵀx)`, and Ax in the recession
-    /// cone of the bounds up to `ε·(−qᵀx)` (`(Ax)_i ≤` it on a finite upper
-    /// side, `≥ −` it on a finite lower side), all in unscaled units. On
-    /// success the unscaled direction, normalized to `‖z‖∞ = 1`, is left in
-    /// `z_out`.
+    /// infeasibility ([`crate::backends::certificates`], checked in unscaled
+    /// units on `D x`). On success the unscaled direction, normalized to
+    /// `‖z‖∞ = 1`, is left in `z_out`.
     pub fn dual_certificate(&mut self, which: Which, eps: f64) -> bool {
         let x = match which {
             Which::Iterate => &self.z,
             Which::Direction => &self.dz,
         };
-        let c = self.sc.c;
-        let mut qx = 0.0;
-        for j in 0..self.n {
-            qx += self.q[j] * x[j];
-        }
-        qx /= c;
-        if qx.is_nan() || qx >= 0.0 {
-            return false;
-        }
-        let bound = eps * (-qx);
-        self.work_n.iter_mut().for_each(|w| *w = 0.0);
-        self.p.sym_upper_mul_add(x, &mut self.work_n);
-        for j in 0..self.n {
-            if (self.work_n[j] / (c * self.sc.d[j])).abs() > bound {
-                return false;
-            }
-        }
-        self.work_m.iter_mut().for_each(|w| *w = 0.0);
-        self.a.mul_add(x, &mut self.work_m);
-        for i in 0..self.m {
-            let ax = self.work_m[i] / self.sc.e[i];
-            let up = self.kind[i] == RowKind::Equality || self.has_u[i];
-            let lo = self.kind[i] == RowKind::Equality || self.has_l[i];
-            if (up && ax > bound) || (lo && ax < -bound) {
-                return false;
-            }
-        }
-        let mut norm: f64 = 0.0;
         for j in 0..self.n {
             self.z_out[j] = self.sc.d[j] * x[j];
-            norm = norm.max(self.z_out[j].abs());
         }
-        if norm > 0.0 {
-            self.z_out.iter_mut().for_each(|v| *v /= norm);
-        }
-        true
+        certificates::dual_infeasible(
+            &self.qp,
+            &mut self.z_out,
+            eps,
+            &mut self.work_n,
+            &mut self.work_m,
+        )
     }
 
     /// Replaces q (checked) and its scaled copy.

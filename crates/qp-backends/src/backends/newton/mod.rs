@@ -43,7 +43,7 @@
 //! ```
 
 pub mod barrier;
-mod ipm;
+pub(crate) mod ipm;
 mod kkt;
 pub mod pdip;
 mod scaling;
