@@ -76,6 +76,7 @@ pub mod problem;
 pub mod riccati;
 pub mod sparse;
 pub mod stability;
+mod stages;
 
 pub use condensed::CondensedQp;
 pub use controller::{

@@ -28,6 +28,11 @@
 //!    sharing s);
 //! 4. `s ≥ 0`.
 //!
+//! The QP carries its stage descriptor ([`qp_backends::StageStructure`]):
+//! stage k holds x_k (k ≥ 1), u_k (k < N) and the slacks of step k, the
+//! dynamics rows of step k and the bound rows of step k, for the backends
+//! that solve the chain of stages (`riccati-ipm`).
+//!
 //! # What changes with the parameters (P and A never change)
 //! | parameter | q | c | l, u |
 //! | --- | --- | --- | --- |
@@ -179,7 +184,11 @@ impl SparseQp {
             },
             |_, _, _| Shift::None,
         );
-        let qp = rows.assemble(p_mat, nz, &pb.name)?;
+        let qp = rows
+            .assemble(p_mat, nz, &pb.name)?
+            .with_stages(crate::stages::sparse_stages(
+                n, m, nh, &ubd, &dub, &xb, &yb, &soft,
+            )?)?;
 
         let mut out = Self {
             qp,
