@@ -87,17 +87,22 @@ pub enum Backend {
     Newton,
     /// Improved Newton: primal–dual interior point, Mehrotra predictor–corrector.
     NewtonPd,
+    /// Interior point on the stage structure: Mehrotra predictor–corrector,
+    /// Newton system by a Riccati recursion (needs a staged QP: the sparse
+    /// MPC formulation).
+    RiccatiIpm,
 }
 
 impl Backend {
     /// Every backend the engine names, built in or not.
-    pub const ALL: [Backend; 6] = [
+    pub const ALL: [Backend; 7] = [
         Backend::Clarabel,
         Backend::Osqp,
         Backend::Subgradient,
         Backend::SubgradientPd,
         Backend::Newton,
         Backend::NewtonPd,
+        Backend::RiccatiIpm,
     ];
 
     /// The name used on the command line and in documents.
@@ -109,6 +114,7 @@ impl Backend {
             Backend::SubgradientPd => "subgradient-pd",
             Backend::Newton => "newton",
             Backend::NewtonPd => "newton-pd",
+            Backend::RiccatiIpm => "riccati-ipm",
         }
     }
 

@@ -27,6 +27,7 @@
 //! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes |
 //! | `newton` | classical log-barrier Newton, infeasible start | no | no |
 //! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes |
+//! | `riccati-ipm` | the same interior point, Newton system by a Riccati recursion over the stages (staged QPs only: [`stages`]) | yes | yes |
 //! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no |
 //! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no |
 //!

@@ -10,6 +10,7 @@ pub mod clarabel;
 pub mod newton;
 #[cfg(feature = "osqp")]
 pub mod osqp;
+pub mod riccati_ipm;
 pub mod subgradient;
 
 /// Whether a backend's implementation exists in this build.
@@ -19,6 +20,7 @@ pub(crate) fn is_implemented(backend: Backend) -> bool {
         Backend::Osqp => cfg!(feature = "osqp"),
         Backend::Subgradient | Backend::SubgradientPd => true,
         Backend::Newton | Backend::NewtonPd => true,
+        Backend::RiccatiIpm => true,
     }
 }
 
@@ -59,6 +61,13 @@ pub(crate) fn setup(
         Backend::NewtonPd => Ok(Box::new(newton::NewtonPdBackend::setup(
             qp,
             newton::NewtonPdSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
+        Backend::RiccatiIpm => Ok(Box::new(riccati_ipm::RiccatiIpmBackend::setup(
+            qp,
+            riccati_ipm::RiccatiIpmSettings {
                 common: *settings,
                 ..Default::default()
             },

@@ -1,0 +1,144 @@
+//! The Riccati-structured interior-point backend (`riccati-ipm`): Mehrotra's
+//! predictor–corrector whose Newton system is solved stage by stage, by a
+//! backward Riccati recursion and a forward substitution, in
+//! `O(K (n_v + n_ξ)³)` per iteration for K stages.
+//!
+//! It needs a **staged QP**: a [`Qp`](crate::Qp) carrying a
+//! [`StageStructure`](crate::StageStructure) (the sparse MPC formulation
+//! attaches one). A QP without one (a `qp/1` file, the condensed
+//! formulation) is refused at setup with [`SolverError::Unsupported`](crate::SolverError::Unsupported).
+//!
+//! # The stage QP
+//! Stage k = 0..K−1 holds inputs v_k (controls and soft-constraint slacks)
+//! and states x_k; the dynamics rows are the equalities
+//! `x_{k+1} = Ā_k x_k + B̄_k v_k + b_k`, P is block diagonal by stage, and
+//! the other rows of stage k (bounds `l ≤ A_i z ≤ u`) touch stage k's
+//! variables and possibly the inputs of stage k−1:
+//!
+//! ```text
+//! minimize   Σ_k ½ [v_k; x_k]ᵀ P_k [v_k; x_k] + q_kᵀ [v_k; x_k]
+//! subject to x_{k+1} = Ā_k x_k + B̄_k v_k + b_k,   l_i ≤ A_i z ≤ u_i (bound rows)
+//! ```
+//!
+//! # The Newton system
+//! Each finite side of a bound row gets a slack s > 0 and a multiplier
+//! λ > 0 (`A_i z + s_u = u_i`, `−A_i z + s_l = −l_i`), the dynamics rows a
+//! free multiplier π. Eliminating Δs and Δλ from the linearized
+//! optimality conditions (weights `w = λ/s`, biases b of the predictor or
+//! corrector target) leaves
+//!
+//! ```text
+//! (P + Σ_i W_i A_iᵀA_i) Δz + A_dynᵀ Δπ = −r_d − Σ_i β_i A_iᵀ,   A_dyn Δz = −r_eq,
+//! W_i = w_u + w_l,   β_i = b_u − b_l,   Δλ_u = b_u + w_u A_iΔz,   Δλ_l = b_l − w_l A_iΔz,
+//! ```
+//!
+//! an equality-constrained LQ problem on the same stages. Its Hessian is
+//! block diagonal by stage except for the rows that touch the previous
+//! stage's inputs (the rate rows `u_k − u_{k−1}`), and it is solved exactly,
+//! without regularization or iterative refinement.
+//!
+//! * **Box rows** (one entry, `u_min ≤ u_k,i`, `x_min ≤ x_k,i`, `s ≥ 0`)
+//!   add `W_i a²` to one diagonal entry of the stage Hessian.
+//! * **General rows** (outputs `C x_k + D u_k`, soft rows `x_k ± s`, rate
+//!   rows) add the symmetric rank-one terms `W_i a_iᵀ a_i`, over the row's
+//!   entries only (a sparse rank-k update of the stage block).
+//! * **Rate rows** couple consecutive stages. They are handled by
+//!   **augmenting the state** with the inputs of the previous stage that
+//!   such rows touch (the *carried inputs* c_k, copies of v_{k−1} entries):
+//!   stage k works on `[v_k; x_k; c_k]` with `ξ_k = [x_k; c_k]` and
+//!   `ξ_{k+1} = T_k [v_k; x_k] + [b_k; 0]`, `T_k = [[B̄_k, Ā_k], [S_k, 0]]`
+//!   (S_k selects the carried entries of v_k). Chosen over a banded
+//!   extension of the recursion because it keeps the recursion exactly the
+//!   positive definite Riccati form (one kernel, no off-diagonal stage
+//!   blocks in the factorization), it only grows the state by the inputs
+//!   that have rate rows (n + m_rate instead of n), and it leaves the QP and
+//!   its multipliers unchanged: the copies exist only inside the backend.
+//! * **Slacks** of soft constraints are stage inputs like u_k: they do not
+//!   enter the dynamics, so they cost only the size of the input block.
+//!
+//! # The Riccati recursion in Cholesky form
+//! With the cost-to-go `V_{k+1}(ξ) = ½ ξᵀP_{k+1}ξ + p_{k+1}ᵀξ`, stage k
+//! forms (matrix part once per iteration, in `riccati.rs`)
+//!
+//! ```text
+//! M_k = H_k + T_kᵀ P_{k+1} T_k                   (H_k: P block + row terms, on [v; x; c])
+//! L_k L_kᵀ = M_vv                                (Cholesky of the input block)
+//! K_k = L_k⁻¹ M_vξ,   P_k = M_ξξ − K_kᵀ K_k      (triangular solve, rank-n_v update)
+//! ```
+//!
+//! and per right-hand side (h the gradient, c̃_k the dynamics offsets)
+//! `m_k = h_k + T_kᵀ(P_{k+1} c̃_k + p_{k+1})`, `k̃_k = L_k⁻¹ m_v`,
+//! `p_k = m_ξ − K_kᵀ k̃_k`; then forward from ξ_0 (empty for an MPC QP,
+//! x_0 being data; otherwise `P_0 ξ_0 = −p_0`):
+//! `v_k = −L_k⁻ᵀ(K_k ξ_k + k̃_k)`, `ξ_{k+1} = T_k [v_k; x_k] + c̃_k`, and the
+//! dynamics multipliers `π_k = −(P_{k+1} ξ_{k+1} + p_{k+1})` on the state
+//! rows. Only the input block is factored: P_k itself may be singular (a
+//! state without weight or bound, e.g. the aircraft's actuator states at
+//! the terminal stage), which the square-root form (a Cholesky factor of
+//! P_k) would have to resolve by a rank decision. M_vv is positive
+//! definite whenever the input weights are (R ≻ 0; a slack has its s ≥ 0
+//! row); should a Cholesky factorization still break down, the input
+//! block's diagonal is shifted by 1e-12·max|diag| once and the breakdown
+//! counted (never seen on the test problems).
+//!
+//! The dense stage kernels — products, Cholesky, triangular solves — are
+//! faer's (see `kernels.rs` for how they are kept allocation-free); every
+//! buffer is made at setup, so `solve` allocates nothing.
+//!
+//! # Iteration and stopping test
+//! Exactly `newton-pd`'s (see [`super::newton::pdip`]): residuals
+//! `r_d = Pz + q + Aᵀy`, `r_p` in slack form, `r_eq`; predictor with the
+//! affine target, centering `σ = (μ_aff/μ)³`, corrector with Mehrotra's
+//! second-order term on the same factorization; one step
+//! `α = min(1, 0.99·α_max)` for primal and dual. It stops with `solved` when
+//! `‖r_p‖∞ ≤ tol·(1 + ‖Az‖∞)`, `‖r_d‖∞ ≤ tol·(1 + max(‖Pz‖∞, ‖q‖∞, ‖Aᵀy‖∞))`,
+//! `sᵀλ ≤ tol·max(1, |f|)` and `|f_primal − f_dual| ≤ tol·max(1, |f|)`, in
+//! the units of the QP (no equilibration: a row or column scaling would
+//! break the unit next-state coefficients of the dynamics), and with
+//! `solved_inaccurate` for the same test at `√tol` at a limit.
+//!
+//! # Infeasibility
+//! Every iteration the multipliers and their step are tested as
+//! certificates of primal infeasibility, the iterate and its step as
+//! certificates of dual infeasibility, with the checks shared with
+//! `newton-pd` (see `backends/certificates.rs`): a reported
+//! `primal_infeasible` always comes with a checked certificate in `y`.
+//!
+//! # Warm start
+//! [`QpSolver::warm_start`](crate::QpSolver::warm_start)`(z, y)` (e.g. the
+//! controller's previous plan and multipliers shifted one step) sets the
+//! start of the next solve: z and the dynamics multipliers as given, the
+//! slacks `s = h − A_i z` and multipliers `λ_u = y⁺`, `λ_l = y⁻` of each
+//! side, each clipped to at least `warm_start_margin` (default 1e-3) so
+//! that the start lies inside s, λ > 0.
+//!
+//! ```
+//! use qp_backends::backends::riccati_ipm::{RiccatiIpmBackend, RiccatiIpmSettings};
+//! use qp_backends::{CscMatrix, Qp, QpSolver, Stage, StageStructure, Status};
+//!
+//! // min ½(v² + x²) with x = 2 + v (x the next stage's state) and v ≥ −0.5.
+//! let p = CscMatrix::identity(2);
+//! let a = CscMatrix::from_triplets("A", 2, 2, &[0, 1, 0], &[0, 0, 1], &[-1.0, 1.0, 1.0])?;
+//! let qp = Qp::new(p, vec![0.0; 2], 0.0, a, vec![2.0, -0.5], vec![2.0, f64::INFINITY])?
+//!     .with_stages(StageStructure::new(vec![
+//!         Stage { state: vec![], inputs: vec![0], dynamics: vec![0], rows: vec![1] },
+//!         Stage { state: vec![1], inputs: vec![], dynamics: vec![], rows: vec![] },
+//!     ])?)?;
+//! let mut solver = RiccatiIpmBackend::setup(&qp, RiccatiIpmSettings::default())?;
+//! let summary = solver.solve()?;
+//! assert_eq!(summary.status, Status::Solved);
+//! // Unconstrained optimum v = −1 violates v ≥ −0.5: v = −0.5, x = 1.5.
+//! let z = solver.solution().z;
+//! assert!((z[0] + 0.5).abs() < 1e-7 && (z[1] - 1.5).abs() < 1e-7);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod backend;
+mod ipm;
+mod kernels;
+mod riccati;
+mod settings;
+mod stage_data;
+
+pub use backend::RiccatiIpmBackend;
+pub use settings::RiccatiIpmSettings;
