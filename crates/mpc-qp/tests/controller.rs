@@ -8,7 +8,7 @@ use mpc_qp::{
     StepOutcome,
 };
 use nalgebra::DVector;
-use qp_backends::{Backend, CommonSettings, Status};
+use qp_backends::{Backend, CommonSettings, SolverError, Status};
 use serde_json::json;
 
 const INFEASIBLE: &str = include_str!("data/infeasible_double_integrator.json");
@@ -277,6 +277,9 @@ fn every_built_backend_stays_finite_on_the_infeasible_sample() {
         for formulation in Formulation::ALL {
             let mut ctrl = match Controller::new(&pb, formulation, backend, &settings) {
                 Ok(c) => c,
+                // A backend that needs another formulation (riccati-ipm
+                // needs the stage structure of the sparse one) says so.
+                Err(MpcError::Solver(SolverError::Unsupported { .. })) => continue,
                 Err(e) => panic!("{backend} {formulation}: setup failed: {e}"),
             };
             let mut x = pb.x0.as_slice().to_vec();
