@@ -19,9 +19,10 @@ use crate::qp::Qp;
 use super::newton::ipm::BIG;
 
 /// Whether `y` (one entry per row of A) certifies that `qp` is primal
-/// infeasible at tolerance `eps` (see the [module docs](self)); on success
-/// `y` is normalized to `‖y‖∞ = 1`. `work_n` (length n) is scratch.
-pub(crate) fn primal_infeasible(qp: &Qp, y: &mut [f64], eps: f64, work_n: &mut [f64]) -> bool {
+/// infeasible at tolerance `eps` (see the [module docs](self)). `Aᵀy` is
+/// formed column by column and the test stops at the first column that
+/// exceeds the bound.
+pub(crate) fn primal_infeasible(qp: &Qp, y: &[f64], eps: f64) -> bool {
     let (l, u) = (qp.l(), qp.u());
     let mut sigma = 0.0;
     for i in 0..qp.m() {
@@ -41,23 +42,26 @@ pub(crate) fn primal_infeasible(qp: &Qp, y: &mut [f64], eps: f64, work_n: &mut [
     if sigma.is_nan() || sigma >= 0.0 {
         return false;
     }
-    work_n.iter_mut().for_each(|x| *x = 0.0);
-    qp.a().tr_mul_add(y, work_n);
-    let aty = work_n.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-    if aty.is_nan() || aty > eps * (-sigma) {
-        return false;
+    let bound = eps * (-sigma);
+    let a = qp.a();
+    for j in 0..a.ncols {
+        let mut acc = 0.0;
+        for k in a.colptr[j]..a.colptr[j + 1] {
+            acc += a.nzval[k] * y[a.rowval[k]];
+        }
+        if acc.is_nan() || acc.abs() > bound {
+            return false;
+        }
     }
-    normalize(y);
     true
 }
 
 /// Whether `x` (length n) certifies that `qp` is dual infeasible (unbounded
-/// below) at tolerance `eps` (see the [module docs](self)); on success `x`
-/// is normalized to `‖x‖∞ = 1`. `work_n` (length n) and `work_m` (length m)
-/// are scratch.
+/// below) at tolerance `eps` (see the [module docs](self)). `work_n`
+/// (length n) and `work_m` (length m) are scratch for Px and Ax.
 pub(crate) fn dual_infeasible(
     qp: &Qp,
-    x: &mut [f64],
+    x: &[f64],
     eps: f64,
     work_n: &mut [f64],
     work_m: &mut [f64],
@@ -66,26 +70,35 @@ pub(crate) fn dual_infeasible(
     if qx.is_nan() || qx >= 0.0 {
         return false;
     }
-    let bound = eps * (-qx);
     work_n.iter_mut().for_each(|w| *w = 0.0);
     qp.p().sym_upper_mul_add(x, work_n);
-    if work_n.iter().any(|v| v.is_nan() || v.abs() > bound) {
-        return false;
-    }
     work_m.iter_mut().for_each(|w| *w = 0.0);
     qp.a().mul_add(x, work_m);
+    dual_infeasible_with(qp, x, work_n, work_m, eps)
+}
+
+/// [`dual_infeasible`] with `px = Px` and `ax = Ax` already at hand.
+pub(crate) fn dual_infeasible_with(qp: &Qp, x: &[f64], px: &[f64], ax: &[f64], eps: f64) -> bool {
+    let qx: f64 = qp.q().iter().zip(x.iter()).map(|(a, b)| a * b).sum();
+    if qx.is_nan() || qx >= 0.0 {
+        return false;
+    }
+    let bound = eps * (-qx);
+    if px.iter().any(|v| v.is_nan() || v.abs() > bound) {
+        return false;
+    }
     let (l, u) = (qp.l(), qp.u());
     for i in 0..qp.m() {
-        let ax = work_m[i];
-        if ax.is_nan() || (u[i] < BIG && ax > bound) || (l[i] > -BIG && ax < -bound) {
+        let a = ax[i];
+        if a.is_nan() || (u[i] < BIG && a > bound) || (l[i] > -BIG && a < -bound) {
             return false;
         }
     }
-    normalize(x);
     true
 }
 
-fn normalize(v: &mut [f64]) {
+/// Scales `v` to `‖v‖∞ = 1` (a certificate as reported).
+pub(crate) fn normalize(v: &mut [f64]) {
     let norm = v.iter().fold(0.0f64, |acc, x| acc.max(x.abs()));
     if norm > 0.0 {
         v.iter_mut().for_each(|x| *x /= norm);
@@ -110,13 +123,14 @@ mod tests {
             vec![f64::INFINITY, 0.0],
         )
         .unwrap();
-        let mut work = [0.0];
         let mut y = [-2.0, 2.0];
-        assert!(primal_infeasible(&qp, &mut y, 1e-8, &mut work));
+        assert!(primal_infeasible(&qp, &y, 1e-8));
+        normalize(&mut y);
         assert_eq!(y, [-1.0, 1.0]);
         // Wrong signs (pushing on infinite sides) certify nothing.
-        let mut y = [2.0, -2.0];
-        assert!(!primal_infeasible(&qp, &mut y, 1e-8, &mut work));
+        assert!(!primal_infeasible(&qp, &[2.0, -2.0], 1e-8));
+        // Aᵀy too large for the support function.
+        assert!(!primal_infeasible(&qp, &[-2.0, 1.0], 1e-8));
 
         // min −z with z ≥ 0 and P = 0: x = 1 is a ray.
         let a = CscMatrix::identity(1);
@@ -130,10 +144,7 @@ mod tests {
         )
         .unwrap();
         let (mut wn, mut wm) = ([0.0], [0.0]);
-        let mut x = [3.0];
-        assert!(dual_infeasible(&qp, &mut x, 1e-8, &mut wn, &mut wm));
-        assert_eq!(x, [1.0]);
-        let mut x = [-3.0];
-        assert!(!dual_infeasible(&qp, &mut x, 1e-8, &mut wn, &mut wm));
+        assert!(dual_infeasible(&qp, &[3.0], 1e-8, &mut wn, &mut wm));
+        assert!(!dual_infeasible(&qp, &[-3.0], 1e-8, &mut wn, &mut wm));
     }
 }

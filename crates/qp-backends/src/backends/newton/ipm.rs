@@ -731,7 +731,11 @@ impl Core {
         for i in 0..self.m {
             self.y_out[i] = self.sc.e[i] * v[i];
         }
-        certificates::primal_infeasible(&self.qp, &mut self.y_out, eps, &mut self.work_n)
+        let found = certificates::primal_infeasible(&self.qp, &self.y_out, eps);
+        if found {
+            certificates::normalize(&mut self.y_out);
+        }
+        found
     }
 
     /// Whether `x` (the scaled primal iterate or direction) certifies dual
@@ -746,13 +750,17 @@ impl Core {
         for j in 0..self.n {
             self.z_out[j] = self.sc.d[j] * x[j];
         }
-        certificates::dual_infeasible(
+        let found = certificates::dual_infeasible(
             &self.qp,
-            &mut self.z_out,
+            &self.z_out,
             eps,
             &mut self.work_n,
             &mut self.work_m,
-        )
+        );
+        if found {
+            certificates::normalize(&mut self.z_out);
+        }
+        found
     }
 
     /// Replaces q (checked) and its scaled copy.

@@ -103,12 +103,15 @@ impl QpSolver for RiccatiIpmBackend {
                 });
             }
         }
-        Ok(self.ipm.qp.set_bounds(l, u)?)
+        self.ipm.qp.set_bounds(l, u)?;
+        self.ipm.refresh_bounds();
+        Ok(())
     }
 
     fn update_p_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
         self.ipm.qp.set_p_values(values)?;
         self.ipm.data.reload_p(values);
+        self.ipm.matrices_changed();
         Ok(())
     }
 
@@ -133,6 +136,7 @@ impl QpSolver for RiccatiIpmBackend {
         }
         self.ipm.qp.set_a_values(values)?;
         self.ipm.data.reload_a(values);
+        self.ipm.matrices_changed();
         Ok(())
     }
 

@@ -17,59 +17,48 @@ use crate::solution::{SolveSummary, Status};
 
 use super::riccati::Riccati;
 use super::settings::RiccatiIpmSettings;
-use super::stage_data::{RowRole, StageData};
+use super::stage_data::StageData;
 
-/// Largest `α ≤ cap` with `x + α dx ≥ 0` over the present sides.
-fn max_step(x: &[f64], dx: &[f64], present: &[bool], cap: f64) -> f64 {
-    let mut alpha = cap;
-    for i in 0..x.len() {
-        if present[i] && dx[i] < 0.0 {
-            alpha = alpha.min(-x[i] / dx[i]);
-        }
-    }
-    alpha
-}
-
-/// The interior-point state.
+/// The interior-point state. Inequality *sides* are stored compactly: side
+/// j belongs to row `side_row[j]` with sign `σ_j` (+1 for `A_i z ≤ u_i`, −1
+/// for `−A_i z ≤ −l_i`) and bound `h_j` (u_i or −l_i).
 pub(crate) struct Ipm {
     /// The QP as held (after updates).
     pub qp: Qp,
     pub data: StageData,
     ric: Riccati,
+    /// The factorization with unit side weights of the cold start (it
+    /// depends on P and A only): made at the first cold solve, kept until a
+    /// matrix update.
+    ric_cold: Riccati,
+    cold_factored: bool,
     n: usize,
-    m: usize,
-    /// Number of inequality sides.
-    ns: usize,
+    side_row: Vec<usize>,
+    side_sign: Vec<f64>,
     // Iterate.
     z: Vec<f64>,
     y: Vec<f64>,
-    su: Vec<f64>,
-    sl: Vec<f64>,
-    lu: Vec<f64>,
-    ll: Vec<f64>,
+    s: Vec<f64>,
+    lam: Vec<f64>,
     // Direction.
     dz: Vec<f64>,
     dy: Vec<f64>,
-    dsu: Vec<f64>,
-    dsl: Vec<f64>,
-    dlu: Vec<f64>,
-    dll: Vec<f64>,
+    ds: Vec<f64>,
+    dlam: Vec<f64>,
     // Affine directions kept for the corrector.
-    aff_su: Vec<f64>,
-    aff_sl: Vec<f64>,
-    aff_lu: Vec<f64>,
-    aff_ll: Vec<f64>,
-    // Side weights λ/s, biases, row weights W = w_u + w_l, row biases β.
-    wu: Vec<f64>,
-    wl: Vec<f64>,
-    bu: Vec<f64>,
-    bl: Vec<f64>,
+    aff_s: Vec<f64>,
+    aff_lam: Vec<f64>,
+    // Side weights λ/s and biases b (`Δλ = b + w σ A_iΔz`); side bounds h.
+    w: Vec<f64>,
+    b: Vec<f64>,
+    h_side: Vec<f64>,
+    // Row weights W = Σ w and biases β = Σ σ b (per row of A).
     wrow: Vec<f64>,
     beta: Vec<f64>,
-    // Residuals: r_d (n); r_p per side (rpu holds r_eq on dynamics rows).
+    // Residuals: r_d (n), r_p per side, r_eq per row (dynamics rows).
     rd: Vec<f64>,
-    rpu: Vec<f64>,
-    rpl: Vec<f64>,
+    rp: Vec<f64>,
+    req: Vec<f64>,
     // Products.
     az: Vec<f64>,
     pz: Vec<f64>,
@@ -83,6 +72,7 @@ pub(crate) struct Ipm {
     pub y_out: Vec<f64>,
     work_n: Vec<f64>,
     work_m: Vec<f64>,
+    work_stage: Vec<f64>,
     // The warm start of the next solve.
     ws_z: Vec<f64>,
     ws_y: Vec<f64>,
@@ -90,48 +80,54 @@ pub(crate) struct Ipm {
 }
 
 impl Ipm {
-    /// Extracts the stage data and allocates every buffer.
+    /// Allocates every buffer for `qp` and its stage data.
     pub fn setup(qp: &Qp, data: StageData) -> Self {
         let (n, m) = (qp.n(), qp.m());
-        let ns = (0..m)
-            .filter(|&i| data.role[i] == RowRole::Bound)
-            .map(|i| data.has_u[i] as usize + data.has_l[i] as usize)
-            .sum();
+        let mut side_row = Vec::new();
+        let mut side_sign = Vec::new();
+        for &i in &data.rows {
+            if data.has_u[i] {
+                side_row.push(i);
+                side_sign.push(1.0);
+            }
+            if data.has_l[i] {
+                side_row.push(i);
+                side_sign.push(-1.0);
+            }
+        }
+        let ns = side_row.len();
         let ric = Riccati::new(&data);
+        let ric_cold = Riccati::new(&data);
         let zn = || vec![0.0; n];
         let zm = || vec![0.0; m];
-        Self {
+        let zs = || vec![0.0; ns];
+        let mut ipm = Self {
             qp: qp.clone(),
             data,
             ric,
+            ric_cold,
+            cold_factored: false,
             n,
-            m,
-            ns,
+            side_row,
+            side_sign,
             z: zn(),
             y: zm(),
-            su: zm(),
-            sl: zm(),
-            lu: zm(),
-            ll: zm(),
+            s: zs(),
+            lam: zs(),
             dz: zn(),
             dy: zm(),
-            dsu: zm(),
-            dsl: zm(),
-            dlu: zm(),
-            dll: zm(),
-            aff_su: zm(),
-            aff_sl: zm(),
-            aff_lu: zm(),
-            aff_ll: zm(),
-            wu: zm(),
-            wl: zm(),
-            bu: zm(),
-            bl: zm(),
+            ds: zs(),
+            dlam: zs(),
+            aff_s: zs(),
+            aff_lam: zs(),
+            w: zs(),
+            b: zs(),
+            h_side: zs(),
             wrow: zm(),
             beta: zm(),
             rd: zn(),
-            rpu: zm(),
-            rpl: zm(),
+            rp: zs(),
+            req: zm(),
             az: zm(),
             pz: zn(),
             aty: zn(),
@@ -142,10 +138,27 @@ impl Ipm {
             y_out: zm(),
             work_n: zn(),
             work_m: zm(),
+            work_stage: Vec::new(),
             ws_z: zn(),
             ws_y: zm(),
             ws_pending: false,
+        };
+        ipm.work_stage = vec![0.0; 2 * ipm.data.max_d + ipm.data.max_nxi];
+        ipm.refresh_bounds();
+        ipm
+    }
+
+    /// Re-reads the side bounds `h` from the QP's bounds (after an update).
+    pub fn refresh_bounds(&mut self) {
+        let (l, u) = (self.qp.l(), self.qp.u());
+        for (j, &i) in self.side_row.iter().enumerate() {
+            self.h_side[j] = if self.side_sign[j] > 0.0 { u[i] } else { -l[i] };
         }
+    }
+
+    /// Forgets the cold-start factorization (after a change of P or A).
+    pub fn matrices_changed(&mut self) {
+        self.cold_factored = false;
     }
 
     /// Stores `(z, y)` as the start of the next solve (lengths and
@@ -156,88 +169,128 @@ impl Ipm {
         self.ws_pending = true;
     }
 
-    /// Computes Az, Pz, Aᵀy and the residuals r_d, r_p (slack form), r_eq.
-    fn residuals(&mut self) {
-        let (l, u) = (self.qp.l(), self.qp.u());
-        self.az.iter_mut().for_each(|x| *x = 0.0);
-        self.qp.a().mul_add(&self.z, &mut self.az);
-        self.pz.iter_mut().for_each(|x| *x = 0.0);
-        self.qp.p().sym_upper_mul_add(&self.z, &mut self.pz);
-        self.aty.iter_mut().for_each(|x| *x = 0.0);
-        self.qp.a().tr_mul_add(&self.y, &mut self.aty);
-        let q = self.qp.q();
-        for j in 0..self.n {
-            self.rd[j] = self.pz[j] + q[j] + self.aty[j];
-        }
-        for i in 0..self.m {
-            match self.data.role[i] {
-                RowRole::Free => {
-                    self.rpu[i] = 0.0;
-                    self.rpl[i] = 0.0;
-                }
-                RowRole::Dynamics { .. } => {
-                    self.rpu[i] = self.az[i] - u[i];
-                    self.rpl[i] = 0.0;
-                }
-                RowRole::Bound => {
-                    self.rpu[i] = if self.data.has_u[i] {
-                        self.az[i] + self.su[i] - u[i]
-                    } else {
-                        0.0
-                    };
-                    self.rpl[i] = if self.data.has_l[i] {
-                        -self.az[i] + self.sl[i] + l[i]
-                    } else {
-                        0.0
-                    };
-                }
-            }
-        }
+    fn ns(&self) -> usize {
+        self.side_row.len()
     }
 
-    /// sᵀλ / (number of sides), 0 without sides.
-    fn mu(&self) -> f64 {
-        if self.ns == 0 {
-            return 0.0;
+    /// Computes Az, Pz, Aᵀy, the residuals r_d, r_p (slack form), r_eq, and
+    /// with them the stopping measures and `max s_j λ_j`.
+    fn residuals(&mut self) -> (Measures, f64) {
+        self.data.products(
+            &self.z,
+            &self.y,
+            &mut self.az,
+            &mut self.pz,
+            &mut self.aty,
+            &mut self.work_stage,
+        );
+        let q = self.qp.q();
+        let u = self.qp.u();
+        let (mut dres, mut pzn, mut qn, mut atyn) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut zpz, mut qz) = (0.0, 0.0);
+        for j in 0..self.n {
+            let r = self.pz[j] + q[j] + self.aty[j];
+            self.rd[j] = r;
+            dres = dres.max(r.abs());
+            pzn = pzn.max(self.pz[j].abs());
+            qn = qn.max(q[j].abs());
+            atyn = atyn.max(self.aty[j].abs());
+            zpz += self.z[j] * self.pz[j];
+            qz += q[j] * self.z[j];
         }
-        let mut acc = 0.0;
-        for i in 0..self.m {
-            if self.data.has_u[i] {
-                acc += self.su[i] * self.lu[i];
-            }
-            if self.data.has_l[i] {
-                acc += self.sl[i] * self.ll[i];
-            }
+        // Dual objective: −½zᵀPz − Σ h λ − bᵀπ.
+        let (mut pres, mut azn, mut hl) = (0.0f64, 0.0f64, 0.0);
+        for &i in &self.data.dyn_rows {
+            let r = self.az[i] - u[i];
+            self.req[i] = r;
+            pres = pres.max(r.abs());
+            azn = azn.max(self.az[i].abs());
+            hl += u[i] * self.y[i];
         }
-        acc / self.ns as f64
+        for &i in &self.data.rows {
+            azn = azn.max(self.az[i].abs());
+        }
+        let (mut comp, mut comp_max, mut min_lambda) = (0.0, 0.0f64, f64::INFINITY);
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            let r = self.side_sign[j] * self.az[i] + self.s[j] - self.h_side[j];
+            self.rp[j] = r;
+            pres = pres.max(r.abs());
+            let (sj, lj) = (self.s[j], self.lam[j]);
+            comp += sj * lj;
+            comp_max = comp_max.max(sj * lj);
+            hl += self.h_side[j] * lj;
+            min_lambda = min_lambda.min(lj);
+        }
+        let meas = Measures {
+            pres,
+            pnorm: 1.0 + azn,
+            dres,
+            dnorm: 1.0 + pzn.max(qn).max(atyn),
+            comp,
+            fp: 0.5 * zpz + qz + self.qp.c(),
+            fd: -0.5 * zpz - hl + self.qp.c(),
+            min_lambda,
+        };
+        (meas, comp_max)
+    }
+
+    /// Row weights `W_i = Σ w` from the side weights.
+    fn row_weights(&mut self) {
+        for &i in &self.data.rows {
+            self.wrow[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.wrow[self.side_row[j]] += self.w[j];
+        }
     }
 
     /// Row weights from the side weights, and the factorization.
     fn factor(&mut self) -> Result<(), SolverError> {
-        for i in 0..self.m {
-            let mut w = 0.0;
-            if self.data.has_u[i] {
-                w += self.wu[i];
-            }
-            if self.data.has_l[i] {
-                w += self.wl[i];
-            }
-            self.wrow[i] = w;
-        }
-        if self.wrow.iter().any(|w| !w.is_finite()) {
+        if self.w.iter().any(|w| !w.is_finite()) {
             return Err(SolverError::Numerical(
                 "a barrier weight is not finite".into(),
             ));
         }
+        self.row_weights();
         self.ric.factor(&self.data, &self.wrow)
     }
 
+    /// Adds `Σ_i β_i A_iᵀ` over the bound rows to `h`.
+    fn add_row_biases(&mut self) {
+        let d = &self.data;
+        for (r, &i) in d.rows.iter().enumerate() {
+            let bi = self.beta[i];
+            if bi != 0.0 {
+                for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
+                    self.h[d.entry_col[e]] += bi * d.entry_val[e];
+                }
+            }
+        }
+    }
+
+    /// Row biases from the side biases.
+    fn row_biases(&mut self) {
+        for &i in &self.data.rows {
+            self.beta[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.beta[self.side_row[j]] += self.side_sign[j] * self.b[j];
+        }
+    }
+
     /// Solves the stage LQ problem with gradient `h` and dynamics offsets
-    /// `c` into `dz` (and π into `dy` on the dynamics rows).
-    fn solve_lq(&mut self) -> Result<(), SolverError> {
-        self.ric
-            .solve(&self.data, &self.h, &self.c, &mut self.dz, &mut self.dy);
-        if self.dz.iter().any(|x| !x.is_finite()) {
+    /// `c` into `dz` (and π into `dy` on the dynamics rows), with the
+    /// iteration's factorization or (`cold`) the cold start's.
+    fn solve_lq(&mut self, cold: bool) -> Result<(), SolverError> {
+        let ric = if cold {
+            &mut self.ric_cold
+        } else {
+            &mut self.ric
+        };
+        ric.solve(&self.data, &self.h, &self.c, &mut self.dz, &mut self.dy);
+        let dyn_finite = self.data.dyn_rows.iter().all(|&i| self.dy[i].is_finite());
+        if !dyn_finite || self.dz.iter().any(|x| !x.is_finite()) {
             return Err(SolverError::Numerical(
                 "the Newton direction is not finite".into(),
             ));
@@ -245,267 +298,166 @@ impl Ipm {
         Ok(())
     }
 
-    /// The direction for the side biases `bu`, `bl` (`Δλ_u = b_u + w_u A_iΔz`,
-    /// `Δλ_l = b_l − w_l A_iΔz`): fills Δz, Δy, Δs, Δλ.
-    fn direction(&mut self) -> Result<(), SolverError> {
-        for i in 0..self.m {
-            self.beta[i] = 0.0;
-            self.c[i] = 0.0;
-            match self.data.role[i] {
-                RowRole::Bound => {
-                    if self.data.has_u[i] {
-                        self.beta[i] += self.bu[i];
-                    }
-                    if self.data.has_l[i] {
-                        self.beta[i] -= self.bl[i];
-                    }
-                }
-                RowRole::Dynamics { .. } => self.c[i] = -self.rpu[i],
-                RowRole::Free => {}
-            }
+    /// The direction for the side biases `b`: fills Δz, Δy, Δs, Δλ, and
+    /// returns the largest steps keeping s ≥ 0 and λ ≥ 0 (+∞ when nothing
+    /// limits them, NaN when a step is NaN).
+    fn direction(&mut self) -> Result<(f64, f64), SolverError> {
+        self.row_biases();
+        for &i in &self.data.dyn_rows {
+            self.c[i] = -self.req[i];
         }
         self.h.copy_from_slice(&self.rd);
-        self.qp.a().tr_mul_add(&self.beta, &mut self.h);
-        self.solve_lq()?;
-        self.adz.iter_mut().for_each(|x| *x = 0.0);
-        self.qp.a().mul_add(&self.dz, &mut self.adz);
-        for i in 0..self.m {
-            match self.data.role[i] {
-                RowRole::Free => self.dy[i] = 0.0,
-                RowRole::Dynamics { .. } => {}
-                RowRole::Bound => {
-                    let g = self.adz[i];
-                    let mut dyi = 0.0;
-                    if self.data.has_u[i] {
-                        self.dlu[i] = self.bu[i] + self.wu[i] * g;
-                        self.dsu[i] = -self.rpu[i] - g;
-                        dyi += self.dlu[i];
-                    }
-                    if self.data.has_l[i] {
-                        self.dll[i] = self.bl[i] - self.wl[i] * g;
-                        self.dsl[i] = -self.rpl[i] + g;
-                        dyi -= self.dll[i];
-                    }
-                    self.dy[i] = dyi;
-                }
+        self.add_row_biases();
+        self.solve_lq(false)?;
+        // A_iΔz and Δy on the bound rows.
+        let d = &self.data;
+        for (r, &i) in d.rows.iter().enumerate() {
+            let mut g = 0.0;
+            for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
+                g += d.entry_val[e] * self.dz[d.entry_col[e]];
             }
+            self.adz[i] = g;
+            self.dy[i] = 0.0;
         }
-        Ok(())
-    }
-
-    fn max_step_primal(&self, cap: f64) -> f64 {
-        let (hu, hl) = (&self.data.has_u, &self.data.has_l);
-        max_step(&self.su, &self.dsu, hu, cap).min(max_step(&self.sl, &self.dsl, hl, cap))
-    }
-
-    fn max_step_dual(&self, cap: f64) -> f64 {
-        let (hu, hl) = (&self.data.has_u, &self.data.has_l);
-        max_step(&self.lu, &self.dlu, hu, cap).min(max_step(&self.ll, &self.dll, hl, cap))
+        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
+        let mut nan = false;
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            let sg = self.side_sign[j] * self.adz[i];
+            let dl = self.b[j] + self.w[j] * sg;
+            let ds = -self.rp[j] - sg;
+            self.dlam[j] = dl;
+            self.ds[j] = ds;
+            self.dy[i] += self.side_sign[j] * dl;
+            nan |= dl.is_nan() || ds.is_nan();
+            // Branch-free ratio tests: +∞ where the step does not decrease.
+            let rs = if ds < 0.0 {
+                -self.s[j] / ds
+            } else {
+                f64::INFINITY
+            };
+            let rl = if dl < 0.0 {
+                -self.lam[j] / dl
+            } else {
+                f64::INFINITY
+            };
+            ap = if rs < ap { rs } else { ap };
+            ad = if rl < ad { rl } else { ad };
+        }
+        if nan {
+            return Ok((f64::NAN, f64::NAN));
+        }
+        Ok((ap, ad))
     }
 
     fn take_step(&mut self, alpha: f64) {
-        for j in 0..self.n {
-            self.z[j] += alpha * self.dz[j];
+        for (z, dz) in self.z.iter_mut().zip(&self.dz) {
+            *z += alpha * dz;
         }
-        for i in 0..self.m {
+        for &i in &self.data.dyn_rows {
             self.y[i] += alpha * self.dy[i];
-            if self.data.has_u[i] {
-                self.su[i] += alpha * self.dsu[i];
-                self.lu[i] += alpha * self.dlu[i];
-            }
-            if self.data.has_l[i] {
-                self.sl[i] += alpha * self.dsl[i];
-                self.ll[i] += alpha * self.dll[i];
-            }
+        }
+        for &i in &self.data.rows {
+            self.y[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.s[j] += alpha * self.ds[j];
+            let l = self.lam[j] + alpha * self.dlam[j];
+            self.lam[j] = l;
+            self.y[self.side_row[j]] += self.side_sign[j] * l;
         }
     }
 
-    /// Sets `y_i = λ_u − λ_l` on the bound rows.
+    /// Sets `y_i = Σ σ λ` on the bound rows.
     fn sync_y(&mut self) {
-        for i in 0..self.m {
-            if self.data.role[i] == RowRole::Bound {
-                let mut v = 0.0;
-                if self.data.has_u[i] {
-                    v += self.lu[i];
-                }
-                if self.data.has_l[i] {
-                    v -= self.ll[i];
-                }
-                self.y[i] = v;
-            }
+        for &i in &self.data.rows {
+            self.y[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.y[self.side_row[j]] += self.side_sign[j] * self.lam[j];
         }
     }
 
-    /// The cold start: the minimizer of `½zᵀPz + qᵀz + ½Σ‖A_i z − bound‖²`
-    /// over the finite sides, subject to the dynamics (one Riccati solve with
-    /// unit side weights), slacks `s = h − g z` and multipliers `λ = −s`,
+    /// The cold start: the minimizer of `½zᵀPz + qᵀz + ½Σ(σ A_i z − h)²`
+    /// over the sides, subject to the dynamics (one Riccati solve with unit
+    /// side weights), slacks `s = h − σ A_i z` and multipliers `λ = −s`,
     /// both shifted into the interior with Mehrotra's two shifts.
     fn cold_point(&mut self) -> Result<(), SolverError> {
-        for i in 0..self.m {
-            let (l, u) = (self.qp.l(), self.qp.u());
-            self.wu[i] = 1.0;
-            self.wl[i] = 1.0;
-            self.beta[i] = 0.0;
-            self.c[i] = 0.0;
-            match self.data.role[i] {
-                RowRole::Bound => {
-                    if self.data.has_u[i] {
-                        self.beta[i] -= u[i];
-                    }
-                    if self.data.has_l[i] {
-                        self.beta[i] -= l[i];
-                    }
-                }
-                RowRole::Dynamics { .. } => self.c[i] = u[i],
-                RowRole::Free => {}
-            }
+        for j in 0..self.side_row.len() {
+            self.b[j] = -self.h_side[j];
         }
-        self.factor()?;
+        if !self.cold_factored {
+            self.w.iter_mut().for_each(|w| *w = 1.0);
+            self.row_weights();
+            self.ric_cold.factor(&self.data, &self.wrow)?;
+            self.cold_factored = true;
+        }
+        self.row_biases();
+        let u = self.qp.u();
+        for &i in &self.data.dyn_rows {
+            self.c[i] = u[i];
+        }
         self.h.copy_from_slice(self.qp.q());
-        self.qp.a().tr_mul_add(&self.beta, &mut self.h);
-        self.solve_lq()?;
+        self.add_row_biases();
+        self.solve_lq(true)?;
         self.z.copy_from_slice(&self.dz);
-        let (l, u) = (self.qp.l(), self.qp.u());
-        for i in 0..self.m {
-            self.y[i] = match self.data.role[i] {
-                RowRole::Dynamics { .. } => self.dy[i],
-                _ => 0.0,
-            };
+        for &i in &self.data.dyn_rows {
+            self.y[i] = self.dy[i];
         }
         self.az.iter_mut().for_each(|x| *x = 0.0);
         self.qp.a().mul_add(&self.z, &mut self.az);
         let (mut min_s, mut min_l) = (f64::INFINITY, f64::INFINITY);
-        for i in 0..self.m {
-            if self.data.has_u[i] {
-                self.su[i] = u[i] - self.az[i];
-                self.lu[i] = -self.su[i];
-                min_s = min_s.min(self.su[i]);
-                min_l = min_l.min(self.lu[i]);
-            }
-            if self.data.has_l[i] {
-                self.sl[i] = self.az[i] - l[i];
-                self.ll[i] = -self.sl[i];
-                min_s = min_s.min(self.sl[i]);
-                min_l = min_l.min(self.ll[i]);
-            }
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            self.s[j] = self.h_side[j] - self.side_sign[j] * self.az[i];
+            self.lam[j] = -self.s[j];
+            min_s = min_s.min(self.s[j]);
+            min_l = min_l.min(self.lam[j]);
         }
-        if self.ns > 0 {
+        if self.ns() > 0 {
             let ds = (-1.5 * min_s).max(0.0);
             let dl = (-1.5 * min_l).max(0.0);
-            self.for_each_side(|s, l| {
-                *s += ds;
-                *l += dl;
-            });
-            let (mut sl_dot, mut sum_s, mut sum_l) = (0.0, 0.0, 0.0);
-            self.for_each_side(|s, l| {
-                sl_dot += *s * *l;
-                sum_s += *s;
-                sum_l += *l;
-            });
+            self.s.iter_mut().for_each(|v| *v += ds);
+            self.lam.iter_mut().for_each(|v| *v += dl);
+            let sl_dot: f64 = self.s.iter().zip(&self.lam).map(|(a, b)| a * b).sum();
+            let sum_s: f64 = self.s.iter().sum();
+            let sum_l: f64 = self.lam.iter().sum();
             let (ds2, dl2) = if sl_dot > 0.0 && sum_s > 0.0 && sum_l > 0.0 {
                 (0.5 * sl_dot / sum_l, 0.5 * sl_dot / sum_s)
             } else {
                 (1.0, 1.0)
             };
-            self.for_each_side(|s, l| {
-                *s = (*s + ds2).max(1e-8);
-                *l = (*l + dl2).max(1e-8);
-            });
-            self.sync_y();
+            self.s.iter_mut().for_each(|v| *v = (*v + ds2).max(1e-8));
+            self.lam.iter_mut().for_each(|v| *v = (*v + dl2).max(1e-8));
         }
+        self.sync_y();
         Ok(())
     }
 
     /// The warm start: z and the dynamics multipliers as given, slacks
-    /// `s = h − g z` and multipliers from y (`λ_u = y⁺`, `λ_l = y⁻`), each
-    /// clipped to at least `margin` (away from the boundary of s, λ ≥ 0).
+    /// `s = h − σ A_i z` and multipliers from y (`λ_u = y⁺`, `λ_l = y⁻`),
+    /// each clipped to at least `margin` (away from the boundary of s, λ ≥ 0).
     fn warm_point(&mut self, margin: f64) {
-        let (l, u) = (self.qp.l(), self.qp.u());
         self.z.copy_from_slice(&self.ws_z);
         self.az.iter_mut().for_each(|x| *x = 0.0);
         self.qp.a().mul_add(&self.z, &mut self.az);
-        for i in 0..self.m {
-            let yi = self.ws_y[i];
-            match self.data.role[i] {
-                RowRole::Dynamics { .. } => self.y[i] = yi,
-                RowRole::Free => self.y[i] = 0.0,
-                RowRole::Bound => {
-                    if self.data.has_u[i] {
-                        self.su[i] = (u[i] - self.az[i]).max(margin);
-                        self.lu[i] = yi.max(0.0).max(margin);
-                    }
-                    if self.data.has_l[i] {
-                        self.sl[i] = (self.az[i] - l[i]).max(margin);
-                        self.ll[i] = (-yi).max(0.0).max(margin);
-                    }
-                }
-            }
+        self.y.iter_mut().for_each(|v| *v = 0.0);
+        for &i in &self.data.dyn_rows {
+            self.y[i] = self.ws_y[i];
+        }
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            let sg = self.side_sign[j];
+            self.s[j] = (self.h_side[j] - sg * self.az[i]).max(margin);
+            self.lam[j] = (sg * self.ws_y[i]).max(margin);
         }
         self.sync_y();
     }
 
-    fn for_each_side(&mut self, mut f: impl FnMut(&mut f64, &mut f64)) {
-        for i in 0..self.m {
-            if self.data.has_u[i] {
-                f(&mut self.su[i], &mut self.lu[i]);
-            }
-            if self.data.has_l[i] {
-                f(&mut self.sl[i], &mut self.ll[i]);
-            }
-        }
-    }
-
-    /// The stopping measures at the current iterate (after `residuals`).
-    fn measures(&self) -> Measures {
-        let (l, u) = (self.qp.l(), self.qp.u());
-        let q = self.qp.q();
-        let mut m = Measures {
-            pnorm: 1.0,
-            dnorm: 1.0,
-            min_lambda: f64::INFINITY,
-            ..Default::default()
-        };
-        let (mut zpz, mut qz) = (0.0, 0.0);
-        for j in 0..self.n {
-            m.dres = m.dres.max(self.rd[j].abs());
-            m.dnorm = m
-                .dnorm
-                .max(1.0 + self.pz[j].abs())
-                .max(1.0 + q[j].abs())
-                .max(1.0 + self.aty[j].abs());
-            zpz += self.z[j] * self.pz[j];
-            qz += q[j] * self.z[j];
-        }
-        // Dual objective: −½zᵀPz − Σ h λ − bᵀπ.
-        let mut hl = 0.0;
-        for i in 0..self.m {
-            match self.data.role[i] {
-                RowRole::Free => {}
-                RowRole::Dynamics { .. } => {
-                    m.pres = m.pres.max(self.rpu[i].abs());
-                    m.pnorm = m.pnorm.max(1.0 + self.az[i].abs());
-                    hl += u[i] * self.y[i];
-                }
-                RowRole::Bound => {
-                    m.pnorm = m.pnorm.max(1.0 + self.az[i].abs());
-                    if self.data.has_u[i] {
-                        m.pres = m.pres.max(self.rpu[i].abs());
-                        m.comp += self.su[i] * self.lu[i];
-                        hl += u[i] * self.lu[i];
-                        m.min_lambda = m.min_lambda.min(self.lu[i]);
-                    }
-                    if self.data.has_l[i] {
-                        m.pres = m.pres.max(self.rpl[i].abs());
-                        m.comp += self.sl[i] * self.ll[i];
-                        hl -= l[i] * self.ll[i];
-                        m.min_lambda = m.min_lambda.min(self.ll[i]);
-                    }
-                }
-            }
-        }
-        m.fp = 0.5 * zpz + qz + self.qp.c();
-        m.fd = -0.5 * zpz - hl + self.qp.c();
-        m
+    /// The stopping test at tolerance `tol` (see the module docs): the
+    /// shared relative test of `newton-pd`, and `max s_j λ_j ≤ tol`.
+    fn converged(meas: &Measures, comp_max: f64, tol: f64) -> bool {
+        meas.converged(tol) && comp_max <= tol
     }
 
     fn publish(&mut self) {
@@ -513,26 +465,39 @@ impl Ipm {
         self.y_out.copy_from_slice(&self.y);
     }
 
-    /// Whether the multipliers (`Iterate`) or their step (`Direction`)
-    /// certify primal infeasibility; the certificate is left in `y_out`.
+    /// Whether the multipliers (`direction = false`) or their step certify
+    /// primal infeasibility; the normalized certificate is left in `y_out`.
     fn primal_certificate(&mut self, direction: bool, eps: f64) -> bool {
-        self.y_out
-            .copy_from_slice(if direction { &self.dy } else { &self.y });
-        certificates::primal_infeasible(&self.qp, &mut self.y_out, eps, &mut self.work_n)
+        let v = if direction { &self.dy } else { &self.y };
+        if !certificates::primal_infeasible(&self.qp, v, eps) {
+            return false;
+        }
+        self.y_out.copy_from_slice(v);
+        certificates::normalize(&mut self.y_out);
+        true
     }
 
-    /// Whether the iterate or its step certifies dual infeasibility; the ray
-    /// is left in `z_out`.
+    /// Whether the iterate (with its products Pz, Az from the residuals) or
+    /// its step certifies dual infeasibility; the normalized ray is left in
+    /// `z_out`.
     fn dual_certificate(&mut self, direction: bool, eps: f64) -> bool {
-        self.z_out
-            .copy_from_slice(if direction { &self.dz } else { &self.z });
-        certificates::dual_infeasible(
-            &self.qp,
-            &mut self.z_out,
-            eps,
-            &mut self.work_n,
-            &mut self.work_m,
-        )
+        let found = if direction {
+            certificates::dual_infeasible(
+                &self.qp,
+                &self.dz,
+                eps,
+                &mut self.work_n,
+                &mut self.work_m,
+            )
+        } else {
+            certificates::dual_infeasible_with(&self.qp, &self.z, &self.pz, &self.az, eps)
+        };
+        if found {
+            self.z_out
+                .copy_from_slice(if direction { &self.dz } else { &self.z });
+            certificates::normalize(&mut self.z_out);
+        }
+        found
     }
 
     /// The Mehrotra predictor–corrector loop (see the module docs of the
@@ -559,9 +524,8 @@ impl Ipm {
         let mut stalls = 0;
         let mut last_alpha = 1.0;
         loop {
-            self.residuals();
-            let meas = self.measures();
-            if meas.converged(tol) {
+            let (meas, comp_max) = self.residuals();
+            if Self::converged(&meas, comp_max, tol) {
                 self.publish();
                 return Ok((Status::Solved, iter));
             }
@@ -586,7 +550,7 @@ impl Ipm {
             };
             if let Some(status) = limit {
                 self.publish();
-                let status = if meas.converged(inacc_tol) {
+                let status = if Self::converged(&meas, comp_max, inacc_tol) {
                     Status::SolvedInaccurate
                 } else {
                     status
@@ -594,14 +558,17 @@ impl Ipm {
                 return Ok((status, iter));
             }
             iter += 1;
-            let mu = self.mu();
-            for i in 0..self.m {
-                if self.data.has_u[i] {
-                    self.wu[i] = self.lu[i] / self.su[i];
-                }
-                if self.data.has_l[i] {
-                    self.wl[i] = self.ll[i] / self.sl[i];
-                }
+            // Weights w = λ/s, predictor biases b = λ (r_p/s − 1) (r_c = sλ), μ.
+            let mut mu = 0.0;
+            for j in 0..self.side_row.len() {
+                let (sj, lj) = (self.s[j], self.lam[j]);
+                let inv = 1.0 / sj;
+                self.w[j] = lj * inv;
+                self.b[j] = lj * (self.rp[j] * inv - 1.0);
+                mu += sj * lj;
+            }
+            if self.ns() > 0 {
+                mu /= self.ns() as f64;
             }
             if let Err(e) = self.factor() {
                 if verbose {
@@ -609,7 +576,7 @@ impl Ipm {
                 }
                 if iter > 1 {
                     self.publish();
-                    let st = if meas.converged(inacc_tol) {
+                    let st = if Self::converged(&meas, comp_max, inacc_tol) {
                         Status::SolvedInaccurate
                     } else {
                         Status::NumericalError
@@ -618,29 +585,17 @@ impl Ipm {
                 }
                 return Err(e);
             }
-            // Predictor: r_c = sλ, Δλ = w (±g + r_p) − λ.
-            for i in 0..self.m {
-                if self.data.has_u[i] {
-                    self.bu[i] = self.lu[i] * (self.rpu[i] / self.su[i] - 1.0);
-                }
-                if self.data.has_l[i] {
-                    self.bl[i] = self.ll[i] * (self.rpl[i] / self.sl[i] - 1.0);
-                }
-            }
-            self.direction()?;
-            if self.ns > 0 {
-                let ap = self.max_step_primal(1.0);
-                let ad = self.max_step_dual(1.0);
+            // Predictor (affine target).
+            let (mut ap_max, mut ad_max) = self.direction()?;
+            let ns = self.ns();
+            if ns > 0 {
+                let ap = ap_max.min(1.0);
+                let ad = ad_max.min(1.0);
                 let mut mu_aff = 0.0;
-                for i in 0..self.m {
-                    if self.data.has_u[i] {
-                        mu_aff += (self.su[i] + ap * self.dsu[i]) * (self.lu[i] + ad * self.dlu[i]);
-                    }
-                    if self.data.has_l[i] {
-                        mu_aff += (self.sl[i] + ap * self.dsl[i]) * (self.ll[i] + ad * self.dll[i]);
-                    }
+                for j in 0..ns {
+                    mu_aff += (self.s[j] + ap * self.ds[j]) * (self.lam[j] + ad * self.dlam[j]);
                 }
-                mu_aff /= self.ns as f64;
+                mu_aff /= ns as f64;
                 let mut sigma = if mu > 0.0 {
                     (mu_aff / mu).clamp(0.0, 1.0).powi(3)
                 } else {
@@ -649,35 +604,33 @@ impl Ipm {
                 if last_alpha < 0.1 {
                     sigma = sigma.max(0.5);
                 }
-                self.aff_su.copy_from_slice(&self.dsu);
-                self.aff_sl.copy_from_slice(&self.dsl);
-                self.aff_lu.copy_from_slice(&self.dlu);
-                self.aff_ll.copy_from_slice(&self.dll);
+                // The corrector overwrites Δs, Δλ: keep the affine ones by swapping.
+                std::mem::swap(&mut self.aff_s, &mut self.ds);
+                std::mem::swap(&mut self.aff_lam, &mut self.dlam);
                 // Corrector: r_c = sλ + Δs_aff Δλ_aff − σμ, b = (−r_c + λ r_p)/s.
                 let smu = sigma * mu;
-                for i in 0..self.m {
-                    if self.data.has_u[i] {
-                        let rc = self.su[i] * self.lu[i] + self.aff_su[i] * self.aff_lu[i] - smu;
-                        self.bu[i] = (-rc + self.lu[i] * self.rpu[i]) / self.su[i];
-                    }
-                    if self.data.has_l[i] {
-                        let rc = self.sl[i] * self.ll[i] + self.aff_sl[i] * self.aff_ll[i] - smu;
-                        self.bl[i] = (-rc + self.ll[i] * self.rpl[i]) / self.sl[i];
-                    }
+                for j in 0..ns {
+                    let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
+                    self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];
                 }
-                self.direction()?;
+                (ap_max, ad_max) = self.direction()?;
             }
-            let amax = self
-                .max_step_primal(f64::INFINITY)
-                .min(self.max_step_dual(f64::INFINITY));
-            let alpha = (tau * amax).min(1.0);
+            let amax = ap_max.min(ad_max);
+            // Fraction to the boundary τ, raised towards 1 as μ → 0.
+            let tau_k = tau.max(1.0 - mu);
+            let alpha = (tau_k * amax).min(1.0);
             if verbose {
                 eprintln!(
                     "riccati-ipm {iter:3} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} fp {:14.7e} fd {:14.7e} mu {:9.2e} alpha {:9.2e} shifts {}",
                     meas.pres, meas.pnorm, meas.dres, meas.dnorm, meas.comp, meas.fp, meas.fd, mu, alpha, self.ric.shifts
                 );
             }
-            if alpha.is_nan() || alpha <= 1e-10 {
+            if alpha.is_nan() {
+                // A NaN step (Δs or Δλ) is never taken: the iterate stays finite.
+                stalls += 1;
+                continue;
+            }
+            if alpha <= 1e-10 {
                 stalls += 1;
             } else {
                 stalls = 0;

@@ -1,29 +1,242 @@
-//! The dense stage kernels, on faer: matrix product, Cholesky factorization
-//! and triangular solve, on column-major blocks held in the backend's own
-//! buffers. Nothing here allocates.
+//! The dense stage kernels: matrix product, Cholesky factorization,
+//! triangular solves and matrix–vector products on column-major blocks of
+//! the backend's own buffers. Nothing here allocates.
 //!
-//! faer's matrix product hands products with `m·n·k > 16³` to a packed
-//! kernel that keeps its packing buffer in a thread-local allocated at the
-//! first use on each thread; [`gemm`] therefore tiles larger products into
-//! pieces within faer's small-product (nano-gemm) range, which works on the
-//! operands in place. The Cholesky factorization runs faer's unblocked
-//! kernel (recursion threshold raised past any stage size, so it never
-//! calls the product), and [`trsm_lower`] solves in row blocks of four
-//! (faer's register kernel) with [`gemm`] updates in between.
+//! The products and Cholesky factorizations are faer's. Two adjustments:
+//!
+//! * **Tiny blocks** (a product with `m·n·k ≤ 512`, a Cholesky
+//!   factorization of order ≤ 4) run a direct loop instead: faer's
+//!   per-call cost (dispatch and planning, ~50–100 ns) exceeds their
+//!   arithmetic, and the quadrotor's and aircraft's stages are that small.
+//! * **No thread-local allocation**: faer hands products with
+//!   `m·n·k > 16³` to a packed kernel that keeps its packing buffer in a
+//!   thread-local allocated at the first use on each thread; [`gemm`]
+//!   therefore tiles larger products into pieces within faer's
+//!   small-product (nano-gemm) range, which works on the operands in place.
+//!   The Cholesky factorization runs faer's unblocked kernel (recursion
+//!   threshold raised past any stage size, so it never calls the product).
+//!
+//! The triangular solves (with the input block's factor, of order n_v, and
+//! a few right-hand sides) and the matrix–vector products are direct loops.
+//! The direct loops are inlined into the recursion, which is compiled twice:
+//! for the baseline target and with AVX2 enabled, chosen at run time
+//! ([`has_avx2`]), so that they run four lanes wide where the CPU allows.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::{LltParams, LltRegularization};
 use faer::linalg::matmul::matmul;
-use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
-use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::reborrow::ReborrowMut;
 use faer::{Accum, Auto, MatMut, MatRef, Par, Spec};
 
 /// Largest `m·n·k` handed to faer's product in one call.
 const NANO: usize = 16 * 16 * 16;
+/// Products up to this `m·n·k` run the direct loop.
+const SMALL_PRODUCT: usize = 128;
+/// Cholesky factorizations up to this order run the direct loop.
+const SMALL_ORDER: usize = 4;
 
-/// `dst ← beta·dst + alpha·lhs·rhs` (`beta` = replace or add), tiled so
-/// that every faer call stays allocation-free.
+/// A column-major block in a slice: entry (i, j) at `off + j·ld + i`.
+#[derive(Clone, Copy)]
+pub(crate) struct Block<'a> {
+    pub data: &'a [f64],
+    pub off: usize,
+    pub ld: usize,
+    pub rows: usize,
+    pub cols: usize,
+}
+
+/// A mutable column-major block in a slice.
+pub(crate) struct BlockMut<'a> {
+    pub data: &'a mut [f64],
+    pub off: usize,
+    pub ld: usize,
+    pub rows: usize,
+    pub cols: usize,
+}
+
+impl<'a> Block<'a> {
+    /// The `rows × cols` block at `off` of a buffer with leading dimension `ld`.
+    pub fn new(data: &'a [f64], off: usize, ld: usize, rows: usize, cols: usize) -> Self {
+        Self {
+            data,
+            off,
+            ld,
+            rows,
+            cols,
+        }
+    }
+
+    #[inline]
+    fn col(&self, j: usize) -> &'a [f64] {
+        let start = self.off + j * self.ld;
+        &self.data[start..start + self.rows]
+    }
+
+    fn faer(&self) -> MatRef<'a, f64> {
+        let len = if self.cols == 0 {
+            0
+        } else {
+            (self.cols - 1) * self.ld + self.rows
+        };
+        MatRef::from_column_major_slice_with_stride(
+            &self.data[self.off..self.off + len],
+            self.rows,
+            self.cols,
+            self.ld,
+        )
+    }
+}
+
+impl<'a> BlockMut<'a> {
+    /// The `rows × cols` block at `off` of a buffer with leading dimension `ld`.
+    pub fn new(data: &'a mut [f64], off: usize, ld: usize, rows: usize, cols: usize) -> Self {
+        Self {
+            data,
+            off,
+            ld,
+            rows,
+            cols,
+        }
+    }
+
+    #[inline]
+    fn col_mut(&mut self, j: usize) -> &mut [f64] {
+        let start = self.off + j * self.ld;
+        &mut self.data[start..start + self.rows]
+    }
+
+    #[inline]
+    fn at(&self, i: usize, j: usize) -> f64 {
+        self.data[self.off + j * self.ld + i]
+    }
+
+    #[inline]
+    fn set(&mut self, i: usize, j: usize, v: f64) {
+        self.data[self.off + j * self.ld + i] = v;
+    }
+
+    fn faer(&mut self) -> MatMut<'_, f64> {
+        let len = if self.cols == 0 {
+            0
+        } else {
+            (self.cols - 1) * self.ld + self.rows
+        };
+        MatMut::from_column_major_slice_with_stride_mut(
+            &mut self.data[self.off..self.off + len],
+            self.rows,
+            self.cols,
+            self.ld,
+        )
+    }
+}
+
+/// Whether the left operand of [`gemm`] is used as is or transposed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Op {
+    /// `lhs`.
+    Plain,
+    /// `lhsᵀ`.
+    Transposed,
+}
+
+/// `dst ← [dst +] alpha·op(lhs)·rhs` (`add`: accumulate, otherwise replace).
+#[inline(always)]
 pub(crate) fn gemm(
+    mut dst: BlockMut<'_>,
+    add: bool,
+    lhs: Block<'_>,
+    op: Op,
+    rhs: Block<'_>,
+    alpha: f64,
+) {
+    let (m, n) = (dst.rows, dst.cols);
+    let k = rhs.rows;
+    if m == 0 || n == 0 {
+        return;
+    }
+    if m * n * k <= SMALL_PRODUCT {
+        match op {
+            Op::Plain => small_product(&mut dst, add, lhs, rhs, alpha),
+            Op::Transposed => {
+                for j in 0..n {
+                    let b = rhs.col(j);
+                    let d = dst.col_mut(j);
+                    for (i, di) in d.iter_mut().enumerate() {
+                        let v = alpha * dot(lhs.col(i), b);
+                        *di = if add { *di + v } else { v };
+                    }
+                }
+            }
+        }
+        return;
+    }
+    let l = match op {
+        Op::Plain => lhs.faer(),
+        Op::Transposed => lhs.faer().transpose(),
+    };
+    tiled(
+        dst.faer(),
+        if add { Accum::Add } else { Accum::Replace },
+        l,
+        rhs.faer(),
+        alpha,
+    );
+}
+
+/// `dst ← [dst +] alpha·lhs·rhs` by columns of dst, in row blocks of
+/// 8, 4, 2, 1 held in registers.
+#[inline(always)]
+fn small_product(dst: &mut BlockMut<'_>, add: bool, lhs: Block<'_>, rhs: Block<'_>, alpha: f64) {
+    let (m, n) = (dst.rows, dst.cols);
+    for j in 0..n {
+        let b = rhs.col(j);
+        let d = dst.col_mut(j);
+        if !add {
+            d.iter_mut().for_each(|v| *v = 0.0);
+        }
+        let mut i0 = 0;
+        while i0 + 8 <= m {
+            row_block::<8>(d, lhs, b, i0, alpha);
+            i0 += 8;
+        }
+        if i0 + 4 <= m {
+            row_block::<4>(d, lhs, b, i0, alpha);
+            i0 += 4;
+        }
+        if i0 + 2 <= m {
+            row_block::<2>(d, lhs, b, i0, alpha);
+            i0 += 2;
+        }
+        if i0 < m {
+            row_block::<1>(d, lhs, b, i0, alpha);
+        }
+    }
+}
+
+/// `d[i0..i0 + R] += alpha·lhs[i0..i0 + R, :]·b`.
+#[inline(always)]
+fn row_block<const R: usize>(d: &mut [f64], lhs: Block<'_>, b: &[f64], i0: usize, alpha: f64) {
+    let acc_in: &mut [f64; R] = (&mut d[i0..i0 + R]).try_into().expect("R rows");
+    let mut acc = *acc_in;
+    let first = lhs.off + i0;
+    if let Some(last) = b.len().checked_sub(1) {
+        // Every column read below lies inside the data: checked once here.
+        assert!(first + last * lhs.ld + R <= lhs.data.len());
+        let ptr = lhs.data.as_ptr();
+        for (p, &bp) in b.iter().enumerate() {
+            let s = alpha * bp;
+            let base = first + p * lhs.ld;
+            for l in 0..R {
+                // SAFETY: base + l < first + last·ld + R ≤ len (asserted above).
+                acc[l] += unsafe { *ptr.add(base + l) } * s;
+            }
+        }
+    }
+    *acc_in = acc;
+}
+
+/// faer's product, tiled into pieces of at most `16³` multiply–adds.
+fn tiled(
     mut dst: MatMut<'_, f64>,
     beta: Accum,
     lhs: MatRef<'_, f64>,
@@ -31,9 +244,6 @@ pub(crate) fn gemm(
     alpha: f64,
 ) {
     let (m, n, k) = (dst.nrows(), dst.ncols(), lhs.ncols());
-    if m == 0 || n == 0 {
-        return;
-    }
     if k == 0 {
         if beta == Accum::Replace {
             dst.fill(0.0);
@@ -73,6 +283,25 @@ pub(crate) fn gemm(
     }
 }
 
+/// `aᵀb` with four partial sums.
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let chunks = n / 4;
+    for c in 0..chunks {
+        for l in 0..4 {
+            acc[l] += a[4 * c + l] * b[4 * c + l];
+        }
+    }
+    let mut tail = 0.0;
+    for i in 4 * chunks..n {
+        tail += a[i] * b[i];
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// Scratch and parameters of the in-place Cholesky factorizations.
 pub(crate) struct Cholesky {
     mem: MemBuffer,
@@ -101,15 +330,44 @@ impl Cholesky {
         }
     }
 
-    /// Factors the symmetric positive definite `a` (lower triangle read)
-    /// in place into its lower Cholesky factor L (`a = LLᵀ`).
-    pub fn factor(&mut self, a: MatMut<'_, f64>) -> Result<(), NotPositiveDefinite> {
-        if a.nrows() == 0 {
+    /// Factors the symmetric positive definite square block `a` (lower
+    /// triangle read) in place into its lower Cholesky factor L (`a = LLᵀ`;
+    /// the strict upper triangle is left as it was).
+    #[inline(always)]
+    pub fn factor(&mut self, mut a: BlockMut<'_>) -> Result<(), NotPositiveDefinite> {
+        let n = a.rows;
+        if n == 0 {
             return Ok(());
         }
+        if n > SMALL_ORDER {
+            return self.factor_faer(a);
+        }
+        for j in 0..n {
+            let mut djj = a.at(j, j);
+            for p in 0..j {
+                djj -= a.at(j, p) * a.at(j, p);
+            }
+            if !(djj > 0.0 && djj.is_finite()) {
+                return Err(NotPositiveDefinite);
+            }
+            let ljj = djj.sqrt();
+            a.set(j, j, ljj);
+            for i in j + 1..n {
+                let mut v = a.at(i, j);
+                for p in 0..j {
+                    v -= a.at(i, p) * a.at(j, p);
+                }
+                a.set(i, j, v / ljj);
+            }
+        }
+        Ok(())
+    }
+
+    /// faer's unblocked Cholesky factorization.
+    fn factor_faer(&mut self, mut a: BlockMut<'_>) -> Result<(), NotPositiveDefinite> {
         let stack = MemStack::new(&mut self.mem);
         faer::linalg::cholesky::llt::factor::cholesky_in_place(
-            a,
+            a.faer(),
             LltRegularization::default(),
             Par::Seq,
             stack,
@@ -120,156 +378,205 @@ impl Cholesky {
     }
 }
 
-/// `b ← L⁻¹ b` for the lower triangle L of `l` (rows in blocks of four:
-/// faer's register kernel on the diagonal blocks, [`gemm`] below them).
-pub(crate) fn trsm_lower(l: MatRef<'_, f64>, mut b: MatMut<'_, f64>) {
-    let n = l.nrows();
-    let k = b.ncols();
-    if n == 0 || k == 0 {
-        return;
+/// Whether this CPU runs the AVX2 build of the recursion (checked once by
+/// the standard library, then a load).
+#[inline(always)]
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
     }
-    let mut i0 = 0;
-    while i0 < n {
-        let ib = 4.min(n - i0);
-        solve_lower_triangular_in_place(
-            l.submatrix(i0, i0, ib, ib),
-            b.rb_mut().subrows_mut(i0, ib),
-            Par::Seq,
-        );
-        let rest = n - i0 - ib;
-        if rest > 0 {
-            let (top, bottom) = b.rb_mut().split_at_row_mut(i0 + ib);
-            gemm(
-                bottom,
-                Accum::Add,
-                l.submatrix(i0 + ib, i0, rest, ib),
-                top.rb().subrows(i0, ib),
-                -1.0,
-            );
-        }
-        i0 += ib;
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
-/// `x ← L⁻¹ x` for a vector, L the lower triangle of `l`.
-pub(crate) fn trsv_lower(l: MatRef<'_, f64>, x: &mut [f64]) {
-    let n = l.nrows();
+/// `b ← L⁻¹ b` for the lower triangle L of the square block `l`, column by
+/// column (forward substitution; `l` is an input block, of order n_v).
+#[inline(always)]
+pub(crate) fn trsm_lower(l: Block<'_>, mut b: BlockMut<'_>) {
+    for j in 0..b.cols {
+        trsv_lower(l, b.col_mut(j));
+    }
+}
+
+/// `x ← L⁻¹ x` for a vector, L the lower triangle of the square block `l`.
+#[inline(always)]
+pub(crate) fn trsv_lower(l: Block<'_>, x: &mut [f64]) {
+    let n = l.rows;
     for j in 0..n {
-        let xj = x[j] / l[(j, j)];
-        x[j] = xj;
         let col = l.col(j);
-        for i in j + 1..n {
-            x[i] -= col[i] * xj;
+        let xj = x[j] / col[j];
+        x[j] = xj;
+        for (xi, lij) in x[j + 1..n].iter_mut().zip(&col[j + 1..]) {
+            *xi -= lij * xj;
         }
     }
 }
 
-/// `x ← L⁻ᵀ x` for a vector, L the lower triangle of `l`.
-pub(crate) fn trsv_lower_transpose(l: MatRef<'_, f64>, x: &mut [f64]) {
-    let n = l.nrows();
+/// `x ← L⁻ᵀ x` for a vector, L the lower triangle of the square block `l`.
+#[inline(always)]
+pub(crate) fn trsv_lower_transpose(l: Block<'_>, x: &mut [f64]) {
+    let n = l.rows;
     for j in (0..n).rev() {
         let col = l.col(j);
-        let mut acc = x[j];
-        for i in j + 1..n {
-            acc -= col[i] * x[i];
-        }
-        x[j] = acc / l[(j, j)];
+        let acc = x[j] - dot(&col[j + 1..], &x[j + 1..n]);
+        x[j] = acc / col[j];
     }
 }
 
-/// `y ← y + alpha·A x` for a column-major `a`.
-pub(crate) fn gemv(a: MatRef<'_, f64>, x: &[f64], y: &mut [f64], alpha: f64) {
-    for j in 0..a.ncols() {
-        let s = alpha * x[j];
-        if s != 0.0 {
-            let col = a.col(j);
-            for i in 0..a.nrows() {
-                y[i] += col[i] * s;
-            }
-        }
-    }
+/// `y ← y + alpha·A x` for the block `a`.
+#[inline(always)]
+pub(crate) fn gemv(a: Block<'_>, x: &[f64], y: &mut [f64], alpha: f64) {
+    let mut yb = BlockMut::new(y, 0, a.rows, a.rows, 1);
+    let xb = Block::new(x, 0, a.cols, a.cols, 1);
+    small_product(&mut yb, true, a, xb, alpha);
 }
 
-/// `y ← y + alpha·Aᵀ x` for a column-major `a`.
-pub(crate) fn gemv_transpose(a: MatRef<'_, f64>, x: &[f64], y: &mut [f64], alpha: f64) {
-    for j in 0..a.ncols() {
-        let col = a.col(j);
-        let mut acc = 0.0;
-        for i in 0..a.nrows() {
-            acc += col[i] * x[i];
-        }
-        y[j] += alpha * acc;
+/// `y ← y + alpha·Aᵀ x` for the block `a`.
+#[inline(always)]
+pub(crate) fn gemv_transpose(a: Block<'_>, x: &[f64], y: &mut [f64], alpha: f64) {
+    let x = &x[..a.rows];
+    for j in 0..a.cols {
+        y[j] += alpha * dot(a.col(j), x);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use faer::Mat;
 
-    fn rand_mat(r: usize, c: usize, seed: u64) -> Mat<f64> {
+    fn rand_vec(len: usize, seed: u64) -> Vec<f64> {
         let mut s = seed;
-        Mat::from_fn(r, c, |_, _| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        })
+        (0..len)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+            })
+            .collect()
+    }
+
+    /// Reference product with explicit indices.
+    fn reference(
+        a: &[f64],
+        lda: usize,
+        tr: bool,
+        b: &[f64],
+        m: usize,
+        n: usize,
+        k: usize,
+    ) -> Vec<f64> {
+        let mut c = vec![0.0; m * n];
+        for j in 0..n {
+            for i in 0..m {
+                for p in 0..k {
+                    let aip = if tr { a[i * lda + p] } else { a[p * lda + i] };
+                    c[j * m + i] += aip * b[j * k + p];
+                }
+            }
+        }
+        c
     }
 
     #[test]
-    fn tiled_product_matches_the_plain_one() {
-        for (m, n, k) in [(3, 4, 5), (17, 33, 20), (40, 7, 64), (1, 50, 50)] {
-            let a = rand_mat(m, k, 1);
-            let b = rand_mat(k, n, 2);
-            let mut c = rand_mat(m, n, 3);
-            let mut want = c.clone();
-            matmul(
-                want.as_mut(),
-                Accum::Add,
-                a.as_ref(),
-                b.as_ref(),
-                -0.5,
-                Par::Seq,
-            );
-            gemm(c.as_mut(), Accum::Add, a.as_ref(), b.as_ref(), -0.5);
-            assert!((&c - &want).norm_max() < 1e-12, "{m}×{n}×{k}");
-            gemm(c.as_mut(), Accum::Replace, a.as_ref(), b.as_ref(), 1.0);
-            let want = &a * &b;
-            assert!((&c - &want).norm_max() < 1e-12, "{m}×{n}×{k}");
+    fn products_match_the_definition_on_both_paths() {
+        for (m, n, k) in [(3, 4, 5), (4, 4, 4), (17, 33, 20), (40, 7, 64), (1, 50, 50)] {
+            for op in [Op::Plain, Op::Transposed] {
+                let lda = if op == Op::Plain { m } else { k };
+                let a = rand_vec(m * k, 1);
+                let b = rand_vec(k * n, 2);
+                let c0 = rand_vec(m * n, 3);
+                let want = reference(&a, lda, op == Op::Transposed, &b, m, n, k);
+                let mut c = c0.clone();
+                let (ar, ac) = if op == Op::Plain { (m, k) } else { (k, m) };
+                gemm(
+                    BlockMut::new(&mut c, 0, m, m, n),
+                    true,
+                    Block::new(&a, 0, lda, ar, ac),
+                    op,
+                    Block::new(&b, 0, k, k, n),
+                    -0.5,
+                );
+                for q in 0..m * n {
+                    assert!(
+                        (c[q] - (c0[q] - 0.5 * want[q])).abs() < 1e-12,
+                        "{m}×{n}×{k} {op:?}"
+                    );
+                }
+                gemm(
+                    BlockMut::new(&mut c, 0, m, m, n),
+                    false,
+                    Block::new(&a, 0, lda, ar, ac),
+                    op,
+                    Block::new(&b, 0, k, k, n),
+                    1.0,
+                );
+                for q in 0..m * n {
+                    assert!((c[q] - want[q]).abs() < 1e-12, "{m}×{n}×{k} {op:?} replace");
+                }
+            }
         }
     }
 
     #[test]
     fn cholesky_and_triangular_solves_invert_a_spd_matrix() {
-        for n in [1, 3, 6, 13] {
-            let g = rand_mat(n, n, 7);
-            let mut a = &g * g.transpose();
-            for i in 0..n {
-                a[(i, i)] += 1.0;
+        for n in [1, 3, 4, 6, 13] {
+            let g = rand_vec(n * n, 7);
+            // a = g gᵀ + I, column-major.
+            let mut a0 = vec![0.0; n * n];
+            for j in 0..n {
+                for i in 0..n {
+                    let mut v = if i == j { 1.0 } else { 0.0 };
+                    for p in 0..n {
+                        v += g[p * n + i] * g[p * n + j];
+                    }
+                    a0[j * n + i] = v;
+                }
             }
-            let a0 = a.clone();
+            let mut a = a0.clone();
             let mut ch = Cholesky::new(n);
-            ch.factor(a.as_mut()).unwrap();
-            let l = Mat::from_fn(n, n, |i, j| if i >= j { a[(i, j)] } else { 0.0 });
-            assert!((&l * l.transpose() - &a0).norm_max() < 1e-12);
-            let rhs = rand_mat(n, 5, 9);
+            ch.factor(BlockMut::new(&mut a, 0, n, n, n)).unwrap();
+            let lower = |i: usize, j: usize| if i >= j { a[j * n + i] } else { 0.0 };
+            for j in 0..n {
+                for i in 0..n {
+                    let llt: f64 = (0..n).map(|p| lower(i, p) * lower(j, p)).sum();
+                    assert!((llt - a0[j * n + i]).abs() < 1e-12, "LLᵀ at n = {n}");
+                }
+            }
+            let l = Block::new(&a, 0, n, n, n);
+            let rhs = rand_vec(n * 5, 9);
             let mut x = rhs.clone();
-            trsm_lower(a.as_ref(), x.as_mut());
-            assert!((&l * &x - &rhs).norm_max() < 1e-12);
-            let mut v: Vec<f64> = (0..n).map(|i| i as f64 - 1.0).collect();
-            let v0 = v.clone();
-            trsv_lower(a.as_ref(), &mut v);
-            trsv_lower_transpose(a.as_ref(), &mut v);
-            // v = (LLᵀ)⁻¹ v0
-            let mut back = vec![0.0; n];
-            gemv(a0.as_ref(), &v, &mut back, 1.0);
+            trsm_lower(l, BlockMut::new(&mut x, 0, n, n, 5));
+            for j in 0..5 {
+                for i in 0..n {
+                    let lx: f64 = (0..n).map(|p| lower(i, p) * x[j * n + p]).sum();
+                    assert!((lx - rhs[j * n + i]).abs() < 1e-12, "trsm at n = {n}");
+                }
+            }
+            let v0: Vec<f64> = (0..n).map(|i| i as f64 - 1.0).collect();
+            let mut v = v0.clone();
+            trsv_lower(l, &mut v);
+            trsv_lower_transpose(l, &mut v);
+            // v = (LLᵀ)⁻¹ v0: a0 v = v0, by both matrix–vector products.
+            let a0b = Block::new(&a0, 0, n, n, n);
+            let (mut back, mut back_t) = (vec![0.0; n], vec![0.0; n]);
+            gemv(a0b, &v, &mut back, 1.0);
+            gemv_transpose(a0b, &v, &mut back_t, 1.0);
             for i in 0..n {
                 assert!((back[i] - v0[i]).abs() < 1e-10);
+                assert!((back_t[i] - v0[i]).abs() < 1e-10);
             }
         }
-        let mut ch = Cholesky::new(2);
-        let mut bad = Mat::from_fn(2, 2, |i, j| if i == j { -1.0 } else { 0.0 });
-        assert!(ch.factor(bad.as_mut()).is_err());
+        for n in [2, 6] {
+            let mut ch = Cholesky::new(n);
+            let mut bad = vec![0.0; n * n];
+            for i in 0..n {
+                bad[i * n + i] = -1.0;
+            }
+            assert!(ch.factor(BlockMut::new(&mut bad, 0, n, n, n)).is_err());
+        }
     }
 }

@@ -11,24 +11,20 @@
 //!
 //! Every buffer is sized at construction.
 
-use faer::reborrow::Reborrow;
-use faer::{Accum, MatMut, MatRef};
-
 use crate::error::SolverError;
 
-use super::kernels::{self, gemm, gemv, gemv_transpose, trsm_lower, Cholesky};
+use super::kernels::{
+    gemm, gemv, gemv_transpose, has_avx2, trsm_lower, trsv_lower, trsv_lower_transpose, Block,
+    BlockMut, Cholesky, Op,
+};
 use super::stage_data::StageData;
 
 /// Relative size of the diagonal shift added to a stage's input block when
 /// its Cholesky factorization breaks down.
 const BREAKDOWN_SHIFT: f64 = 1e-12;
 
-fn mat(buf: &[f64], rows: usize, cols: usize) -> MatRef<'_, f64> {
-    MatRef::from_column_major_slice(&buf[..rows * cols], rows, cols)
-}
-
-fn mat_mut(buf: &mut [f64], rows: usize, cols: usize) -> MatMut<'_, f64> {
-    MatMut::from_column_major_slice_mut(&mut buf[..rows * cols], rows, cols)
+fn block(data: &[f64], off: usize, ld: usize, rows: usize, cols: usize) -> Block<'_> {
+    Block::new(data, off, ld, rows, cols)
 }
 
 /// The factorization and its workspace.
@@ -40,8 +36,11 @@ pub(crate) struct Riccati {
     /// Per stage: k̃_k (n_v) and p_k (n_ξ) of the last solve.
     kv: Vec<f64>,
     pv: Vec<f64>,
-    /// Scratch: P_{k+1} T_k, a stage vector, the next-stage vector, ξ and ξ⁺.
+    /// Per stage (at T_k's offset): Y_k = P_{k+1} T_k.
     y: Vec<f64>,
+    /// Per stage (at the next stage's ξ offset): e_k = P_{k+1} c̃_k + p_{k+1} of the last solve.
+    e: Vec<f64>,
+    /// Scratch: a stage vector, the next-stage vector, ξ and ξ⁺.
     work: Vec<f64>,
     work2: Vec<f64>,
     xi: Vec<f64>,
@@ -63,7 +62,8 @@ impl Riccati {
             pk: vec![0.0; data.p_len],
             kv: vec![0.0; data.v_len],
             pv: vec![0.0; data.xi_len],
-            y: vec![0.0; data.max_y],
+            y: vec![0.0; data.t.len()],
+            e: vec![0.0; data.xi_len],
             work: vec![0.0; data.max_d],
             work2: vec![0.0; data.max_d.max(data.max_nxi)],
             xi: vec![0.0; data.max_nxi],
@@ -78,6 +78,23 @@ impl Riccati {
     /// The backward matrix recursion with the row weights `w` (one per row
     /// of A; only bound rows are read).
     pub fn factor(&mut self, data: &StageData, w: &[f64]) -> Result<(), SolverError> {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { self.factor_avx2(data, w) };
+        }
+        self.factor_impl(data, w)
+    }
+
+    /// [`Riccati::factor`] compiled with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn factor_avx2(&mut self, data: &StageData, w: &[f64]) -> Result<(), SolverError> {
+        self.factor_impl(data, w)
+    }
+
+    #[inline(always)]
+    fn factor_impl(&mut self, data: &StageData, w: &[f64]) -> Result<(), SolverError> {
         self.shifts = 0;
         let kk = data.stages.len();
         for k in (0..kk).rev() {
@@ -85,7 +102,41 @@ impl Riccati {
             let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
             let (head, tail) = self.pk.split_at_mut(s.p_off + nxi * nxi);
             let mblock = &mut self.m[s.m_off..s.m_off + d * d];
-            mblock.copy_from_slice(&data.h0[s.m_off..s.m_off + d * d]);
+            let h0 = &data.h0[s.m_off..s.m_off + d * d];
+            if k + 1 < kk {
+                // M = T_kᵀ (P_{k+1} T_k) on the [v; x] block, zero elsewhere, + H0.
+                let next = &data.stages[k + 1];
+                let nn = next.nxi();
+                let t = Block::new(&data.t, s.t_off, nn, nn, nvx);
+                let pn = Block::new(tail, 0, nn, nn, nn);
+                gemm(
+                    BlockMut::new(&mut self.y, s.t_off, nn, nn, nvx),
+                    false,
+                    pn,
+                    Op::Plain,
+                    t,
+                    1.0,
+                );
+                gemm(
+                    BlockMut::new(mblock, 0, d, nvx, nvx),
+                    false,
+                    Block::new(&data.tt, s.t_off, nvx, nvx, nn),
+                    Op::Plain,
+                    Block::new(&self.y, s.t_off, nn, nn, nvx),
+                    1.0,
+                );
+                for j in 0..d {
+                    let from = if j < nvx { nvx } else { 0 };
+                    for v in &mut mblock[j * d + from..(j + 1) * d] {
+                        *v = 0.0;
+                    }
+                }
+                for (a, b) in mblock.iter_mut().zip(h0) {
+                    *a += b;
+                }
+            } else {
+                mblock.copy_from_slice(h0);
+            }
             // Bound rows: W aᵢᵀaᵢ (a diagonal entry for a single-entry row).
             for r in s.rows.clone() {
                 let wi = w[data.rows[r]];
@@ -97,26 +148,16 @@ impl Riccati {
                     }
                 }
             }
-            // T_kᵀ P_{k+1} T_k on the [v; x] block.
-            if k + 1 < kk {
-                let next = &data.stages[k + 1];
-                let nn = next.nxi();
-                let t = mat(&data.t[s.t_off..], nn, nvx);
-                let pn = mat(tail, nn, nn);
-                gemm(mat_mut(&mut self.y, nn, nvx), Accum::Replace, pn, t, 1.0);
-                let mm = mat_mut(mblock, d, d).submatrix_mut(0, 0, nvx, nvx);
-                gemm(mm, Accum::Add, t.transpose(), mat(&self.y, nn, nvx), 1.0);
-            }
             // L_k, K_k.
             if nv > 0 {
                 for i in 0..nv {
                     self.diag[i] = mblock[i * d + i];
                 }
-                let ok = self
+                if self
                     .chol
-                    .factor(mat_mut(mblock, d, d).submatrix_mut(0, 0, nv, nv))
-                    .is_ok();
-                if !ok {
+                    .factor(BlockMut::new(mblock, 0, d, nv, nv))
+                    .is_err()
+                {
                     // Restore the lower triangle from the upper one and shift.
                     let scale = self.diag[..nv].iter().fold(1.0f64, |a, v| a.max(v.abs()));
                     for j in 0..nv {
@@ -128,7 +169,7 @@ impl Riccati {
                     self.shifts += 1;
                     if self
                         .chol
-                        .factor(mat_mut(mblock, d, d).submatrix_mut(0, 0, nv, nv))
+                        .factor(BlockMut::new(mblock, 0, d, nv, nv))
                         .is_err()
                     {
                         return Err(SolverError::Numerical(format!(
@@ -136,18 +177,43 @@ impl Riccati {
                         )));
                     }
                 }
-                let (lu, kblk) = mat_mut(mblock, d, d).split_at_col_mut(nv);
-                trsm_lower(lu.rb().submatrix(0, 0, nv, nv), kblk.subrows_mut(0, nv));
+                let (lu, kblk) = mblock.split_at_mut(nv * d);
+                trsm_lower(
+                    Block::new(lu, 0, d, nv, nv),
+                    BlockMut::new(kblk, 0, d, nv, nxi),
+                );
             }
             // P_k = M_ξξ − KᵀK.
-            if nxi > 0 {
+            if nxi > 0 && nv <= 4 {
+                // Small input block: one pass, K's columns read in place.
+                let pblock = &mut head[s.p_off..s.p_off + nxi * nxi];
+                for j in 0..nxi {
+                    let kj = &mblock[(nv + j) * d..(nv + j) * d + nv];
+                    for i in 0..nxi {
+                        let ki = &mblock[(nv + i) * d..(nv + i) * d + nv];
+                        let mut acc = mblock[(nv + j) * d + nv + i];
+                        for p in 0..nv {
+                            acc -= ki[p] * kj[p];
+                        }
+                        pblock[j * nxi + i] = acc;
+                    }
+                }
+            } else if nxi > 0 {
                 let pblock = &mut head[s.p_off..];
-                let mref = mat(mblock, d, d);
-                let mut pm = mat_mut(pblock, nxi, nxi);
-                pm.copy_from(mref.submatrix(nv, nv, nxi, nxi));
-                if nv > 0 {
-                    let kmat = mref.submatrix(0, nv, nv, nxi);
-                    gemm(pm, Accum::Add, kmat.transpose(), kmat, -1.0);
+                for j in 0..nxi {
+                    let src = (nv + j) * d + nv;
+                    pblock[j * nxi..(j + 1) * nxi].copy_from_slice(&mblock[src..src + nxi]);
+                }
+                {
+                    let kmat = Block::new(mblock, nv * d, d, nv, nxi);
+                    gemm(
+                        BlockMut::new(pblock, 0, nxi, nxi, nxi),
+                        true,
+                        kmat,
+                        Op::Transposed,
+                        kmat,
+                        -1.0,
+                    );
                 }
             }
         }
@@ -157,7 +223,11 @@ impl Riccati {
             if nxi > 0 {
                 self.l0
                     .copy_from_slice(&self.pk[s.p_off..s.p_off + nxi * nxi]);
-                if self.chol.factor(mat_mut(&mut self.l0, nxi, nxi)).is_err() {
+                if self
+                    .chol
+                    .factor(BlockMut::new(&mut self.l0, 0, nxi, nxi, nxi))
+                    .is_err()
+                {
                     return Err(SolverError::Numerical(
                         "the cost-to-go of the first stage's state is not positive definite".into(),
                     ));
@@ -172,6 +242,38 @@ impl Riccati {
     /// with the last factorization: the minimizer into `z`, the multipliers
     /// of the dynamics rows into `pi` (other entries untouched).
     pub fn solve(&mut self, data: &StageData, h: &[f64], c: &[f64], z: &mut [f64], pi: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { self.solve_avx2(data, h, c, z, pi) };
+            return;
+        }
+        self.solve_impl(data, h, c, z, pi)
+    }
+
+    /// [`Riccati::solve`] compiled with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn solve_avx2(
+        &mut self,
+        data: &StageData,
+        h: &[f64],
+        c: &[f64],
+        z: &mut [f64],
+        pi: &mut [f64],
+    ) {
+        self.solve_impl(data, h, c, z, pi)
+    }
+
+    #[inline(always)]
+    fn solve_impl(
+        &mut self,
+        data: &StageData,
+        h: &[f64],
+        c: &[f64],
+        z: &mut [f64],
+        pi: &mut [f64],
+    ) {
         let kk = data.stages.len();
         // Backward: k̃_k and p_k.
         for k in (0..kk).rev() {
@@ -188,27 +290,36 @@ impl Riccati {
             if k + 1 < kk {
                 let next = &data.stages[k + 1];
                 let nn = next.nxi();
-                // e = P_{k+1} c̃ + p_{k+1}
-                let e = &mut self.work2[..nn];
+                // e_k = P_{k+1} c̃ + p_{k+1}, kept for the forward pass.
+                let e = &mut self.e[next.xi_off..next.xi_off + nn];
                 e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     let ci = c[i];
                     if ci != 0.0 {
                         let col = &self.pk[next.p_off + p * nn..next.p_off + (p + 1) * nn];
-                        for r in 0..nn {
-                            e[r] += col[r] * ci;
+                        for (er, cr) in e.iter_mut().zip(col) {
+                            *er += cr * ci;
                         }
                     }
                 }
-                gemv_transpose(mat(&data.t[s.t_off..], nn, nvx), e, &mut mv[..nvx], 1.0);
+                gemv(
+                    block(&data.tt, s.t_off, nvx, nvx, nn),
+                    e,
+                    &mut mv[..nvx],
+                    1.0,
+                );
             }
-            let mref = mat(&self.m[s.m_off..], d, d);
             let kvec = &mut self.kv[s.v_off..s.v_off + nv];
             kvec.copy_from_slice(&mv[..nv]);
-            kernels::trsv_lower(mref.submatrix(0, 0, nv, nv), kvec);
+            trsv_lower(block(&self.m, s.m_off, d, nv, nv), kvec);
             let pvec = &mut self.pv[s.xi_off..s.xi_off + nxi];
             pvec.copy_from_slice(&mv[nv..d]);
-            gemv_transpose(mref.submatrix(0, nv, nv, nxi), kvec, pvec, -1.0);
+            gemv_transpose(
+                block(&self.m, s.m_off + nv * d, d, nv, nxi),
+                kvec,
+                pvec,
+                -1.0,
+            );
         }
         // ξ_0.
         let first = &data.stages[0];
@@ -217,25 +328,24 @@ impl Riccati {
             self.xi[r] = -self.pv[first.xi_off + r];
         }
         if n0 > 0 {
-            let l0 = mat(&self.l0, n0, n0);
-            kernels::trsv_lower(l0, &mut self.xi[..n0]);
-            kernels::trsv_lower_transpose(l0, &mut self.xi[..n0]);
+            let l0 = block(&self.l0, 0, n0, n0, n0);
+            trsv_lower(l0, &mut self.xi[..n0]);
+            trsv_lower_transpose(l0, &mut self.xi[..n0]);
         }
         // Forward: v_k, ξ_{k+1}, π_k.
         for k in 0..kk {
             let s = &data.stages[k];
             let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
-            let mref = mat(&self.m[s.m_off..], d, d);
             let v = &mut self.work[..nvx];
             v[..nv].copy_from_slice(&self.kv[s.v_off..s.v_off + nv]);
             gemv(
-                mref.submatrix(0, nv, nv, nxi),
+                block(&self.m, s.m_off + nv * d, d, nv, nxi),
                 &self.xi[..nxi],
                 &mut v[..nv],
                 1.0,
             );
             v[..nv].iter_mut().for_each(|x| *x = -*x);
-            kernels::trsv_lower_transpose(mref.submatrix(0, 0, nv, nv), &mut v[..nv]);
+            trsv_lower_transpose(block(&self.m, s.m_off, d, nv, nv), &mut v[..nv]);
             v[nv..nvx].copy_from_slice(&self.xi[..s.nx]);
             for (p, &j) in s.inputs.iter().enumerate() {
                 z[j] = v[p];
@@ -246,18 +356,19 @@ impl Riccati {
             if k + 1 < kk {
                 let next = &data.stages[k + 1];
                 let nn = next.nxi();
+                let nx1 = next.nx;
                 let xn = &mut self.xi_next[..nn];
                 xn.iter_mut().for_each(|x| *x = 0.0);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     xn[p] = c[i];
                 }
-                gemv(mat(&data.t[s.t_off..], nn, nvx), v, xn, 1.0);
-                // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) on the state rows.
-                let e = &mut self.work2[..nn];
-                e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
-                gemv(mat(&self.pk[next.p_off..], nn, nn), xn, e, 1.0);
+                gemv(block(&data.t, s.t_off, nn, nn, nvx), v, xn, 1.0);
+                // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) = −(Y_k [v; x] + e_k) on the state rows.
+                let q = &mut self.work2[..nx1];
+                q.copy_from_slice(&self.e[next.xi_off..next.xi_off + nx1]);
+                gemv(block(&self.y, s.t_off, nn, nx1, nvx), v, q, 1.0);
                 for (p, &i) in s.dynamics.iter().enumerate() {
-                    pi[i] = -e[p];
+                    pi[i] = -q[p];
                 }
                 std::mem::swap(&mut self.xi, &mut self.xi_next);
             }

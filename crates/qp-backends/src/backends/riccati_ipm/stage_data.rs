@@ -21,6 +21,8 @@ use crate::stages::{RowSlot, StageStructure, VarSlot};
 
 use crate::backends::newton::ipm::BIG;
 
+use super::kernels::{gemv, has_avx2, Block};
+
 /// Sentinel for "no position".
 const NONE: usize = usize::MAX;
 
@@ -86,14 +88,21 @@ pub(crate) struct StageData {
     pub has_l: Vec<bool>,
     /// The bound rows, stage by stage.
     pub rows: Vec<usize>,
+    /// The dynamics rows, stage by stage.
+    pub dyn_rows: Vec<usize>,
     /// Entries of `rows[r]`: `entry_ptr[r]..entry_ptr[r + 1]` into `entry_local` / `entry_val`.
     pub entry_ptr: Vec<usize>,
     pub entry_local: Vec<usize>,
+    /// The z index of each entry.
+    pub entry_col: Vec<usize>,
     pub entry_val: Vec<f64>,
     entry_src: Vec<usize>,
-    /// The T blocks.
+    /// The T blocks (`n_ξ(k+1) × (n_v + n_x)`) and their transposes
+    /// (`(n_v + n_x) × n_ξ(k+1)`), both at `t_off`.
     pub t: Vec<f64>,
-    t_src: Vec<(usize, usize)>,
+    pub tt: Vec<f64>,
+    /// (index into t, index into tt, position in A's values) of each dynamics entry.
+    t_src: Vec<(usize, usize, usize)>,
     /// The P blocks, `d × d` each, full symmetric, at `m_off`.
     pub h0: Vec<f64>,
     h0_src: Vec<(usize, usize, usize)>,
@@ -106,7 +115,6 @@ pub(crate) struct StageData {
     pub xi_len: usize,
     pub max_d: usize,
     pub max_nxi: usize,
-    pub max_y: usize,
 }
 
 fn stage_err(reason: String) -> SolverError {
@@ -186,7 +194,7 @@ impl StageData {
         let mut stages = Vec::with_capacity(kk);
         let mut rows = Vec::new();
         let (mut m_len, mut p_len, mut t_len, mut v_len, mut xi_len) = (0, 0, 0, 0, 0);
-        let (mut max_d, mut max_nxi, mut max_y) = (0, 0, 0);
+        let (mut max_d, mut max_nxi) = (0, 0);
         for (k, spec) in specs.iter().enumerate() {
             let start = rows.len();
             rows.extend(
@@ -219,7 +227,6 @@ impl StageData {
             if k + 1 < kk {
                 let next_nxi = specs[k + 1].state.len() + carried[k + 1].len();
                 t_len += next_nxi * dims.nvx();
-                max_y = max_y.max(next_nxi * dims.nvx());
             }
             stages.push(dims);
         }
@@ -254,6 +261,7 @@ impl StageData {
         let nnz_rows = entry_ptr[rows.len()];
         let mut fill = count;
         let mut entry_local = vec![0; nnz_rows];
+        let mut entry_col = vec![0; nnz_rows];
         let mut entry_src = vec![0; nnz_rows];
         let mut t = vec![0.0; t_len];
         let mut t_src = Vec::new();
@@ -271,6 +279,7 @@ impl StageData {
                         let e = fill[r];
                         fill[r] += 1;
                         entry_local[e] = local(k, j);
+                        entry_col[e] = j;
                         entry_src[e] = idx;
                     }
                     RowRole::Dynamics { stage: k, pos } => {
@@ -278,7 +287,11 @@ impl StageData {
                             let s = &stages[k];
                             let next_nxi = stages[k + 1].nxi();
                             let col = local(k, j);
-                            t_src.push((s.t_off + col * next_nxi + pos, idx));
+                            t_src.push((
+                                s.t_off + col * next_nxi + pos,
+                                s.t_off + pos * s.nvx() + col,
+                                idx,
+                            ));
                         } else {
                             unit_src.push(idx);
                         }
@@ -287,12 +300,14 @@ impl StageData {
                 }
             }
         }
-        // Carried selections in T.
+        // Carried selections in T and Tᵀ.
+        let mut tt = vec![0.0; t_len];
         for k in 0..kk.saturating_sub(1) {
             let next = &stages[k + 1];
             let next_nxi = next.nxi();
             for (ci, &p) in carried[k + 1].iter().enumerate() {
                 t[stages[k].t_off + p * next_nxi + next.nx + ci] = 1.0;
+                tt[stages[k].t_off + (next.nx + ci) * stages[k].nvx() + p] = 1.0;
             }
         }
 
@@ -316,17 +331,24 @@ impl StageData {
             }
         }
 
+        let dyn_rows = stages
+            .iter()
+            .flat_map(|s| s.dynamics.iter().copied())
+            .collect();
         let mut data = Self {
             stages,
+            dyn_rows,
             role,
             has_u,
             has_l,
             rows,
             entry_ptr,
             entry_local,
+            entry_col,
             entry_val: vec![0.0; nnz_rows],
             entry_src,
             t,
+            tt,
             t_src,
             h0: vec![0.0; m_len],
             h0_src,
@@ -337,11 +359,116 @@ impl StageData {
             xi_len,
             max_d,
             max_nxi,
-            max_y,
         };
         data.reload_a(a.nzval.as_slice());
         data.reload_p(pm.nzval.as_slice());
         Ok(data)
+    }
+
+    /// `Az`, `Pz` and `Aᵀy` through the stage blocks (T, the P blocks, the
+    /// bound-row entries): equal to the products with the QP's A and P,
+    /// whose entries these blocks hold. `work` has length at least
+    /// `2·max_d + max_nxi`.
+    pub fn products(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        az: &mut [f64],
+        pz: &mut [f64],
+        aty: &mut [f64],
+        work: &mut [f64],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { self.products_avx2(z, y, az, pz, aty, work) };
+            return;
+        }
+        self.products_impl(z, y, az, pz, aty, work)
+    }
+
+    /// [`StageData::products`] compiled with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn products_avx2(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        az: &mut [f64],
+        pz: &mut [f64],
+        aty: &mut [f64],
+        work: &mut [f64],
+    ) {
+        self.products_impl(z, y, az, pz, aty, work)
+    }
+
+    #[inline(always)]
+    fn products_impl(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        az: &mut [f64],
+        pz: &mut [f64],
+        aty: &mut [f64],
+        work: &mut [f64],
+    ) {
+        aty.iter_mut().for_each(|v| *v = 0.0);
+        let kk = self.stages.len();
+        for k in 0..kk {
+            let s = &self.stages[k];
+            let (d, nv, nvx) = (s.d(), s.nv, s.nvx());
+            let (zl, rest) = work.split_at_mut(nvx);
+            let out = &mut rest[..nvx];
+            for (p, &j) in s.inputs.iter().enumerate() {
+                zl[p] = z[j];
+            }
+            for (p, &j) in s.states.iter().enumerate() {
+                zl[nv + p] = z[j];
+            }
+            // P z on the stage block.
+            out.iter_mut().for_each(|v| *v = 0.0);
+            gemv(Block::new(&self.h0, s.m_off, d, nvx, nvx), zl, out, 1.0);
+            for (p, &j) in s.inputs.iter().enumerate() {
+                pz[j] = out[p];
+            }
+            for (p, &j) in s.states.iter().enumerate() {
+                pz[j] = out[nv + p];
+            }
+            if k + 1 < kk {
+                let next = &self.stages[k + 1];
+                let (nn, nx1) = (next.nxi(), next.nx);
+                // Dynamics rows: x_{k+1} − T z_k; their multipliers: +y on
+                // x_{k+1}, −Tᵀy on stage k's variables.
+                let (tz, rest2) = rest.split_at_mut(nx1);
+                tz.iter_mut().for_each(|v| *v = 0.0);
+                gemv(Block::new(&self.t, s.t_off, nn, nx1, nvx), zl, tz, 1.0);
+                for (p, &i) in s.dynamics.iter().enumerate() {
+                    let j = next.states[p];
+                    az[i] = z[j] - tz[p];
+                    aty[j] += y[i];
+                    tz[p] = y[i];
+                }
+                let out = &mut rest2[..nvx];
+                out.iter_mut().for_each(|v| *v = 0.0);
+                gemv(Block::new(&self.tt, s.t_off, nvx, nvx, nx1), tz, out, -1.0);
+                for (p, &j) in s.inputs.iter().enumerate() {
+                    aty[j] += out[p];
+                }
+                for (p, &j) in s.states.iter().enumerate() {
+                    aty[j] += out[nv + p];
+                }
+            }
+        }
+        for (r, &i) in self.rows.iter().enumerate() {
+            let yi = y[i];
+            let mut v = 0.0;
+            for e in self.entry_ptr[r]..self.entry_ptr[r + 1] {
+                let col = self.entry_col[e];
+                v += self.entry_val[e] * z[col];
+                aty[col] += self.entry_val[e] * yi;
+            }
+            az[i] = v;
+        }
     }
 
     /// Re-reads the values of A (pattern unchanged).
@@ -349,8 +476,9 @@ impl StageData {
         for (e, &idx) in self.entry_src.iter().enumerate() {
             self.entry_val[e] = values[idx];
         }
-        for &(pos, idx) in &self.t_src {
+        for &(pos, pos_t, idx) in &self.t_src {
             self.t[pos] = -values[idx];
+            self.tt[pos_t] = -values[idx];
         }
     }
 
@@ -372,5 +500,129 @@ impl StageData {
             Some(&idx) => Err(idx),
             None => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::csc::CscMatrix;
+    use crate::stages::Stage;
+
+    /// A three-stage QP with every kind of row: z = [u0, x1a, x1b, u1, s1, x2a, x2b].
+    /// Stage 0: u0; stage 1: x1 (2), u1, slack s1; stage 2: x2 (2).
+    /// Rows: 0–1 dynamics 0 → 1, 2–3 dynamics 1 → 2, 4 box on u0, 5 rate
+    /// u1 − u0, 6 soft x1a + s1 ≥ −1, 7 general x1a + 2 x1b + u1, 8 s1 ≥ 0,
+    /// 9 box on x2b, 10 free row on x2a.
+    pub(crate) fn staged_qp() -> Qp {
+        let p_rows = [0, 1, 1, 2, 3, 4, 5, 5, 6, 1];
+        let p_cols = [0, 1, 2, 2, 3, 4, 5, 6, 6, 3];
+        let p_vals = [2.0, 3.0, 0.5, 2.0, 1.0, 4.0, 1.5, 0.2, 1.0, 0.3];
+        let p = CscMatrix::from_triplets("P", 7, 7, &p_rows, &p_cols, &p_vals).unwrap();
+        let trip: Vec<(usize, usize, f64)> = vec![
+            (0, 1, 1.0),
+            (0, 0, -0.5),
+            (1, 2, 1.0),
+            (1, 0, -1.0),
+            (2, 5, 1.0),
+            (2, 1, -1.1),
+            (2, 2, -0.2),
+            (2, 3, -0.4),
+            (3, 6, 1.0),
+            (3, 2, -0.9),
+            (3, 1, 0.3),
+            (3, 3, -1.0),
+            (4, 0, 1.0),
+            (5, 3, 1.0),
+            (5, 0, -1.0),
+            (6, 1, 1.0),
+            (6, 4, 1.0),
+            (7, 1, 1.0),
+            (7, 2, 2.0),
+            (7, 3, 1.0),
+            (8, 4, 1.0),
+            (9, 6, 1.0),
+            (10, 5, 1.0),
+        ];
+        let r: Vec<usize> = trip.iter().map(|t| t.0).collect();
+        let c: Vec<usize> = trip.iter().map(|t| t.1).collect();
+        let v: Vec<f64> = trip.iter().map(|t| t.2).collect();
+        let a = CscMatrix::from_triplets("A", 11, 7, &r, &c, &v).unwrap();
+        let inf = f64::INFINITY;
+        let l = vec![0.3, -0.2, 0.0, 0.1, -1.0, -0.5, -1.0, -2.0, 0.0, -0.8, -inf];
+        let u = vec![0.3, -0.2, 0.0, 0.1, 1.0, 0.5, inf, 2.0, inf, 0.8, inf];
+        let q = vec![0.5, -1.0, 0.2, 0.1, 1.0, -0.3, 0.4];
+        let stages = StageStructure::new(vec![
+            Stage {
+                state: vec![],
+                inputs: vec![0],
+                dynamics: vec![0, 1],
+                rows: vec![4],
+            },
+            Stage {
+                state: vec![1, 2],
+                inputs: vec![3, 4],
+                dynamics: vec![2, 3],
+                rows: vec![5, 6, 7, 8],
+            },
+            Stage {
+                state: vec![5, 6],
+                inputs: vec![],
+                dynamics: vec![],
+                rows: vec![9, 10],
+            },
+        ])
+        .unwrap();
+        Qp::new(p, q, 0.0, a, l, u)
+            .unwrap()
+            .with_stages(stages)
+            .unwrap()
+    }
+
+    #[test]
+    fn layout_carries_the_rate_row_input_and_drops_the_free_row() {
+        let qp = staged_qp();
+        let d = StageData::new(&qp, qp.stages().unwrap()).unwrap();
+        assert_eq!(d.stages[1].nc, 1, "u0 is carried into stage 1");
+        assert_eq!(d.stages[2].nc, 0);
+        assert_eq!(d.role[10], RowRole::Free);
+        assert!(matches!(d.role[2], RowRole::Dynamics { stage: 1, pos: 0 }));
+        assert_eq!(d.rows, vec![4, 5, 6, 7, 8, 9]);
+    }
+
+    #[test]
+    fn stage_products_equal_the_sparse_ones() {
+        let qp = staged_qp();
+        let d = StageData::new(&qp, qp.stages().unwrap()).unwrap();
+        let z: Vec<f64> = (0..7).map(|j| 0.3 * j as f64 - 0.7).collect();
+        let mut y: Vec<f64> = (0..11).map(|i| 0.2 * i as f64 - 1.1).collect();
+        // The method keeps the multiplier of a free row at 0.
+        y[10] = 0.0;
+        let (mut az, mut pz, mut aty) = (vec![0.0; 11], vec![0.0; 7], vec![0.0; 7]);
+        let mut work = vec![0.0; 2 * d.max_d + d.max_nxi];
+        d.products(&z, &y, &mut az, &mut pz, &mut aty, &mut work);
+        let (mut az0, mut pz0, mut aty0) = (vec![0.0; 11], vec![0.0; 7], vec![0.0; 7]);
+        qp.a().mul_add(&z, &mut az0);
+        qp.p().sym_upper_mul_add(&z, &mut pz0);
+        qp.a().tr_mul_add(&y, &mut aty0);
+        // The free row is not part of the method: its Az is not formed.
+        az0[10] = az[10];
+        for (a, b) in az
+            .iter()
+            .zip(&az0)
+            .chain(pz.iter().zip(&pz0))
+            .chain(aty.iter().zip(&aty0))
+        {
+            assert!((a - b).abs() < 1e-14, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn a_dynamics_row_that_is_an_inequality_is_refused() {
+        let mut qp = staged_qp();
+        let (l, _) = qp.bounds_mut();
+        l[2] = -1.0;
+        let err = StageData::new(&qp, qp.stages().unwrap()).unwrap_err();
+        assert!(err.to_string().contains("must be an equality"), "{err}");
     }
 }
