@@ -12,7 +12,7 @@ use super::ipm::Ipm;
 use super::settings::RiccatiIpmSettings;
 use super::stage_data::{RowRole, StageData};
 
-const NAME: &str = "riccati-ipm";
+pub(crate) const NAME: &str = "riccati-ipm";
 
 /// The Riccati-structured interior-point backend set up on one staged QP.
 pub struct RiccatiIpmBackend {
@@ -72,7 +72,8 @@ impl QpSolver for RiccatiIpmBackend {
     }
 
     /// Refuses (before changing anything) bounds that turn a dynamics row
-    /// into an inequality or change which sides of a stage row are finite.
+    /// into an inequality, change which sides of a stage row are finite, or
+    /// make a stage row an equality.
     fn update_bounds(&mut self, l: &[f64], u: &[f64]) -> Result<(), SolverError> {
         let m = self.ipm.qp.m();
         for (what, v) in [("l", l), ("u", u)] {
@@ -90,6 +91,9 @@ impl QpSolver for RiccatiIpmBackend {
             // Inverted or NaN bounds are reported by the QP's own check.
             if l[i].is_nan() || u[i].is_nan() || l[i] > u[i] {
                 continue;
+            }
+            if data.role[i] == RowRole::Bound && l[i] == u[i] {
+                return Err(super::stage_data::equality_row());
             }
             let same = match data.role[i] {
                 RowRole::Dynamics { .. } => l[i] == u[i],

@@ -460,6 +460,27 @@ impl Ipm {
         meas.converged(tol) && comp_max <= tol
     }
 
+    /// The smallest tolerance the stopping test would accept at this point
+    /// (+∞ with a negative multiplier or a NaN): the measure by which the
+    /// best iterate is kept.
+    fn achieved(m: &Measures, comp_max: f64) -> f64 {
+        if !(m.min_lambda >= 0.0) {
+            return f64::INFINITY;
+        }
+        let fscale = 1f64.max(m.fp.abs().min(m.fd.abs()));
+        let parts = [
+            m.pres / m.pnorm,
+            m.dres / m.dnorm,
+            m.comp / 1f64.max(m.fp.abs()),
+            (m.fp - m.fd).abs() / fscale,
+            comp_max,
+        ];
+        if parts.iter().any(|v| v.is_nan()) {
+            return f64::INFINITY;
+        }
+        parts.iter().fold(0.0, |a, &v| if v > a { v } else { a })
+    }
+
     fn publish(&mut self) {
         self.z_out.copy_from_slice(&self.z);
         self.y_out.copy_from_slice(&self.y);
@@ -523,11 +544,26 @@ impl Ipm {
         let mut iter = 0;
         let mut stalls = 0;
         let mut last_alpha = 1.0;
+        // The best iterate so far (by `achieved`) is kept in z_out, y_out:
+        // a solve that cannot reach `tol` (the accuracy of the unrefined
+        // solves with extreme barrier weights, a limit) returns it.
+        let mut best = f64::INFINITY;
+        let mut since_best = 0;
         loop {
             let (meas, comp_max) = self.residuals();
             if Self::converged(&meas, comp_max, tol) {
                 self.publish();
                 return Ok((Status::Solved, iter));
+            }
+            let achieved = Self::achieved(&meas, comp_max);
+            if achieved < best {
+                best = achieved;
+                since_best = 0;
+                self.publish();
+            } else if best <= inacc_tol {
+                // The end game: count iterations that do not improve on a
+                // point already accurate to √tol.
+                since_best += 1;
             }
             if iter > 0 {
                 if self.primal_certificate(false, eps_inf) || self.primal_certificate(true, eps_inf)
@@ -543,14 +579,15 @@ impl Ipm {
                 Some(Status::MaxIterations)
             } else if time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
                 Some(Status::TimeLimit)
-            } else if stalls >= 5 {
+            } else if stalls >= 5 || since_best >= 3 {
+                // Steps cut to nothing, or no progress for three iterations
+                // of the end game.
                 Some(Status::NumericalError)
             } else {
                 None
             };
             if let Some(status) = limit {
-                self.publish();
-                let status = if Self::converged(&meas, comp_max, inacc_tol) {
+                let status = if best <= inacc_tol {
                     Status::SolvedInaccurate
                 } else {
                     status
@@ -575,8 +612,7 @@ impl Ipm {
                     eprintln!("riccati-ipm {iter:3} factorization failed: {e}");
                 }
                 if iter > 1 {
-                    self.publish();
-                    let st = if Self::converged(&meas, comp_max, inacc_tol) {
+                    let st = if best <= inacc_tol {
                         Status::SolvedInaccurate
                     } else {
                         Status::NumericalError
@@ -608,7 +644,11 @@ impl Ipm {
                 std::mem::swap(&mut self.aff_s, &mut self.ds);
                 std::mem::swap(&mut self.aff_lam, &mut self.dlam);
                 // Corrector: r_c = sλ + Δs_aff Δλ_aff − σμ, b = (−r_c + λ r_p)/s.
-                let smu = sigma * mu;
+                // The target σμ is kept above a tenth of what the stopping
+                // test asks (per side and in sum): aiming far below it only
+                // inflates the barrier weights and the error of the solves.
+                let floor = 0.1 * tol * (1f64.max(meas.fp.abs()) / ns as f64).min(1.0);
+                let smu = (sigma * mu).max(floor);
                 for j in 0..ns {
                     let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
                     self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];

@@ -130,24 +130,30 @@ impl<'a> BlockMut<'a> {
     }
 }
 
-/// Whether the left operand of [`gemm`] is used as is or transposed.
+/// What [`gemm_tn`] may assume about its operands (used by the direct loop).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Op {
-    /// `lhs`.
-    Plain,
-    /// `lhsᵀ`.
-    Transposed,
+pub(crate) enum Shape {
+    /// No structure.
+    General,
+    /// `lhs` is lower triangular (its strict upper part zero): `Lᵀ T` in [`gemm_tn`].
+    #[cfg_attr(not(test), allow(dead_code))]
+    LowerLhs,
+    /// `rhs` is lower triangular: `Tᵀ L` in [`gemm_nn`].
+    LowerRhs,
+    /// The result is symmetric (`Yᵀ Y`): the lower triangle is formed and mirrored.
+    Symmetric,
 }
 
-/// `dst ← [dst +] alpha·op(lhs)·rhs` (`add`: accumulate, otherwise replace).
+/// `dst ← [dst +] alpha·lhsᵀ·rhs` (`add`: accumulate, otherwise replace):
+/// the product of the recursion (`Lᵀ T`, `Yᵀ Y`, `Kᵀ K`).
 #[inline(always)]
-pub(crate) fn gemm(
+pub(crate) fn gemm_tn(
     mut dst: BlockMut<'_>,
     add: bool,
     lhs: Block<'_>,
-    op: Op,
     rhs: Block<'_>,
     alpha: f64,
+    shape: Shape,
 ) {
     let (m, n) = (dst.rows, dst.cols);
     let k = rhs.rows;
@@ -155,70 +161,139 @@ pub(crate) fn gemm(
         return;
     }
     if m * n * k <= SMALL_PRODUCT {
-        match op {
-            Op::Plain => small_product(&mut dst, add, lhs, rhs, alpha),
-            Op::Transposed => {
-                for j in 0..n {
-                    let b = rhs.col(j);
-                    let d = dst.col_mut(j);
-                    for (i, di) in d.iter_mut().enumerate() {
-                        let v = alpha * dot(lhs.col(i), b);
-                        *di = if add { *di + v } else { v };
-                    }
+        for j in 0..n {
+            let b = rhs.col(j);
+            let d = dst.col_mut(j);
+            let first = if shape == Shape::Symmetric { j } else { 0 };
+            for (i, di) in d.iter_mut().enumerate().skip(first) {
+                let a = lhs.col(i);
+                // Lᵀ: column i of L is zero above row i.
+                let from = if shape == Shape::LowerLhs {
+                    i.min(k)
+                } else {
+                    0
+                };
+                let v = alpha * dot(&a[from..], &b[from..]);
+                *di = if add { *di + v } else { v };
+            }
+        }
+        if shape == Shape::Symmetric {
+            for j in 0..n {
+                for i in 0..j {
+                    let v = dst.at(j, i);
+                    dst.set(i, j, v);
                 }
             }
         }
         return;
     }
-    let l = match op {
-        Op::Plain => lhs.faer(),
-        Op::Transposed => lhs.faer().transpose(),
-    };
     tiled(
         dst.faer(),
         if add { Accum::Add } else { Accum::Replace },
-        l,
+        lhs.faer().transpose(),
+        rhs.faer(),
+        alpha,
+    );
+}
+
+/// `dst ← [dst +] alpha·lhs·rhs` (`add`: accumulate, otherwise replace),
+/// both operands as stored: the products `Tᵀ L`, `Yᵀ Y` of the recursion.
+#[inline(always)]
+pub(crate) fn gemm_nn(
+    mut dst: BlockMut<'_>,
+    add: bool,
+    lhs: Block<'_>,
+    rhs: Block<'_>,
+    alpha: f64,
+    shape: Shape,
+) {
+    let (m, n) = (dst.rows, dst.cols);
+    let k = rhs.rows;
+    if m == 0 || n == 0 {
+        return;
+    }
+    if m * n * k <= SMALL_PRODUCT {
+        small_product(&mut dst, add, lhs, rhs, alpha, shape);
+        return;
+    }
+    tiled(
+        dst.faer(),
+        if add { Accum::Add } else { Accum::Replace },
+        lhs.faer(),
         rhs.faer(),
         alpha,
     );
 }
 
 /// `dst ← [dst +] alpha·lhs·rhs` by columns of dst, in row blocks of
-/// 8, 4, 2, 1 held in registers.
+/// 8, 4, 2, 1 held in registers. With [`Shape::LowerRhs`] column j of rhs
+/// starts at row j; with [`Shape::Symmetric`] only the lower triangle of
+/// dst is formed and then mirrored.
 #[inline(always)]
-fn small_product(dst: &mut BlockMut<'_>, add: bool, lhs: Block<'_>, rhs: Block<'_>, alpha: f64) {
+fn small_product(
+    dst: &mut BlockMut<'_>,
+    add: bool,
+    lhs: Block<'_>,
+    rhs: Block<'_>,
+    alpha: f64,
+    shape: Shape,
+) {
     let (m, n) = (dst.rows, dst.cols);
     for j in 0..n {
-        let b = rhs.col(j);
+        let p0 = if shape == Shape::LowerRhs {
+            j.min(rhs.rows)
+        } else {
+            0
+        };
+        let b = &rhs.col(j)[p0..];
         let d = dst.col_mut(j);
+        let mut i0 = if shape == Shape::Symmetric {
+            j.min(m)
+        } else {
+            0
+        };
         if !add {
-            d.iter_mut().for_each(|v| *v = 0.0);
+            d[i0..].iter_mut().for_each(|v| *v = 0.0);
         }
-        let mut i0 = 0;
         while i0 + 8 <= m {
-            row_block::<8>(d, lhs, b, i0, alpha);
+            row_block::<8>(d, lhs, b, i0, p0, alpha);
             i0 += 8;
         }
         if i0 + 4 <= m {
-            row_block::<4>(d, lhs, b, i0, alpha);
+            row_block::<4>(d, lhs, b, i0, p0, alpha);
             i0 += 4;
         }
         if i0 + 2 <= m {
-            row_block::<2>(d, lhs, b, i0, alpha);
+            row_block::<2>(d, lhs, b, i0, p0, alpha);
             i0 += 2;
         }
         if i0 < m {
-            row_block::<1>(d, lhs, b, i0, alpha);
+            row_block::<1>(d, lhs, b, i0, p0, alpha);
+        }
+    }
+    if shape == Shape::Symmetric {
+        for j in 0..n {
+            for i in 0..j.min(m) {
+                let v = dst.at(j, i);
+                dst.set(i, j, v);
+            }
         }
     }
 }
 
-/// `d[i0..i0 + R] += alpha·lhs[i0..i0 + R, :]·b`.
+/// `d[i0..i0 + R] += alpha·lhs[i0..i0 + R, p0..]·b`.
 #[inline(always)]
-fn row_block<const R: usize>(d: &mut [f64], lhs: Block<'_>, b: &[f64], i0: usize, alpha: f64) {
+fn row_block<const R: usize>(
+    d: &mut [f64],
+    lhs: Block<'_>,
+    b: &[f64],
+    i0: usize,
+    p0: usize,
+    alpha: f64,
+) {
     let acc_in: &mut [f64; R] = (&mut d[i0..i0 + R]).try_into().expect("R rows");
     let mut acc = *acc_in;
-    let first = lhs.off + i0;
+    let first = lhs.off + p0 * lhs.ld + i0;
     if let Some(last) = b.len().checked_sub(1) {
         // Every column read below lies inside the data: checked once here.
         assert!(first + last * lhs.ld + R <= lhs.data.len());
@@ -378,6 +453,52 @@ impl Cholesky {
     }
 }
 
+/// Factors the symmetric positive *semi*definite square block `a` (lower
+/// triangle read) in place into a lower factor L with `LLᵀ = a`, zeroing the
+/// strict upper triangle. A pivot at most `rel·max diag(a)` — zero in exact
+/// arithmetic for a singular `a` — gives a zero column. Returns the number
+/// of such columns.
+#[inline(always)]
+pub(crate) fn psd_cholesky(mut a: BlockMut<'_>, rel: f64) -> usize {
+    let n = a.rows;
+    let mut scale = 0.0f64;
+    for j in 0..n {
+        scale = scale.max(a.at(j, j));
+    }
+    let floor = rel * scale;
+    let mut zeros = 0;
+    for j in 0..n {
+        let BlockMut { data, off, ld, .. } = &mut a;
+        let (left, right) = data.split_at_mut(*off + (j + 1) * *ld);
+        let col = &mut left[*off + j * *ld..*off + j * *ld + n];
+        col[..j].iter_mut().for_each(|v| *v = 0.0);
+        let djj = col[j];
+        if !(djj > floor) {
+            // A numerically zero (or, by rounding, negative) pivot: no
+            // contribution to LLᵀ from this column.
+            col[j..].iter_mut().for_each(|v| *v = 0.0);
+            zeros += 1;
+            continue;
+        }
+        let ljj = djj.sqrt();
+        let inv = 1.0 / ljj;
+        col[j] = ljj;
+        col[j + 1..].iter_mut().for_each(|v| *v *= inv);
+        // Right-looking update of the trailing columns' lower parts.
+        for c in j + 1..n {
+            let lcj = col[c];
+            if lcj != 0.0 {
+                let start = (c - j - 1) * *ld;
+                let target = &mut right[start + c..start + n];
+                for (t, l) in target.iter_mut().zip(&col[c..]) {
+                    *t -= l * lcj;
+                }
+            }
+        }
+    }
+    zeros
+}
+
 /// Whether this CPU runs the AVX2 build of the recursion (checked once by
 /// the standard library, then a load).
 #[inline(always)]
@@ -431,7 +552,30 @@ pub(crate) fn trsv_lower_transpose(l: Block<'_>, x: &mut [f64]) {
 pub(crate) fn gemv(a: Block<'_>, x: &[f64], y: &mut [f64], alpha: f64) {
     let mut yb = BlockMut::new(y, 0, a.rows, a.rows, 1);
     let xb = Block::new(x, 0, a.cols, a.cols, 1);
-    small_product(&mut yb, true, a, xb, alpha);
+    small_product(&mut yb, true, a, xb, alpha, Shape::General);
+}
+
+/// `y ← y + alpha·L x` for the lower triangle L of the square block `l`.
+#[inline(always)]
+pub(crate) fn trmv_lower(l: Block<'_>, x: &[f64], y: &mut [f64], alpha: f64) {
+    let n = l.rows;
+    for j in 0..n {
+        let s = alpha * x[j];
+        if s != 0.0 {
+            for (yi, lij) in y[j..n].iter_mut().zip(&l.col(j)[j..]) {
+                *yi += lij * s;
+            }
+        }
+    }
+}
+
+/// `y ← y + alpha·Lᵀ x` for the lower triangle L of the square block `l`.
+#[inline(always)]
+pub(crate) fn trmv_lower_transpose(l: Block<'_>, x: &[f64], y: &mut [f64], alpha: f64) {
+    let n = l.rows;
+    for j in 0..n {
+        y[j] += alpha * dot(&l.col(j)[j..], &x[j..n]);
+    }
 }
 
 /// `y ← y + alpha·Aᵀ x` for the block `a`.
@@ -483,40 +627,107 @@ mod tests {
 
     #[test]
     fn products_match_the_definition_on_both_paths() {
-        for (m, n, k) in [(3, 4, 5), (4, 4, 4), (17, 33, 20), (40, 7, 64), (1, 50, 50)] {
-            for op in [Op::Plain, Op::Transposed] {
-                let lda = if op == Op::Plain { m } else { k };
-                let a = rand_vec(m * k, 1);
-                let b = rand_vec(k * n, 2);
-                let c0 = rand_vec(m * n, 3);
-                let want = reference(&a, lda, op == Op::Transposed, &b, m, n, k);
-                let mut c = c0.clone();
-                let (ar, ac) = if op == Op::Plain { (m, k) } else { (k, m) };
-                gemm(
-                    BlockMut::new(&mut c, 0, m, m, n),
-                    true,
-                    Block::new(&a, 0, lda, ar, ac),
-                    op,
-                    Block::new(&b, 0, k, k, n),
-                    -0.5,
+        for (m, n, k) in [
+            (3, 4, 5),
+            (4, 4, 4),
+            (5, 7, 5),
+            (17, 33, 20),
+            (20, 33, 20),
+            (40, 7, 64),
+            (1, 50, 50),
+        ] {
+            // lhs is k × m (used transposed), rhs k × n.
+            let a = rand_vec(m * k, 1);
+            let b = rand_vec(k * n, 2);
+            let c0 = rand_vec(m * n, 3);
+            let want = reference(&a, k, true, &b, m, n, k);
+            let mut c = c0.clone();
+            gemm_tn(
+                BlockMut::new(&mut c, 0, m, m, n),
+                true,
+                Block::new(&a, 0, k, k, m),
+                Block::new(&b, 0, k, k, n),
+                -0.5,
+                Shape::General,
+            );
+            for q in 0..m * n {
+                assert!(
+                    (c[q] - (c0[q] - 0.5 * want[q])).abs() < 1e-12,
+                    "{m}×{n}×{k}"
                 );
-                for q in 0..m * n {
-                    assert!(
-                        (c[q] - (c0[q] - 0.5 * want[q])).abs() < 1e-12,
-                        "{m}×{n}×{k} {op:?}"
-                    );
+            }
+            gemm_tn(
+                BlockMut::new(&mut c, 0, m, m, n),
+                false,
+                Block::new(&a, 0, k, k, m),
+                Block::new(&b, 0, k, k, n),
+                1.0,
+                Shape::General,
+            );
+            for q in 0..m * n {
+                assert!((c[q] - want[q]).abs() < 1e-12, "{m}×{n}×{k} replace");
+            }
+            // A lower-triangular lhs, and a symmetric result.
+            if k == m {
+                let mut low = a.clone();
+                for j in 0..m {
+                    for i in 0..j {
+                        low[j * k + i] = 0.0;
+                    }
                 }
-                gemm(
+                let want = reference(&low, k, true, &b, m, n, k);
+                gemm_tn(
                     BlockMut::new(&mut c, 0, m, m, n),
                     false,
-                    Block::new(&a, 0, lda, ar, ac),
-                    op,
+                    Block::new(&low, 0, k, k, m),
                     Block::new(&b, 0, k, k, n),
                     1.0,
+                    Shape::LowerLhs,
                 );
                 for q in 0..m * n {
-                    assert!((c[q] - want[q]).abs() < 1e-12, "{m}×{n}×{k} {op:?} replace");
+                    assert!((c[q] - want[q]).abs() < 1e-12, "Lᵀ T");
                 }
+                let mut g = vec![0.0; m * m];
+                gemm_tn(
+                    BlockMut::new(&mut g, 0, m, m, m),
+                    false,
+                    Block::new(&b, 0, k, k, m.min(n)),
+                    Block::new(&b, 0, k, k, m.min(n)),
+                    1.0,
+                    if m <= n {
+                        Shape::Symmetric
+                    } else {
+                        Shape::General
+                    },
+                );
+                let mm = m.min(n);
+                let want = reference(&b, k, true, &b, mm, mm, k);
+                for j in 0..mm {
+                    for i in 0..mm {
+                        assert!((g[j * m + i] - want[j * mm + i]).abs() < 1e-12, "Yᵀ Y");
+                    }
+                }
+                // Triangular matrix–vector products.
+                let x = rand_vec(m, 7);
+                let (mut y1, mut y2) = (vec![0.5; m], vec![0.5; m]);
+                trmv_lower(Block::new(&low, 0, k, m, m), &x, &mut y1, 2.0);
+                gemv(Block::new(&low, 0, k, m, m), &x, &mut y2, 2.0);
+                let (mut y3, mut y4) = (vec![0.5; m], vec![0.5; m]);
+                trmv_lower_transpose(Block::new(&low, 0, k, m, m), &x, &mut y3, 2.0);
+                gemv_transpose(Block::new(&low, 0, k, m, m), &x, &mut y4, 2.0);
+                for i in 0..m {
+                    assert!((y1[i] - y2[i]).abs() < 1e-12 && (y3[i] - y4[i]).abs() < 1e-12);
+                }
+            }
+            // The column product (gemv) against the same definition.
+            let ap = rand_vec(m * k, 4);
+            let x = rand_vec(k, 5);
+            let mut y = rand_vec(m, 6);
+            let y0 = y.clone();
+            gemv(Block::new(&ap, 0, m, m, k), &x, &mut y, 2.0);
+            let want = reference(&ap, m, false, &x, m, 1, k);
+            for i in 0..m {
+                assert!((y[i] - (y0[i] + 2.0 * want[i])).abs() < 1e-12);
             }
         }
     }
@@ -568,6 +779,27 @@ mod tests {
             for i in 0..n {
                 assert!((back[i] - v0[i]).abs() < 1e-10);
                 assert!((back_t[i] - v0[i]).abs() < 1e-10);
+            }
+        }
+        // A singular positive semidefinite matrix: g gᵀ with g 5 × 2.
+        let n = 5;
+        let g = rand_vec(n * 2, 11);
+        let mut a = vec![0.0; n * n];
+        for j in 0..n {
+            for i in 0..n {
+                a[j * n + i] = g[i] * g[j] + g[n + i] * g[n + j];
+            }
+        }
+        let a0 = a.clone();
+        let zeros = psd_cholesky(BlockMut::new(&mut a, 0, n, n, n), 1e-14);
+        assert_eq!(zeros, 3, "rank 2");
+        for j in 0..n {
+            for i in 0..n {
+                let llt: f64 = (0..n).map(|p| a[p * n + i] * a[p * n + j]).sum();
+                assert!((llt - a0[j * n + i]).abs() < 1e-12, "LLᵀ = a");
+                if i < j {
+                    assert_eq!(a[j * n + i], 0.0, "upper triangle zeroed");
+                }
             }
         }
         for n in [2, 6] {

@@ -14,14 +14,18 @@
 use crate::error::SolverError;
 
 use super::kernels::{
-    gemm, gemv, gemv_transpose, has_avx2, trsm_lower, trsv_lower, trsv_lower_transpose, Block,
-    BlockMut, Cholesky, Op,
+    gemm_nn, gemm_tn, gemv, gemv_transpose, has_avx2, psd_cholesky, trmv_lower,
+    trmv_lower_transpose, trsm_lower, trsv_lower, trsv_lower_transpose, Block, BlockMut, Cholesky,
+    Shape,
 };
 use super::stage_data::StageData;
 
 /// Relative size of the diagonal shift added to a stage's input block when
 /// its Cholesky factorization breaks down.
 const BREAKDOWN_SHIFT: f64 = 1e-12;
+/// A pivot of the cost-to-go's factorization at most this fraction of its
+/// largest diagonal entry is zero (a state the cost-to-go does not weigh).
+const ZERO_PIVOT: f64 = 1e-14;
 
 fn block(data: &[f64], off: usize, ld: usize, rows: usize, cols: usize) -> Block<'_> {
     Block::new(data, off, ld, rows, cols)
@@ -31,23 +35,24 @@ fn block(data: &[f64], off: usize, ld: usize, rows: usize, cols: usize) -> Block
 pub(crate) struct Riccati {
     /// Per stage, `d × d`: M, then in place L_k (lower `n_v × n_v`) and K_k (rows 0..n_v, columns n_v..d).
     m: Vec<f64>,
-    /// Per stage, `n_ξ × n_ξ`: P_k.
+    /// Per stage, `n_ξ × n_ξ`: the factor L_k of the cost-to-go P_k = L_k L_kᵀ.
     pk: Vec<f64>,
     /// Per stage: k̃_k (n_v) and p_k (n_ξ) of the last solve.
     kv: Vec<f64>,
     pv: Vec<f64>,
     /// Per stage (at T_k's offset): Y_k = P_{k+1} T_k.
     y: Vec<f64>,
-    /// Per stage (at the next stage's ξ offset): e_k = P_{k+1} c̃_k + p_{k+1} of the last solve.
+    /// Scratch: Y_kᵀ.
+    yt: Vec<f64>,
+    /// Per stage (at the next stage's ξ offset): w_k = L_{k+1}ᵀ c̃_k of the last solve.
     e: Vec<f64>,
+    work3: Vec<f64>,
     /// Scratch: a stage vector, the next-stage vector, ξ and ξ⁺.
     work: Vec<f64>,
     work2: Vec<f64>,
     xi: Vec<f64>,
     xi_next: Vec<f64>,
     diag: Vec<f64>,
-    /// Cholesky factor of P_0 when the first stage has a state to optimize.
-    l0: Vec<f64>,
     chol: Cholesky,
     /// Diagonal shifts the last factorization needed (breakdowns).
     pub shifts: usize,
@@ -56,21 +61,21 @@ pub(crate) struct Riccati {
 impl Riccati {
     /// The workspace for `data`.
     pub fn new(data: &StageData) -> Self {
-        let first_nxi = data.stages.first().map_or(0, |s| s.nxi());
         Self {
             m: vec![0.0; data.m_len],
             pk: vec![0.0; data.p_len],
             kv: vec![0.0; data.v_len],
             pv: vec![0.0; data.xi_len],
             y: vec![0.0; data.t.len()],
+            yt: vec![0.0; data.max_d * data.max_nxi],
             e: vec![0.0; data.xi_len],
+            work3: vec![0.0; data.max_nxi],
             work: vec![0.0; data.max_d],
             work2: vec![0.0; data.max_d.max(data.max_nxi)],
             xi: vec![0.0; data.max_nxi],
             xi_next: vec![0.0; data.max_nxi],
             diag: vec![0.0; data.max_d],
-            l0: vec![0.0; first_nxi * first_nxi],
-            chol: Cholesky::new(data.max_d.max(first_nxi)),
+            chol: Cholesky::new(data.max_d),
             shifts: 0,
         }
     }
@@ -104,26 +109,35 @@ impl Riccati {
             let mblock = &mut self.m[s.m_off..s.m_off + d * d];
             let h0 = &data.h0[s.m_off..s.m_off + d * d];
             if k + 1 < kk {
-                // M = T_kᵀ (P_{k+1} T_k) on the [v; x] block, zero elsewhere, + H0.
+                // With Y_k = L_{k+1}ᵀ T_k: M = Y_kᵀ Y_k on the [v; x] block,
+                // zero elsewhere, + H0. Formed as Y_kᵀ = T_kᵀ L_{k+1} (T_kᵀ is
+                // stored), then Y_k by transposition, so that both products
+                // take their operands as stored.
                 let next = &data.stages[k + 1];
                 let nn = next.nxi();
-                let t = Block::new(&data.t, s.t_off, nn, nn, nvx);
-                let pn = Block::new(tail, 0, nn, nn, nn);
-                gemm(
-                    BlockMut::new(&mut self.y, s.t_off, nn, nn, nvx),
-                    false,
-                    pn,
-                    Op::Plain,
-                    t,
-                    1.0,
-                );
-                gemm(
-                    BlockMut::new(mblock, 0, d, nvx, nvx),
+                let ln = Block::new(tail, 0, nn, nn, nn);
+                let yt = &mut self.yt[..nvx * nn];
+                gemm_nn(
+                    BlockMut::new(yt, 0, nvx, nvx, nn),
                     false,
                     Block::new(&data.tt, s.t_off, nvx, nvx, nn),
-                    Op::Plain,
+                    ln,
+                    1.0,
+                    Shape::LowerRhs,
+                );
+                let yk = &mut self.y[s.t_off..s.t_off + nn * nvx];
+                for j in 0..nvx {
+                    for i in 0..nn {
+                        yk[j * nn + i] = yt[i * nvx + j];
+                    }
+                }
+                gemm_nn(
+                    BlockMut::new(mblock, 0, d, nvx, nvx),
+                    false,
+                    Block::new(yt, 0, nvx, nvx, nn),
                     Block::new(&self.y, s.t_off, nn, nn, nvx),
                     1.0,
+                    Shape::Symmetric,
                 );
                 for j in 0..d {
                     let from = if j < nvx { nvx } else { 0 };
@@ -183,13 +197,13 @@ impl Riccati {
                     BlockMut::new(kblk, 0, d, nv, nxi),
                 );
             }
-            // P_k = M_ξξ − KᵀK.
+            // P_k = M_ξξ − KᵀK, kept as its factor L_k (L_k L_kᵀ = P_k).
             if nxi > 0 && nv <= 4 {
                 // Small input block: one pass, K's columns read in place.
                 let pblock = &mut head[s.p_off..s.p_off + nxi * nxi];
                 for j in 0..nxi {
                     let kj = &mblock[(nv + j) * d..(nv + j) * d + nv];
-                    for i in 0..nxi {
+                    for i in j..nxi {
                         let ki = &mblock[(nv + i) * d..(nv + i) * d + nv];
                         let mut acc = mblock[(nv + j) * d + nv + i];
                         for p in 0..nv {
@@ -204,32 +218,24 @@ impl Riccati {
                     let src = (nv + j) * d + nv;
                     pblock[j * nxi..(j + 1) * nxi].copy_from_slice(&mblock[src..src + nxi]);
                 }
-                {
-                    let kmat = Block::new(mblock, nv * d, d, nv, nxi);
-                    gemm(
-                        BlockMut::new(pblock, 0, nxi, nxi, nxi),
-                        true,
-                        kmat,
-                        Op::Transposed,
-                        kmat,
-                        -1.0,
-                    );
-                }
+                let kmat = Block::new(mblock, nv * d, d, nv, nxi);
+                gemm_tn(
+                    BlockMut::new(pblock, 0, nxi, nxi, nxi),
+                    true,
+                    kmat,
+                    kmat,
+                    -1.0,
+                    Shape::Symmetric,
+                );
             }
-        }
-        // A first stage with a state: factor P_0 for the free ξ_0.
-        if let Some(s) = data.stages.first() {
-            let nxi = s.nxi();
             if nxi > 0 {
-                self.l0
-                    .copy_from_slice(&self.pk[s.p_off..s.p_off + nxi * nxi]);
-                if self
-                    .chol
-                    .factor(BlockMut::new(&mut self.l0, 0, nxi, nxi, nxi))
-                    .is_err()
-                {
+                let zeros = psd_cholesky(
+                    BlockMut::new(&mut head[s.p_off..], 0, nxi, nxi, nxi),
+                    ZERO_PIVOT,
+                );
+                if k == 0 && zeros > 0 {
                     return Err(SolverError::Numerical(
-                        "the cost-to-go of the first stage's state is not positive definite".into(),
+                        "the cost-to-go of the first stage's state is singular: that state is not determined".into(),
                     ));
                 }
             }
@@ -290,18 +296,19 @@ impl Riccati {
             if k + 1 < kk {
                 let next = &data.stages[k + 1];
                 let nn = next.nxi();
-                // e_k = P_{k+1} c̃ + p_{k+1}, kept for the forward pass.
-                let e = &mut self.e[next.xi_off..next.xi_off + nn];
-                e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
+                // w_k = L_{k+1}ᵀ c̃ (kept for the forward pass), e = L_{k+1} w_k + p_{k+1}.
+                let ln = block(&self.pk, next.p_off, nn, nn, nn);
+                let wk = &mut self.e[next.xi_off..next.xi_off + nn];
+                wk.iter_mut().for_each(|v| *v = 0.0);
+                let cs = &mut self.xi_next[..nn];
+                cs.iter_mut().for_each(|v| *v = 0.0);
                 for (p, &i) in s.dynamics.iter().enumerate() {
-                    let ci = c[i];
-                    if ci != 0.0 {
-                        let col = &self.pk[next.p_off + p * nn..next.p_off + (p + 1) * nn];
-                        for (er, cr) in e.iter_mut().zip(col) {
-                            *er += cr * ci;
-                        }
-                    }
+                    cs[p] = c[i];
                 }
+                trmv_lower_transpose(ln, cs, wk, 1.0);
+                let e = &mut self.work2[..nn];
+                e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
+                trmv_lower(ln, wk, e, 1.0);
                 gemv(
                     block(&data.tt, s.t_off, nvx, nvx, nn),
                     e,
@@ -321,14 +328,14 @@ impl Riccati {
                 -1.0,
             );
         }
-        // ξ_0.
+        // ξ_0 = −P_0⁻¹ p_0 (a first stage with a state; P_0 = L_0 L_0ᵀ nonsingular).
         let first = &data.stages[0];
         let n0 = first.nxi();
         for r in 0..n0 {
             self.xi[r] = -self.pv[first.xi_off + r];
         }
         if n0 > 0 {
-            let l0 = block(&self.l0, 0, n0, n0, n0);
+            let l0 = block(&self.pk, first.p_off, n0, n0, n0);
             trsv_lower(l0, &mut self.xi[..n0]);
             trsv_lower_transpose(l0, &mut self.xi[..n0]);
         }
@@ -363,10 +370,14 @@ impl Riccati {
                     xn[p] = c[i];
                 }
                 gemv(block(&data.t, s.t_off, nn, nn, nvx), v, xn, 1.0);
-                // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) = −(Y_k [v; x] + e_k) on the state rows.
-                let q = &mut self.work2[..nx1];
-                q.copy_from_slice(&self.e[next.xi_off..next.xi_off + nx1]);
-                gemv(block(&self.y, s.t_off, nn, nx1, nvx), v, q, 1.0);
+                // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) on the state rows, with
+                // L_{k+1}ᵀ ξ_{k+1} = Y_k [v; x] + w_k.
+                let g = &mut self.work2[..nn];
+                g.copy_from_slice(&self.e[next.xi_off..next.xi_off + nn]);
+                gemv(block(&self.y, s.t_off, nn, nn, nvx), v, g, 1.0);
+                let q = &mut self.work3[..nx1];
+                q.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nx1]);
+                trmv_lower(block(&self.pk, next.p_off, nn, nx1, nx1), g, q, 1.0);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     pi[i] = -q[p];
                 }

@@ -117,13 +117,26 @@ pub(crate) struct StageData {
     pub max_nxi: usize,
 }
 
+/// The refusal of a stage row with `l = u`: as two inequality sides both
+/// slacks go to zero together, their weights λ/s grow without bound (past
+/// 1e15 at μ = 1e-7 on a test chain) and the recursion loses every digit;
+/// an exact treatment would need stage-wise equality constraints in the
+/// recursion.
+pub(crate) fn equality_row() -> SolverError {
+    SolverError::Unsupported {
+        backend: super::backend::NAME,
+        operation: "a stage row with l = u (only the dynamics rows may be equalities)",
+    }
+}
+
 fn stage_err(reason: String) -> SolverError {
     SolverError::Qp(QpError::Stages { reason })
 }
 
 impl StageData {
     /// Extracts the stage data of `qp` described by `structure` (checked
-    /// here against the QP); refuses dynamics rows that are not equalities.
+    /// here against the QP); refuses dynamics rows that are not equalities
+    /// and stage rows that are.
     pub fn new(qp: &Qp, structure: &StageStructure) -> Result<Self, SolverError> {
         let own = structure.ownership(qp)?;
         let (n, m) = (qp.n(), qp.m());
@@ -148,6 +161,9 @@ impl StageData {
                     role[i] = RowRole::Dynamics { stage, pos };
                 }
                 RowSlot::Constraint(_) => {
+                    if l[i] == u[i] {
+                        return Err(equality_row());
+                    }
                     has_u[i] = u[i] < BIG;
                     has_l[i] = l[i] > -BIG;
                     if has_u[i] || has_l[i] {
