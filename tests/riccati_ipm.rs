@@ -1,0 +1,177 @@
+//! `riccati-ipm` on the sparse MPC formulation, against independent
+//! solutions:
+//!
+//! * closed loops with warm start (the `uav-tracking` and `aircraft`
+//!   scenarios of `mpc-bench scenario`, and the `uav_state_tracking` and
+//!   `aircraft_ts005_input_bounds` samples run in a loop, 150 steps each):
+//!   every step's first input equals newton-pd's at tol 1e-12 on the same
+//!   QP within 1e-7; the iterations per step are reported, warm and cold
+//!   (`cargo test --release --test riccati_ipm -- --nocapture`; the table is
+//!   also written to `target/riccati_ipm_closed_loop.md`).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use mpc_engine::mpc_bench::scenario::{aircraft_problem, uav_prediction, uav_problem};
+use mpc_engine::mpc_qp::{
+    Controller, ControllerOptions, Formulation, MpcFormulation, MpcProblem, StepOutcome,
+};
+use mpc_engine::qp_backends::{Backend, CommonSettings, Status};
+
+fn sample(name: &str) -> MpcProblem {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/problems")
+        .join(format!("{name}.json"));
+    MpcProblem::from_json_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The first input of an independent solve of `qp` by newton-pd at tol 1e-12.
+fn reference_u0(qp: &mpc_engine::qp_backends::Qp, m: usize) -> Vec<f64> {
+    let settings = CommonSettings {
+        tol: 1e-12,
+        max_iter: Some(200),
+        ..CommonSettings::default()
+    };
+    let mut solver = Backend::NewtonPd.setup(qp, &settings).expect("setup");
+    let summary = solver.solve().expect("solve");
+    assert!(
+        summary.status.has_solution(),
+        "newton-pd at 1e-12: {}",
+        summary.status
+    );
+    solver.solution().z[..m].to_vec()
+}
+
+/// A reference window set at every step: `window(k, j, r)` writes r_{k+j}.
+type Window<'a> = &'a dyn Fn(usize, usize, &mut [f64]);
+
+/// Iteration statistics of a closed loop.
+struct LoopStats {
+    iterations: Vec<usize>,
+    worst_u: f64,
+}
+
+/// Runs `steps` closed-loop steps of `pb` on its own model with riccati-ipm
+/// at tolerance `tol` (warm start on or off); `window(k, j, r)` sets the
+/// reference window when given. Every step's first input is compared with
+/// an independent solve of the same QP; with `check`, within 1e-7.
+fn closed_loop(
+    pb: &MpcProblem,
+    steps: usize,
+    tol: f64,
+    warm: bool,
+    check: bool,
+    window: Option<Window<'_>>,
+) -> LoopStats {
+    let options = ControllerOptions {
+        warm_start: warm,
+        ..ControllerOptions::for_backend(Backend::RiccatiIpm)
+    };
+    let mut ctrl = Controller::with_options(
+        pb,
+        Formulation::Sparse,
+        Backend::RiccatiIpm,
+        &CommonSettings {
+            tol,
+            ..CommonSettings::default()
+        },
+        options,
+    )
+    .expect("controller");
+    let (n, m) = (pb.n(), pb.m());
+    let mut x = pb.x0.as_slice().to_vec();
+    let mut u = vec![0.0; m];
+    let mut stats = LoopStats {
+        iterations: Vec::new(),
+        worst_u: 0.0,
+    };
+    for k in 0..steps {
+        if let Some(w) = window {
+            ctrl.set_references_with(&mut |j, r| w(k, j, r)).unwrap();
+        }
+        let report = ctrl.step_into(&x, &mut u).expect("a finite state");
+        assert_eq!(report.status, Status::Solved, "{} step {k}", pb.name);
+        assert_eq!(report.outcome, StepOutcome::Solved);
+        stats.iterations.push(report.iterations);
+        {
+            let want = reference_u0(ctrl.formulation().qp(), m);
+            let got = ctrl.plan_input(0).unwrap();
+            let diff = got
+                .iter()
+                .zip(&want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            stats.worst_u = stats.worst_u.max(diff);
+            assert!(
+                !check || diff <= 1e-7,
+                "{} step {k}: u0 {got:?} vs independent {want:?} ({diff:.2e})",
+                pb.name
+            );
+        }
+        let (a, b) = (&pb.model.a, &pb.model.b);
+        let next: Vec<f64> = (0..n)
+            .map(|i| {
+                (0..n).map(|j| a[(i, j)] * x[j]).sum::<f64>()
+                    + (0..m).map(|j| b[(i, j)] * u[j]).sum::<f64>()
+            })
+            .collect();
+        x = next;
+    }
+    stats
+}
+
+fn mean(v: &[usize]) -> f64 {
+    v.iter().sum::<usize>() as f64 / v.len() as f64
+}
+
+#[test]
+fn closed_loops_with_warm_start_match_an_independent_solve() {
+    let uav_window = |k: usize, j: usize, r: &mut [f64]| r[0] = uav_prediction(k, j);
+    let cases: Vec<(&str, MpcProblem, Option<Window<'_>>)> = vec![
+        (
+            "scenario uav-tracking",
+            uav_problem(150).unwrap(),
+            Some(&uav_window),
+        ),
+        ("scenario aircraft", aircraft_problem().unwrap(), None),
+        ("uav_state_tracking", sample("uav_state_tracking"), None),
+        (
+            "aircraft_ts005_input_bounds",
+            sample("aircraft_ts005_input_bounds"),
+            None,
+        ),
+    ];
+    let mut md = String::from(
+        "| closed loop (150 steps) | tol | warm: mean | median | max | cold: mean | median | max | saved | max abs(u0 − ref) |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+    );
+    let stat = |v: &[usize]| {
+        let mut s = v.to_vec();
+        s.sort_unstable();
+        (mean(v), s[s.len() / 2], *s.last().unwrap())
+    };
+    for (label, pb, window) in &cases {
+        // Checked at tol 1e-10; the default tol 1e-8 (reported only) leaves
+        // input errors up to ~1e-6 where the cost is flat in u (Clarabel at
+        // 1e-10 and newton-pd at 1e-8 likewise differ by 1e-7 there).
+        for (tol, check) in [(1e-10, true), (1e-8, false)] {
+            let warm = closed_loop(pb, 150, tol, true, check, *window);
+            let cold = closed_loop(pb, 150, tol, false, false, *window);
+            let (wm, wmed, wmax) = stat(&warm.iterations);
+            let (cm, cmed, cmax) = stat(&cold.iterations);
+            let _ = writeln!(
+                md,
+                "| {label} | {tol:.0e} | {wm:.2} | {wmed} | {wmax} | {cm:.2} | {cmed} | {cmax} | {:.0}% | {:.1e} |",
+                100.0 * (1.0 - wm / cm),
+                warm.worst_u
+            );
+            println!(
+                "{label} (tol {tol:.0e}): iterations per step, warm {:?}",
+                warm.iterations
+            );
+        }
+    }
+    println!("{md}");
+    let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/riccati_ipm_closed_loop.md");
+    let _ = std::fs::create_dir_all(out.parent().unwrap());
+    let _ = std::fs::write(&out, &md);
+}
