@@ -12,7 +12,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use mpc_engine::mpc_bench::scenario::{aircraft_problem, uav_prediction, uav_problem};
+use mpc_engine::mpc_bench::commands::scenario::{aircraft_problem, uav_prediction, uav_problem};
 use mpc_engine::mpc_qp::{
     Controller, ControllerOptions, Formulation, MpcFormulation, MpcProblem, StepOutcome,
 };

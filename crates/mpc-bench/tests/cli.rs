@@ -13,7 +13,7 @@ fn bin() -> Command {
 
 fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data/samples")
+        .join("../../tests/data/problems")
         .join(name)
 }
 
@@ -86,6 +86,34 @@ fn solves_a_qp_and_writes_to_a_file() {
     );
 }
 
+/// Polishing is on by default and reported; `--no-polish` turns it off.
+#[test]
+fn polished_is_reported_and_no_polish_turns_it_off() {
+    for (file, newton) in [
+        ("qp_tiny.json", "newton"),
+        ("formats_example.json", "newton-pd"),
+    ] {
+        let path = sample(file);
+        for backend in ["clarabel", newton] {
+            let polished = |extra: &[&str]| {
+                let mut args = vec!["solve", path.to_str().unwrap(), "--backend", backend];
+                args.extend_from_slice(extra);
+                let o = run(&args);
+                assert!(o.status.success(), "{}", stderr(&o));
+                let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+                assert_eq!(doc["status"], "solved", "{file} {backend} {extra:?}");
+                doc["polished"].clone()
+            };
+            assert_eq!(polished(&[]), Value::Bool(true), "{file} {backend}");
+            assert_eq!(
+                polished(&["--no-polish"]),
+                Value::Bool(false),
+                "{file} {backend}"
+            );
+        }
+    }
+}
+
 #[test]
 fn infeasible_is_a_document_with_exit_zero() {
     let o = run(&[
@@ -149,6 +177,36 @@ fn bad_input_exits_two_naming_the_key() {
             Box::new(|d| d["model"]["sample_time"] = serde_json::json!(-1)),
             "model.sample_time",
         ),
+        (
+            "blocking_sum",
+            Box::new(|d| d["move_blocking"] = serde_json::json!([5, 5])),
+            "move_blocking",
+        ),
+        (
+            "blocking_entry",
+            Box::new(|d| d["move_blocking"] = serde_json::json!([5, 0, 20])),
+            "move_blocking[1]",
+        ),
+        (
+            "offset_free_undetectable",
+            Box::new(|d| {
+                // n = 3 states, one output: an input disturbance is detectable,
+                // a second output-disturbance channel is not asked for; an
+                // output disturbance on a plant with an integrator is not.
+                d["model"]["A"] = serde_json::json!([[0, 1, 0], [0, 0, 1], [0, 0, 0]]);
+                d["model"]["time"] = "continuous".into();
+                d["cost"] = serde_json::json!({"track": "output", "Q": [[1]], "R": [[0.1]]});
+                d["reference"] = serde_json::json!([[1]]);
+                d.as_object_mut().unwrap().remove("u_reference");
+                d["offset_free"] = serde_json::json!({"disturbance": "output"});
+            }),
+            "offset_free.disturbance",
+        ),
+        (
+            "terminal_set_value",
+            Box::new(|d| d["terminal"] = serde_json::json!({"set": "maximal"})),
+            "terminal.set",
+        ),
     ];
     for (tag, edit, key) in cases {
         let mut doc = base.clone();
@@ -203,6 +261,35 @@ fn osqp_without_the_feature_says_how_to_enable_it() {
 }
 
 #[test]
+fn stability_reports_the_terminal_set() {
+    let o = run(&[
+        "stability",
+        sample("oscillating_masses_N15.json").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let set = &doc["terminal_set"];
+    let h = set["H"].as_array().unwrap();
+    let b = set["h"].as_array().unwrap();
+    assert!(!h.is_empty() && h.len() == b.len());
+    assert!(h.iter().all(|row| row.as_array().unwrap().len() == 12));
+    assert!(set["determinedness_index"].as_u64().unwrap() >= 1);
+    assert!(doc.get("terminal_set_reason").is_none());
+    // No bounds: no set, with the reason.
+    let text = r#"{"format": "mpc-problem/1", "model": {"A": [[1, 0.1], [0, 1]], "B": [[0], [0.1]]},
+        "horizon": 5, "cost": {"Q": {"diag": [1, 1]}, "R": [[1]]}, "x0": [1, 0]}"#;
+    let o = run(&["stability", tmp_file("unbounded", text).to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(doc["terminal_set"].is_null());
+    let reason = doc["terminal_set_reason"].as_str().unwrap();
+    assert!(
+        reason.contains("no state, input or output bounds"),
+        "{reason}"
+    );
+}
+
+#[test]
 fn stability_prints_the_report() {
     let o = run(&[
         "stability",
@@ -230,6 +317,9 @@ fn stability_prints_the_report() {
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["stable"], false);
+    assert!(doc["terminal_set"].is_null());
+    let reason = doc["terminal_set_reason"].as_str().unwrap();
+    assert!(reason.contains("not stable"), "{reason}");
     let bad = tmp_file("gain_bad", r#"[[1, 2]]"#);
     let o = run(&[
         "stability",

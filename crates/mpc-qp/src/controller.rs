@@ -27,7 +27,8 @@
 //!    exists, from the previous plan shifted one step
 //!    ([`MpcFormulation::shift`]) and its multipliers shifted likewise (each
 //!    block of constraint rows — dynamics, input and rate rows, state and
-//!    output rows, slack rows — moved one step earlier, the last repeated);
+//!    output rows, slack rows, terminal-set rows, as the formulation records them in
+//!    [`MpcFormulation::row_blocks`] — moved one step earlier, the last repeated);
 //! 5. solves, and returns u_0 of the accepted plan (see below); the applied
 //!    input becomes u_prev of the next step and the counter advances.
 //!
@@ -56,8 +57,10 @@
 //! Subgradient backends run a fixed budget per sample by design (the
 //! paper's "online" method, §5) and return `max_iterations` with a usable
 //! best iterate: [`ControllerOptions::for_backend`] accepts an exhausted
-//! budget for `subgradient` and `subgradient-pd` and refuses it for the
-//! others (an interior-point iterate cut short is not a plan).
+//! budget for a backend whose capabilities say so
+//! ([`qp_backends::Capabilities::budget_iterate_usable`]: `subgradient`
+//! and `subgradient-pd`) and refuses it for the others (an interior-point
+//! iterate cut short is not a plan).
 //!
 //! # Data-driven control
 //! The same controller drives the data-driven QP ([`DataDrivenMpc`], the
@@ -104,16 +107,18 @@ use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, SolverErr
 
 use crate::data_driven::{DataDrivenMpc, Predictor};
 use crate::error::MpcError;
-use crate::formulation::{
-    check_len, check_vec, shift_blocks, FamilyBounds, Formulation, MpcFormulation, MpcQp,
-};
-use crate::problem::{MpcProblem, SoftWeights};
+use crate::formulation::params::{check_len, check_vec};
+use crate::formulation::rows::{shift_blocks, FamilyBounds};
+use crate::formulation::{Formulation, MpcFormulation, MpcQp};
+use crate::offset_free::OffsetFreeQp;
+use crate::problem::MpcProblem;
 
 mod sealed {
     /// Only this crate's QPs drive a [`super::Controller`].
     pub trait Sealed {}
     impl Sealed for crate::formulation::MpcQp {}
     impl Sealed for crate::data_driven::DataDrivenMpc {}
+    impl Sealed for crate::offset_free::OffsetFreeQp {}
 }
 
 /// The QP a [`Controller`] drives: built once, then at every sample
@@ -131,25 +136,45 @@ pub trait ControlledQp: sealed::Sealed {
     /// The QP with the vectors of the last update.
     fn current_qp(&self) -> &Qp;
 
-    /// Loads the sample's checked measurement (finite, of the right length)
-    /// and u_prev, the input applied over the last sample, in place.
-    fn load_measurement(&mut self, measurement: &[f64], u_prev: &[f64]) -> Result<(), MpcError>;
-
-    /// Sets the reference window in place: `fill(j, r)` overwrites r_{k+j}.
-    fn load_references_with(
+    /// Loads one sample in place: the checked measurement (finite, of the
+    /// right length), u_prev (the input applied over the last sample) and
+    /// the reference windows (flat: r_k..r_{k+N}, ū_k..ū_{k+N−1}), with one
+    /// recomputation of the QP.
+    fn load_step(
         &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
+        measurement: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
     ) -> Result<(), MpcError>;
 
-    /// Sets the input-reference window in place: `fill(j, u)` overwrites ū_{k+j}.
-    fn load_u_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError>;
+    /// The current window r_k..r_{k+N} (j = 0..=N).
+    fn reference_at(&self, j: usize) -> Option<&[f64]>;
+
+    /// The current window ū_k..ū_{k+N−1} (j = 0..N−1).
+    fn u_reference_at(&self, j: usize) -> Option<&[f64]>;
 
     /// The solution z moved one step earlier (the warm start and the
     /// fallback plan), into `out` of the same length; allocation-free.
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError>;
+
+    /// The inputs u_0..u_{N−1} of a solution z into `out` (N·m), with the
+    /// current measurement; allocation-free.
+    fn plan_inputs(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        out.copy_from_slice(&z[..out.len()]);
+        Ok(())
+    }
+
+    /// Whether the input-reference window is the caller's (false when the
+    /// QP sets ū itself: the offset-free target); the controller then
+    /// refuses to have it set by hand.
+    fn takes_u_reference(&self) -> bool {
+        true
+    }
+
+    /// Back to the state before the first step (an estimator's initial
+    /// estimate); called by [`Controller::reset`].
+    fn restart(&mut self) {}
 }
 
 impl ControlledQp for MpcQp {
@@ -159,24 +184,26 @@ impl ControlledQp for MpcQp {
     fn current_qp(&self) -> &Qp {
         self.qp()
     }
-    fn load_measurement(&mut self, x: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
-        self.update_u_prev(u_prev)?;
-        self.update_x0(x)
-    }
-    fn load_references_with(
+    fn load_step(
         &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
+        x: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
     ) -> Result<(), MpcError> {
-        self.set_references_with(fill)
+        self.update_step(x, u_prev, refs, urefs)
     }
-    fn load_u_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.set_u_references_with(fill)
+    fn reference_at(&self, j: usize) -> Option<&[f64]> {
+        self.reference(j)
+    }
+    fn u_reference_at(&self, j: usize) -> Option<&[f64]> {
+        self.u_reference(j)
     }
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.shift(z, out)
+    }
+    fn plan_inputs(&mut self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
+        self.inputs_into(z, out)
     }
 }
 
@@ -187,22 +214,27 @@ impl ControlledQp for DataDrivenMpc {
     fn current_qp(&self) -> &Qp {
         self.qp()
     }
-    /// Appends the sample (u_prev, y) to the past window (see
-    /// [`DataDrivenMpc::push_sample`]).
-    fn load_measurement(&mut self, y: &[f64], u_prev: &[f64]) -> Result<(), MpcError> {
+    /// Sets the windows, then appends the sample (u_prev, y) to the past
+    /// window (see [`DataDrivenMpc::push_sample`]).
+    fn load_step(
+        &mut self,
+        y: &[f64],
+        u_prev: &[f64],
+        refs: &[f64],
+        urefs: &[f64],
+    ) -> Result<(), MpcError> {
+        let (p, m) = (self.n_outputs(), self.n_inputs());
+        self.set_references_with(&mut |j, r| r.copy_from_slice(&refs[j * p..(j + 1) * p]))?;
+        self.set_u_references_with(&mut |j, u| u.copy_from_slice(&urefs[j * m..(j + 1) * m]))?;
         self.push_sample(u_prev, y)
     }
-    fn load_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.set_references_with(fill)
+    fn reference_at(&self, j: usize) -> Option<&[f64]> {
+        let p = self.n_outputs();
+        self.reference().get(j * p..(j + 1) * p)
     }
-    fn load_u_references_with(
-        &mut self,
-        fill: &mut dyn FnMut(usize, &mut [f64]),
-    ) -> Result<(), MpcError> {
-        self.set_u_references_with(fill)
+    fn u_reference_at(&self, j: usize) -> Option<&[f64]> {
+        let m = self.n_inputs();
+        self.u_reference().get(j * m..(j + 1) * m)
     }
     fn shift_solution(&self, z: &[f64], out: &mut [f64]) -> Result<(), MpcError> {
         self.shift(z, out)
@@ -221,6 +253,10 @@ pub struct ControllerOptions {
     /// Warm-start the backend from the shifted previous plan when it takes
     /// a warm start; default `true`.
     pub warm_start: bool,
+    /// The memory budget of the QP build and the backend's setup, in bytes
+    /// ([`crate::formulation::budget`]); default
+    /// [`crate::DEFAULT_MAX_MEMORY`].
+    pub max_memory: u64,
 }
 
 impl Default for ControllerOptions {
@@ -228,20 +264,19 @@ impl Default for ControllerOptions {
         Self {
             accept_budget_exhausted: false,
             warm_start: true,
+            max_memory: crate::DEFAULT_MAX_MEMORY,
         }
     }
 }
 
 impl ControllerOptions {
     /// The default policy for a backend: an exhausted budget is accepted
-    /// for `subgradient` and `subgradient-pd` only; warm start on.
+    /// when the backend's budget-limited iterate is usable
+    /// ([`qp_backends::Capabilities::budget_iterate_usable`]); warm start on.
     pub fn for_backend(backend: Backend) -> Self {
         Self {
-            accept_budget_exhausted: matches!(
-                backend,
-                Backend::Subgradient | Backend::SubgradientPd
-            ),
-            warm_start: true,
+            accept_budget_exhausted: backend.capabilities().budget_iterate_usable,
+            ..Self::default()
         }
     }
 }
@@ -310,6 +345,11 @@ pub struct Controller<F: ControlledQp = MpcQp> {
     u_reference: Vec<DVector<f64>>,
     manual_reference: bool,
     manual_u_reference: bool,
+    /// The windows loaded at the next step (r_k..r_{k+N}, ū_k..ū_{k+N−1},
+    /// flat), and their scratch for the hand setters.
+    refs: Vec<f64>,
+    urefs: Vec<f64>,
+    window_scratch: Vec<f64>,
     u_lo: Vec<f64>,
     u_hi: Vec<f64>,
     du_lo: Vec<f64>,
@@ -317,11 +357,15 @@ pub struct Controller<F: ControlledQp = MpcQp> {
     u_prev_initial: Vec<f64>,
     u_prev: Vec<f64>,
     plan: Vec<f64>,
+    /// The plan's inputs u_0..u_{N−1} (z may hold other coordinates: the
+    /// pre-stabilized condensed form's v).
+    plan_u: Vec<f64>,
     plan_y: Vec<f64>,
     have_plan: bool,
     z_ws: Vec<f64>,
     y_ws: Vec<f64>,
-    y_blocks: Option<Vec<(usize, usize, usize)>>,
+    /// The constraint-row blocks of the QP (the shift of the multipliers).
+    y_blocks: Vec<(usize, usize, usize)>,
     u_out: Vec<f64>,
     k: usize,
     last: Option<StepReport>,
@@ -332,6 +376,11 @@ pub struct Controller<F: ControlledQp = MpcQp> {
 /// The receding-horizon controller on the data-driven QP (see the
 /// [module docs](self#data-driven-control)).
 pub type DataDrivenController = Controller<DataDrivenMpc>;
+
+/// The offset-free controller: steps on measured outputs, estimates a
+/// constant disturbance and tracks without offset (see
+/// [`crate::offset_free`] and [`Controller::offset_free`]).
+pub type OffsetFreeController = Controller<OffsetFreeQp>;
 
 impl<F: ControlledQp> std::fmt::Debug for Controller<F> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -394,13 +443,97 @@ impl Controller<MpcQp> {
     where
         F: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
     {
-        let qp = MpcQp::build(problem, formulation)?;
-        let y_blocks = multiplier_blocks(problem, formulation, qp.qp().m());
+        if problem.offset_free.is_some() {
+            return Err(MpcError::Invalid {
+                key: "offset_free".into(),
+                reason: "the problem asks for offset-free tracking: build the controller with \
+                         Controller::offset_free, which steps on measured outputs"
+                    .into(),
+            });
+        }
+        let build = crate::BuildOptions {
+            max_memory: options.max_memory,
+        };
+        let qp = MpcQp::build_with(problem, formulation, &build)?;
+        let y_blocks = qp.row_blocks().to_vec();
         Self::from_parts(qp, factory, options, problem, "x", problem.n(), y_blocks)
     }
 
     /// Number of states n (the length of the measurement).
     pub fn n_states(&self) -> usize {
+        self.n
+    }
+}
+
+impl Controller<OffsetFreeQp> {
+    /// The offset-free controller of a problem with `offset_free` (see
+    /// [`crate::offset_free`]): builds the formulation and the estimator,
+    /// sets `backend` up with `settings`; the policy is
+    /// [`ControllerOptions::for_backend`]. Its step takes the measured
+    /// output y_k = C x_k + D u_{k−1} (+ the disturbance) of the sample, not
+    /// the state.
+    ///
+    /// Errors: the problem has no `offset_free` key or cannot be formulated,
+    /// or the backend cannot be set up.
+    pub fn offset_free(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+    ) -> Result<Self, MpcError> {
+        Self::offset_free_with_options(
+            problem,
+            formulation,
+            backend,
+            settings,
+            ControllerOptions::for_backend(backend),
+        )
+    }
+
+    /// As [`Controller::offset_free`] with an explicit policy.
+    pub fn offset_free_with_options(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        backend: Backend,
+        settings: &CommonSettings,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError> {
+        Self::offset_free_with_solver(
+            problem,
+            formulation,
+            |qp| backend.setup(qp, settings),
+            options,
+        )
+    }
+
+    /// Builds the offset-free QP and hands it to `factory`, which sets up any
+    /// [`QpSolver`] on it.
+    pub fn offset_free_with_solver<G>(
+        problem: &MpcProblem,
+        formulation: Formulation,
+        factory: G,
+        options: ControllerOptions,
+    ) -> Result<Self, MpcError>
+    where
+        G: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
+    {
+        let qp = OffsetFreeQp::new(problem, formulation)?;
+        let y_blocks = qp.formulation().row_blocks().to_vec();
+        Self::from_parts(qp, factory, options, problem, "y", problem.p(), y_blocks)
+    }
+
+    /// The estimate (x̂, d̂) of the last step (x0 and zero before the first).
+    pub fn estimate(&self) -> (&[f64], &[f64]) {
+        (self.qp.state_estimate(), self.qp.disturbance_estimate())
+    }
+
+    /// The steady-state target (x_s, u_s) of the last step for r_k.
+    pub fn target(&self) -> (&[f64], &[f64]) {
+        self.qp.target()
+    }
+
+    /// Number of outputs p (the length of the measurement).
+    pub fn n_outputs(&self) -> usize {
         self.n
     }
 }
@@ -460,7 +593,7 @@ impl Controller<DataDrivenMpc> {
         let qp = DataDrivenMpc::new(predictor, problem)?;
         let blocks = qp.row_blocks();
         let p = predictor.p();
-        Self::from_parts(qp, factory, options, problem, "y", p, Some(blocks))
+        Self::from_parts(qp, factory, options, problem, "y", p, blocks)
     }
 
     /// Sets the past window: u_p = (u_{k−L−1}, …, u_{k−2}) (m·L) and
@@ -496,7 +629,7 @@ impl<F: ControlledQp> Controller<F> {
         problem: &MpcProblem,
         measurement: &'static str,
         n: usize,
-        y_blocks: Option<Vec<(usize, usize, usize)>>,
+        y_blocks: Vec<(usize, usize, usize)>,
     ) -> Result<Self, MpcError>
     where
         G: FnOnce(&Qp) -> Result<Box<dyn QpSolver>, SolverError>,
@@ -515,6 +648,14 @@ impl<F: ControlledQp> Controller<F> {
         let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
         let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
         let u_prev = problem.u_prev.as_slice().to_vec();
+        let mut refs = Vec::with_capacity((horizon + 1) * rl);
+        for j in 0..=horizon {
+            refs.extend_from_slice(qp.reference_at(j).unwrap_or(&vec![0.0; rl]));
+        }
+        let mut urefs = Vec::with_capacity(horizon * m);
+        for j in 0..horizon {
+            urefs.extend_from_slice(qp.u_reference_at(j).unwrap_or(&vec![0.0; m]));
+        }
         Ok(Self {
             qp,
             solver,
@@ -528,6 +669,9 @@ impl<F: ControlledQp> Controller<F> {
             u_reference: problem.u_reference.clone(),
             manual_reference: false,
             manual_u_reference: false,
+            refs,
+            urefs,
+            window_scratch: vec![0.0; (horizon + 1) * rl.max(m)],
             u_lo: ub.lo,
             u_hi: ub.hi,
             du_lo: dub.lo,
@@ -535,6 +679,7 @@ impl<F: ControlledQp> Controller<F> {
             u_prev_initial: u_prev.clone(),
             u_prev,
             plan: vec![0.0; nz],
+            plan_u: vec![0.0; horizon * m],
             plan_y: vec![0.0; nc],
             have_plan: false,
             z_ws: vec![0.0; nz],
@@ -576,16 +721,19 @@ impl<F: ControlledQp> Controller<F> {
         check_vec(self.measurement, x, self.n)?;
         let k = self.k;
         if !self.manual_reference {
-            let (list, rl) = (&self.reference, self.rl);
-            self.qp
-                .load_references_with(&mut |j, r| held_into(list, k + j, rl, r))?;
+            let rl = self.rl;
+            for (j, r) in self.refs.chunks_exact_mut(rl.max(1)).enumerate() {
+                held_into(&self.reference, k + j, rl, r);
+            }
         }
         if !self.manual_u_reference {
-            let (list, m) = (&self.u_reference, self.m);
-            self.qp
-                .load_u_references_with(&mut |j, u| held_into(list, k + j, m, u))?;
+            let m = self.m;
+            for (j, u) in self.urefs.chunks_exact_mut(m.max(1)).enumerate() {
+                held_into(&self.u_reference, k + j, m, u);
+            }
         }
-        self.qp.load_measurement(x, &self.u_prev)?;
+        self.qp
+            .load_step(x, &self.u_prev, &self.refs, &self.urefs)?;
 
         let (status, iterations, solve_time_s, accepted) = match self.push_and_solve() {
             Ok(summary) => {
@@ -636,7 +784,8 @@ impl<F: ControlledQp> Controller<F> {
             }
         };
         if self.have_plan {
-            self.u_out.copy_from_slice(&self.plan[..self.m]);
+            self.qp.plan_inputs(&self.plan, &mut self.plan_u)?;
+            self.u_out.copy_from_slice(&self.plan_u[..self.m]);
         } else {
             self.u_out.copy_from_slice(&self.u_prev);
         }
@@ -674,10 +823,7 @@ impl<F: ControlledQp> Controller<F> {
     /// Shifted plan into `z_ws`, shifted multipliers into `y_ws`.
     fn shift_plan(&mut self) -> Result<(), MpcError> {
         self.qp.shift_solution(&self.plan, &mut self.z_ws)?;
-        match &self.y_blocks {
-            Some(blocks) => shift_blocks(&self.plan_y, &mut self.y_ws, blocks)?,
-            None => self.y_ws.copy_from_slice(&self.plan_y),
-        }
+        shift_blocks(&self.plan_y, &mut self.y_ws, &self.y_blocks)?;
         Ok(())
     }
 
@@ -712,26 +858,31 @@ impl<F: ControlledQp> Controller<F> {
 
     /// Sets the reference window r_k..r_{k+N} of the coming steps by hand:
     /// `window[j]` is r_{k+j} (length n for state tracking, p for output
-    /// tracking), the last entry held when fewer than N + 1 are given. The
-    /// window stays until replaced or until
+    /// tracking), the last entry held when fewer than N + 1 are given. It is
+    /// loaded by the next step (with the measurement, one recomputation of
+    /// the QP) and stays until replaced or until
     /// [`Controller::follow_reference_schedule`].
     pub fn set_reference_window(&mut self, window: &[DVector<f64>]) -> Result<(), MpcError> {
         check_window("reference window", window, self.rl)?;
         let rl = self.rl;
-        self.qp
-            .load_references_with(&mut |j, r| held_into(window, j, rl, r))?;
-        self.manual_reference = true;
-        Ok(())
+        self.set_references_with(&mut |j, r| held_into(window, j, rl, r))
     }
 
     /// Sets the reference window in place: `fill(j, r)` overwrites r_{k+j}
     /// (j = 0..=N, holding the current value); allocation-free. The window
-    /// stays like [`Controller::set_reference_window`]'s.
+    /// is loaded and stays like [`Controller::set_reference_window`]'s; on a
+    /// non-finite entry nothing changes and an error is returned.
     pub fn set_references_with(
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.qp.load_references_with(fill)?;
+        fill_window(
+            &mut self.refs,
+            &mut self.window_scratch,
+            self.rl,
+            "reference",
+            fill,
+        )?;
         self.manual_reference = true;
         Ok(())
     }
@@ -741,10 +892,7 @@ impl<F: ControlledQp> Controller<F> {
     pub fn set_u_reference_window(&mut self, window: &[DVector<f64>]) -> Result<(), MpcError> {
         check_window("u_reference window", window, self.m)?;
         let m = self.m;
-        self.qp
-            .load_u_references_with(&mut |j, u| held_into(window, j, m, u))?;
-        self.manual_u_reference = true;
-        Ok(())
+        self.set_u_references_with(&mut |j, u| held_into(window, j, m, u))
     }
 
     /// Sets the input-reference window in place (j = 0..N−1), like
@@ -753,7 +901,21 @@ impl<F: ControlledQp> Controller<F> {
         &mut self,
         fill: &mut dyn FnMut(usize, &mut [f64]),
     ) -> Result<(), MpcError> {
-        self.qp.load_u_references_with(fill)?;
+        if !self.qp.takes_u_reference() {
+            return Err(MpcError::Invalid {
+                key: "u_reference".into(),
+                reason: "offset-free tracking sets the input reference to the steady-state \
+                         target u_s at every step; it cannot be set"
+                    .into(),
+            });
+        }
+        fill_window(
+            &mut self.urefs,
+            &mut self.window_scratch,
+            self.m,
+            "u_reference",
+            fill,
+        )?;
         self.manual_u_reference = true;
         Ok(())
     }
@@ -788,14 +950,17 @@ impl<F: ControlledQp> Controller<F> {
         self.manual_u_reference = false;
     }
 
-    /// Back to sample 0: the problem's u_prev, no plan, no last step; the
-    /// schedules and the hand-set windows are kept, and so is a data-driven
-    /// controller's past window (the plant's history; replace it with
+    /// Back to sample 0: the problem's u_prev, no plan, no last step, an
+    /// offset-free controller's estimate back at (x0, 0); the schedules and
+    /// the hand-set windows are kept, and so is a data-driven controller's
+    /// past window (the plant's history; replace it with
     /// [`Controller::set_past`]).
     pub fn reset(&mut self) {
+        self.qp.restart();
         self.u_prev.copy_from_slice(&self.u_prev_initial);
         self.have_plan = false;
         self.plan.fill(0.0);
+        self.plan_u.fill(0.0);
         self.plan_y.fill(0.0);
         self.k = 0;
         self.last = None;
@@ -851,7 +1016,7 @@ impl<F: ControlledQp> Controller<F> {
     /// accepted or shifted by the last step; `None` before any plan exists.
     /// u_0 is shown before clipping.
     pub fn plan(&self) -> Option<&[f64]> {
-        self.have_plan.then(|| &self.plan[..self.horizon * self.m])
+        self.have_plan.then_some(&self.plan_u[..])
     }
 
     /// Input j (0..N−1) of the current plan.
@@ -862,8 +1027,9 @@ impl<F: ControlledQp> Controller<F> {
         self.plan().map(|p| &p[j * self.m..(j + 1) * self.m])
     }
 
-    /// The whole z of the current plan (inputs, then states for the sparse
-    /// formulation, then slacks).
+    /// The whole z of the current plan in the formulation's own variables
+    /// (inputs, then states for the sparse formulation, then slacks; the
+    /// pre-stabilized condensed form holds v, see [`crate::condensed`]).
     pub fn plan_z(&self) -> Option<&[f64]> {
         self.have_plan.then_some(&self.plan[..])
     }
@@ -910,6 +1076,29 @@ impl<F: ControlledQp> Controller<F> {
     }
 }
 
+/// Applies `fill(j, chunk)` to a copy of the flat window `live` (chunks of
+/// `len`), and keeps the copy only when every entry is finite.
+fn fill_window(
+    live: &mut [f64],
+    scratch: &mut [f64],
+    len: usize,
+    what: &'static str,
+    fill: &mut dyn FnMut(usize, &mut [f64]),
+) -> Result<(), MpcError> {
+    let work = &mut scratch[..live.len()];
+    work.copy_from_slice(live);
+    if len > 0 {
+        for (j, chunk) in work.chunks_exact_mut(len).enumerate() {
+            fill(j, chunk);
+        }
+    }
+    if let Some(index) = work.iter().position(|v| !v.is_finite()) {
+        return Err(MpcError::NonFinite { what, index });
+    }
+    live.copy_from_slice(work);
+    Ok(())
+}
+
 /// Writes entry `k` of `list` (last held, zeros when empty) into `out`.
 fn held_into(list: &[DVector<f64>], k: usize, len: usize, out: &mut [f64]) {
     match list.len() {
@@ -938,48 +1127,4 @@ fn check_window(what: &'static str, window: &[DVector<f64>], len: usize) -> Resu
         check_vec(what, v.as_slice(), len)?;
     }
     Ok(())
-}
-
-/// The blocks `(offset, size, N)` of constraint rows that move together
-/// with the time step, in the row order of the builders (see
-/// [`crate::sparse`] and [`crate::condensed`]); `None` when they do not add
-/// up to the QP's row count (then the multipliers are reused unshifted).
-fn multiplier_blocks(
-    pb: &MpcProblem,
-    formulation: Formulation,
-    rows: usize,
-) -> Option<Vec<(usize, usize, usize)>> {
-    let (n, m, p, nh) = (pb.n(), pb.m(), pb.p(), pb.horizon);
-    let c = &pb.constraints;
-    let ub = FamilyBounds::new(&c.u_min, &c.u_max, m);
-    let dub = FamilyBounds::new(&c.du_min, &c.du_max, m);
-    let xb = FamilyBounds::new(&c.x_min, &c.x_max, n);
-    let yb = FamilyBounds::new(&c.y_min, &c.y_max, p);
-    let family_rows = |fb: &FamilyBounds, soft: &Option<SoftWeights>| -> usize {
-        if soft.is_some() {
-            fb.rows
-                .iter()
-                .map(|&i| usize::from(fb.lo[i].is_finite()) + usize::from(fb.hi[i].is_finite()))
-                .sum()
-        } else {
-            fb.rows.len()
-        }
-    };
-    let slacks = c.soft_x.map_or(0, |_| xb.rows.len()) + c.soft_y.map_or(0, |_| yb.rows.len());
-    let mut sizes = Vec::new();
-    if formulation == Formulation::Sparse {
-        sizes.push(n);
-    }
-    sizes.push(ub.rows.len() + dub.rows.len());
-    sizes.push(family_rows(&xb, &c.soft_x) + family_rows(&yb, &c.soft_y));
-    sizes.push(slacks);
-    let mut blocks = Vec::new();
-    let mut offset = 0;
-    for size in sizes {
-        if size > 0 {
-            blocks.push((offset, size, nh));
-        }
-        offset += size * nh;
-    }
-    (offset == rows).then_some(blocks)
 }

@@ -18,9 +18,9 @@
 //! everything and names the key of any error; [`MpcProblem::cost`] evaluates J.
 //!
 //! ## Two QP formulations, both ½zᵀPz + qᵀz + c with c making the objective equal J
-//! * [`sparse`]: z = [u_0..u_{N−1}, x_1..x_N, s]; dynamics as equality rows;
+//! * [`sparse`] (in [`formulation`]): z = [u_0..u_{N−1}, x_1..x_N, s]; dynamics as equality rows;
 //!   P and A block banded; size grows linearly with N.
-//! * [`condensed`]: z = [u_0..u_{N−1}, s]; x = Φx_0 + Γu eliminated; dense P
+//! * [`condensed`] (in [`formulation`]): z = [u_0..u_{N−1}, s]; x = Φx_0 + Γu eliminated; dense P
 //!   over the inputs; state/output bounds become rows in u.
 //!
 //! Both share the interface [`MpcFormulation`]: per-step updates of x₀,
@@ -33,6 +33,12 @@
 //!   (corrected: the m×m form, cross terms for output tracking).
 //! * [`stability`]: DARE, LQR gain, closed-loop eigenvalues, Lyapunov and
 //!   LMI (31) certificates, the MPC-vs-LQR gain check.
+//! * [`terminal_set`]: the maximal positively invariant set of the LQR closed
+//!   loop inside the bounds (Gilbert & Tan), imposed on x_N by
+//!   `"terminal": {"set": "lqr-invariant"}`.
+//! * [`offset_free`]: offset-free tracking: the disturbance model, its
+//!   steady-state Kalman filter and the target ([`OffsetFreeController`]
+//!   steps on measured outputs).
 //! * [`controller`]: the receding-horizon [`Controller`] (update, warm start
 //!   from the shifted plan, solve, failure policy; allocation-free per step),
 //!   also driving the data-driven predictor of [`data_driven`].
@@ -64,26 +70,29 @@
 //! assert_eq!(solver.solve()?.status, Status::Solved);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
-pub mod condensed;
 pub mod controller;
 pub mod dare;
 pub mod data_driven;
 pub mod error;
 pub mod formulation;
 pub mod model;
+pub mod offset_free;
 pub mod parse;
 pub mod problem;
 pub mod riccati;
-pub mod sparse;
 pub mod stability;
-mod stages;
+pub mod terminal_set;
 
 pub use condensed::CondensedQp;
 pub use controller::{
-    ControlledQp, Controller, ControllerOptions, DataDrivenController, StepOutcome, StepReport,
+    ControlledQp, Controller, ControllerOptions, DataDrivenController, OffsetFreeController,
+    StepOutcome, StepReport,
 };
 pub use error::MpcError;
-pub use formulation::{build, Formulation, MpcFormulation, MpcQp};
+pub use formulation::{
+    build, condensed, sparse, BuildOptions, Formulation, MemoryEstimate, MpcFormulation, MpcQp,
+    DEFAULT_MAX_MEMORY,
+};
 pub use model::Model;
 pub use problem::{Constraints, MpcProblem, SoftWeights, Terminal, Tracking};
 pub use riccati::{solve_riccati, RiccatiSolution};

@@ -11,7 +11,7 @@
 //! sample time finite and > 0. Errors name the key (`model.A`, ...) and the
 //! expected shape.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::MpcError;
 
@@ -69,6 +69,19 @@ impl Model {
             .clone()
             .unwrap_or_else(|| DMatrix::zeros(self.p(), self.m()))
     }
+
+    /// The states x_0..x_N produced by inputs u_0..u_{N−1} from `x0`
+    /// (x_{k+1} = A x_k + B u_k).
+    pub fn rollout(&self, x0: &[f64], u: &[DVector<f64>]) -> Vec<DVector<f64>> {
+        let mut x = Vec::with_capacity(u.len() + 1);
+        let mut cur = DVector::from_column_slice(x0);
+        for uk in u {
+            let next = &self.a * &cur + &self.b * uk;
+            x.push(std::mem::replace(&mut cur, next));
+        }
+        x.push(cur);
+        x
+    }
 }
 
 impl Model {
@@ -107,7 +120,7 @@ impl Model {
     /// The continuous data are validated first (shapes, finite entries,
     /// `ts` finite and > 0); the block matrix must have 1-norm at most
     /// [`MAX_ZOH_NORM`], and a discretization that overflows is an error
-    /// naming `model` rather than a model with infinite entries.
+    /// naming `model.sample_time` rather than a model with infinite entries.
     ///
     /// ```
     /// use mpc_qp::Model;
@@ -145,19 +158,20 @@ impl Model {
         let norm = one_norm(&block);
         if !(norm.is_finite() && norm <= MAX_ZOH_NORM) {
             return Err(MpcError::Invalid {
-                key: "model".into(),
+                key: "model.sample_time".into(),
                 reason: format!(
-                    "zero-order hold: the 1-norm of [[A, B], [0, 0]]·sample_time is {norm:e}, \
-                     above the limit {MAX_ZOH_NORM:e} for an accurate matrix exponential"
+                    "zero-order hold: the 1-norm of [[A, B], [0, 0]]·sample_time (model.A, \
+                     model.B) is {norm:e}, above the limit {MAX_ZOH_NORM:e} for an accurate \
+                     matrix exponential"
                 ),
             });
         }
         let e = block.exp();
         if e.iter().any(|v| !v.is_finite()) {
             return Err(MpcError::Invalid {
-                key: "model".into(),
+                key: "model.sample_time".into(),
                 reason: "zero-order hold: exp([[A, B], [0, 0]]·sample_time) overflows \
-                         (the model grows beyond the range of f64 within one sample)"
+                         (model.A grows beyond the range of f64 within one sample)"
                     .into(),
             });
         }
@@ -245,6 +259,10 @@ pub(crate) fn shape(key: &str, expected: String, got: &DMatrix<f64>) -> MpcError
 
 /// An error naming the first non-finite entry as `key[i][j]`.
 pub(crate) fn check_finite(key: &str, mat: &DMatrix<f64>) -> Result<(), MpcError> {
+    // the storage in order (column-major), the first bad entry in row order
+    if mat.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
     for i in 0..mat.nrows() {
         for j in 0..mat.ncols() {
             let v = mat[(i, j)];
@@ -392,13 +410,13 @@ mod tests {
         let err =
             Model::continuous_zoh(dmatrix![1e300], dmatrix![1.0], None, None, 1.0).unwrap_err();
         assert!(
-            matches!(&err, MpcError::Invalid { key, .. } if key == "model"),
+            matches!(&err, MpcError::Invalid { key, .. } if key == "model.sample_time"),
             "{err}"
         );
         // an unstable mode that overflows within one sample
         let err = Model::continuous_zoh(dmatrix![1e4], dmatrix![1.0], None, None, 1.0).unwrap_err();
         assert!(
-            matches!(&err, MpcError::Invalid { key, .. } if key == "model"),
+            matches!(&err, MpcError::Invalid { key, .. } if key == "model.sample_time"),
             "{err}"
         );
     }

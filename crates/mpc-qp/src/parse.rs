@@ -1,5 +1,6 @@
 //! Reading `mpc-problem/1` documents (formats.md §1) into a validated
-//! [`MpcProblem`], and [`MpcProblem::validate`] for problems built in code.
+//! [`MpcProblem`] (the reader ends with [`MpcProblem::validate`], the one
+//! validator, which problems built in code pass too).
 //!
 //! Every error names the offending key as a dotted path (`model.B`,
 //! `constraints.u_min[1]`, `reference[3]`, `model.A[0][2]`) and, for a
@@ -8,11 +9,18 @@
 //!
 //! # The rules, including those formats.md leaves open
 //!
-//! * **Keys.** Unknown *top-level* keys are accepted and ignored (the format
-//!   allows extra optional keys). Inside the known objects (`model`, `cost`,
-//!   `constraints`, `constraints.soft`, a soft family, a `{"diag": ...}`
-//!   matrix) an unknown key is an error naming it and listing the accepted
-//!   ones: a misspelt `constraints.umin` would otherwise silently drop a bound.
+//! * **Keys.** An unknown key is an error naming it and listing the accepted
+//!   ones, at the top level ([`TOP_KEYS`]) as inside the known objects
+//!   (`model`, `cost`, `constraints`, `constraints.soft`, a soft family, a
+//!   `{"diag": ...}` matrix): a misspelt `"horizn"` or `constraints.umin`, or
+//!   a feature this reader does not know, would otherwise give an answer to
+//!   a different problem. `description` (a string) and `meta` (any object)
+//!   are free metadata, checked for their type and otherwise ignored. A key
+//!   given twice in one object is an error naming it (the text is read by
+//!   [`qp_backends::json::parse_document`]).
+//! * **Messages.** Every error names the document key, stays on one line
+//!   and quotes at most [`qp_backends::json::QUOTE_LIMIT`] characters of any
+//!   value or key taken from the document (control characters escaped).
 //! * **`null`.** An optional key whose value is `null` counts as absent; a
 //!   required key whose value is `null` is missing. Inside a bound vector
 //!   `null` means unbounded; anywhere else (matrices, `x0`, references) it is
@@ -38,11 +46,13 @@
 //!   [`Model::sample_time`]. `model.D` needs `model.C`. `model.C` is required
 //!   for output tracking and for y bounds.
 //! * **Weights.** Q, R and P must be finite and symmetric within
-//!   [`SYMMETRY_REL_TOL`]·max|entry| (they are stored symmetrized, (W + Wᵀ)/2,
-//!   which leaves an exactly symmetric matrix unchanged). PSD (Q, P) means
-//!   λ_min ≥ −[`EIGEN_REL_TOL`]·max|λ|; positive definite (R) means
-//!   λ_min > [`EIGEN_REL_TOL`]·max|λ|, from a symmetric eigen-decomposition of
-//!   the matrix scaled to max|entry| = 1.
+//!   [`SYMMETRY_REL_TOL`]·max|entry| (checked as read; they are stored
+//!   symmetrized, (W + Wᵀ)/2, which leaves an exactly symmetric matrix
+//!   unchanged). PSD (Q, P) and positive definite (R) are decided once, by
+//!   [`MpcProblem::validate`], with the sparse Cholesky test of
+//!   [`qp_backends::convexity`] and the relative tolerance [`EIGEN_REL_TOL`]
+//!   (λ_min ≥ −τρ·max|W|, resp. > τρ·max|W|, ρ the Gershgorin bound of
+//!   W/max|W|): O(n²) for a diagonal weight, no eigendecomposition.
 //! * **`cost.P`.** A matrix of Q's size, `"dare"`, or absent (P = Q).
 //!   `"dare"` calls [`solve_dare`] with (A, B, Q, R) for state tracking
 //!   ([`Terminal::State`]) and with (A, B, CᵀQC, R + DᵀQD, S = CᵀQD) for
@@ -54,6 +64,23 @@
 //!   `y`; each takes `l1` and/or `l2` (finite, ≥ 0). Omitting both, or
 //!   giving both as 0, is an error (the bounds would be void); so is a family
 //!   whose bounds have no finite entry.
+//! * **Terminal set.** `terminal` accepts the key `set`, whose one value
+//!   `"lqr-invariant"` imposes x_N ∈ O∞, the maximal positively invariant set
+//!   of the LQR closed loop inside the state, input and output bounds
+//!   ([`crate::terminal_set`]), computed here; when it cannot be computed (no
+//!   bounds, the origin outside them, a cap reached) the error names
+//!   `terminal.set` and says why.
+//! * **Offset-free tracking.** `offset_free` accepts `disturbance` (required:
+//!   `"output"` or `"input"`), `process_noise` and `measurement_noise` (each
+//!   a number, times the identity, or `{"diag": [...]}` of n + n_d and p
+//!   entries; defaults 1 and 10⁻², [`OffsetFree::new`]). It needs `model.C`
+//!   and output tracking, refuses a `u_reference` (the input reference is
+//!   the steady-state target), and the validator checks the design
+//!   ([`crate::offset_free::OffsetFreeDesign::new`]): a disturbance that is
+//!   not detectable is an error naming `offset_free.disturbance`.
+//! * **Move blocking.** `move_blocking` is a list of positive integers
+//!   (block lengths) summing to the horizon; an entry that is not a
+//!   positive integer names `move_blocking[i]`, a wrong sum `move_blocking`.
 //! * **Lists.** `reference` is a (possibly empty) list of vectors of length n
 //!   (state tracking) or p (output tracking); `u_reference` a list of
 //!   length-m vectors; `u_prev` defaults to zeros.
@@ -75,33 +102,48 @@
 //! # Ok::<(), mpc_qp::MpcError>(())
 //! ```
 
-use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use nalgebra::{DMatrix, DVector};
 use serde_json::{Map, Value};
 
 use crate::dare::{solve_dare, DareError};
 use crate::error::MpcError;
+use crate::model::Model;
 pub use crate::model::MAX_DIMENSION;
-use crate::model::{check_finite, shape, Model};
-use crate::problem::{Constraints, MpcProblem, SoftWeights, Terminal, Tracking};
+use crate::offset_free::{Disturbance, OffsetFree};
+use crate::problem::validate::{
+    check_bound_pair, check_soft, check_soft_used, check_symmetric, check_weight, Definiteness,
+};
+pub use crate::problem::validate::{EIGEN_REL_TOL, SYMMETRY_REL_TOL};
+use crate::problem::{
+    output_tracking_weights, symmetrized, Constraints, MpcProblem, SoftWeights, Terminal, Tracking,
+};
+use crate::terminal_set::{lqr_invariant_set, InvariantSet};
 
 /// The `format` string this reader accepts.
 pub const FORMAT: &str = "mpc-problem/1";
 
-/// Relative tolerance of the symmetry test of Q, R and P:
-/// |W_ij − W_ji| ≤ `SYMMETRY_REL_TOL`·max|W|.
-pub const SYMMETRY_REL_TOL: f64 = 1e-12;
+pub use qp_backends::json::DOCUMENT_KEY;
+use qp_backends::json::{key_text, quote};
 
-/// Relative tolerance of the definiteness tests: PSD is
-/// λ_min ≥ −`EIGEN_REL_TOL`·max|λ|, positive definite is
-/// λ_min > `EIGEN_REL_TOL`·max|λ|.
-pub const EIGEN_REL_TOL: f64 = 1e-12;
-
-/// The key under which errors about the document as a whole are reported
-/// (not JSON, or not an object).
-pub const DOCUMENT_KEY: &str = "(document)";
-
-const TOP_KEYS_DOC: &str = "format, name, model, horizon, cost, constraints, x0, u_prev, \
-                            reference, u_reference";
+/// The keys an `mpc-problem/1` document accepts at its top level; any other
+/// is an error naming it. `name`, `description` and `meta` are metadata.
+pub const TOP_KEYS: &[&str] = &[
+    "format",
+    "name",
+    "description",
+    "meta",
+    "model",
+    "horizon",
+    "cost",
+    "constraints",
+    "x0",
+    "u_prev",
+    "reference",
+    "u_reference",
+    "terminal",
+    "offset_free",
+    "move_blocking",
+];
 const MODEL_KEYS: &[&str] = &["time", "sample_time", "A", "B", "C", "D"];
 const COST_KEYS: &[&str] = &["track", "Q", "R", "P"];
 const CONSTRAINT_KEYS: &[&str] = &[
@@ -109,19 +151,25 @@ const CONSTRAINT_KEYS: &[&str] = &[
 ];
 const SOFT_KEYS: &[&str] = &["x", "y"];
 const SOFT_WEIGHT_KEYS: &[&str] = &["l1", "l2"];
+const TERMINAL_KEYS: &[&str] = &["set"];
+const OFFSET_FREE_KEYS: &[&str] = &["disturbance", "process_noise", "measurement_noise"];
+
+/// The accepted values of `terminal.set`.
+pub const TERMINAL_SETS: &[&str] = &["lqr-invariant"];
 
 impl MpcProblem {
     /// Parses an `mpc-problem/1` document (formats.md §1) and validates it.
     ///
-    /// Text that is not JSON is an [`MpcError::Invalid`] whose key is the
-    /// dotted path of the value where the JSON reader stopped (`x0[1]` for
-    /// `"x0": [0, 1e999]`, a number out of the range of f64, or for `NaN`),
+    /// Text that is not JSON, or has a key twice in one object, is an
+    /// [`MpcError::Invalid`] whose key is the dotted path of the value where
+    /// the JSON reader stopped (`x0[1]` for `"x0": [0, 1e999]`, a number out
+    /// of the range of f64, or for `NaN`; `cost.Q` for a second `"Q"`),
     /// [`DOCUMENT_KEY`] when that is outside every value; everything else is
     /// as [`MpcProblem::from_json`].
     pub fn from_json_str(text: &str) -> Result<Self, MpcError> {
-        let value: Value = serde_json::from_str(text).map_err(|e| MpcError::Invalid {
-            key: json_path_at(text, e.line(), e.column()),
-            reason: format!("not a valid JSON document: {e}"),
+        let value = qp_backends::json::parse_document(text).map_err(|e| match e {
+            qp_backends::QpError::Format { key, reason } => MpcError::Invalid { key, reason },
+            other => MpcError::Qp(other),
         })?;
         Self::from_json(&value)
     }
@@ -131,7 +179,7 @@ impl MpcProblem {
     pub fn from_json(value: &Value) -> Result<Self, MpcError> {
         let top = value.as_object().ok_or_else(|| MpcError::Shape {
             key: DOCUMENT_KEY.into(),
-            expected: format!("a JSON object with the keys {TOP_KEYS_DOC}"),
+            expected: format!("a JSON object with the keys {}", TOP_KEYS.join(", ")),
             got: describe(value),
         })?;
 
@@ -139,13 +187,29 @@ impl MpcProblem {
         if format != FORMAT {
             return Err(MpcError::Invalid {
                 key: "format".into(),
-                reason: format!("unknown format {format:?}; this reader accepts {FORMAT:?}"),
+                reason: format!(
+                    "unknown format {}; this reader accepts {FORMAT:?}",
+                    quote(format)
+                ),
             });
         }
+        refuse_unknown(top, "", TOP_KEYS)?;
         let name = match optional(top, "name") {
             Some(v) => string(v, "name")?.to_owned(),
             None => "unnamed".to_owned(),
         };
+        if let Some(v) = optional(top, "description") {
+            string(v, "description")?;
+        }
+        if let Some(v) = optional(top, "meta") {
+            if !v.is_object() {
+                return Err(MpcError::Shape {
+                    key: "meta".into(),
+                    expected: "an object (free metadata, ignored)".into(),
+                    got: describe(v),
+                });
+            }
+        }
 
         let model = parse_model(required(top, "", "model")?)?;
         let (n, m, p) = (model.n(), model.m(), model.p());
@@ -174,11 +238,13 @@ impl MpcProblem {
                 (p, "p×p")
             }
         };
+        // Symmetry is checked as read (the weights are stored symmetrized);
+        // definiteness once, by `validate` below.
         let q = sized(required(cost, "cost", "Q")?, "cost.Q", q_dim, q_dim, q_sym)?;
-        check_weight("cost.Q", &q, Definiteness::Semidefinite)?;
+        check_symmetric("cost.Q", &q)?;
         let q = symmetrized(&q);
         let r = sized(required(cost, "cost", "R")?, "cost.R", m, m, "m×m")?;
-        check_weight("cost.R", &r, Definiteness::Definite)?;
+        check_symmetric("cost.R", &r)?;
         let r = symmetrized(&r);
 
         let terminal = match optional(cost, "P") {
@@ -186,7 +252,12 @@ impl MpcProblem {
                 Tracking::State => Terminal::State { p: q.clone() },
                 Tracking::Output => Terminal::Output { p: q.clone() },
             },
-            Some(Value::String(s)) if s == "dare" => dare_terminal(&model, track, &q, &r)?,
+            Some(Value::String(s)) if s == "dare" => {
+                // the DARE needs its weights checked first
+                check_weight("cost.Q", &q, Definiteness::Semidefinite)?;
+                check_weight("cost.R", &r, Definiteness::Definite)?;
+                dare_terminal(&model, track, &q, &r)?
+            }
             Some(Value::String(s)) => {
                 return Err(unknown_value(
                     "cost.P",
@@ -196,7 +267,7 @@ impl MpcProblem {
             }
             Some(v) => {
                 let pm = sized(v, "cost.P", q_dim, q_dim, q_sym)?;
-                check_weight("cost.P", &pm, Definiteness::Semidefinite)?;
+                check_symmetric("cost.P", &pm)?;
                 let pm = symmetrized(&pm);
                 match track {
                     Tracking::State => Terminal::State { p: pm },
@@ -228,7 +299,9 @@ impl MpcProblem {
             Some(v) => vector_list(v, "u_reference", m, "m")?,
         };
 
-        let problem = MpcProblem {
+        let offset_free = parse_offset_free(optional(top, "offset_free"), &model)?;
+        let move_blocking = parse_move_blocking(optional(top, "move_blocking"))?;
+        let mut problem = MpcProblem {
             name,
             model,
             horizon,
@@ -241,90 +314,13 @@ impl MpcProblem {
             u_prev,
             reference,
             u_reference,
+            terminal_set: None,
+            offset_free,
+            move_blocking,
         };
+        problem.terminal_set = parse_terminal(optional(top, "terminal"), &problem)?;
         problem.validate()?;
         Ok(problem)
-    }
-
-    /// Checks every invariant a parsed problem has, for problems built in
-    /// code: the model ([`Model::validate`]), N ≥ 1, Q/R/P sizes (Q n×n or
-    /// p×p by tracking, R m×m, the terminal variant matching the tracking),
-    /// finite, symmetric, Q and P PSD and R positive definite (tolerances
-    /// [`SYMMETRY_REL_TOL`], [`EIGEN_REL_TOL`]), bound lengths, no NaN bound,
-    /// no lower bound of +∞ or upper bound of −∞, lower ≤ upper, C present
-    /// for output tracking and y bounds, soft weights finite, ≥ 0, not both
-    /// zero, on a family with a finite bound, and x0, u_prev and every
-    /// reference of the right length and finite. Errors use the keys of the
-    /// file format (`cost.P` for the terminal weight).
-    pub fn validate(&self) -> Result<(), MpcError> {
-        self.model.validate()?;
-        let (n, m, p) = (self.n(), self.m(), self.p());
-        if self.horizon == 0 {
-            return Err(MpcError::Invalid {
-                key: "horizon".into(),
-                reason: "expected an integer ≥ 1, got 0".into(),
-            });
-        }
-        let (q_dim, q_sym) = match self.track {
-            Tracking::State => (n, "n×n"),
-            Tracking::Output => {
-                self.model.c_or_err("cost.track = \"output\"")?;
-                (p, "p×p")
-            }
-        };
-        expect_dims(&self.q, "cost.Q", q_dim, q_dim, q_sym)?;
-        check_weight("cost.Q", &self.q, Definiteness::Semidefinite)?;
-        expect_dims(&self.r, "cost.R", m, m, "m×m")?;
-        check_weight("cost.R", &self.r, Definiteness::Definite)?;
-        let terminal = match (&self.terminal, self.track) {
-            (Terminal::State { p: pm }, Tracking::State) => Some((pm, n, "n×n")),
-            (Terminal::Output { p: pm }, Tracking::Output) => Some((pm, p, "p×p")),
-            (Terminal::OutputDare { p: pm }, Tracking::Output) => Some((pm, n, "n×n")),
-            _ => None,
-        };
-        let Some((pm, dim, sym)) = terminal else {
-            return Err(MpcError::Invalid {
-                key: "cost.P".into(),
-                reason: format!(
-                    "the terminal term {} does not belong to {:?} tracking \
-                     (State goes with state tracking, Output and OutputDare with output tracking)",
-                    terminal_name(&self.terminal),
-                    self.track
-                ),
-            });
-        };
-        expect_dims(pm, "cost.P", dim, dim, sym)?;
-        check_weight("cost.P", pm, Definiteness::Semidefinite)?;
-
-        let c = &self.constraints;
-        check_bound_pair(&c.u_min, &c.u_max, "u", m, "m")?;
-        check_bound_pair(&c.du_min, &c.du_max, "du", m, "m")?;
-        check_bound_pair(&c.x_min, &c.x_max, "x", n, "n")?;
-        if (c.y_min.is_some() || c.y_max.is_some()) && self.model.c.is_none() {
-            let key = if c.y_min.is_some() {
-                "constraints.y_min"
-            } else {
-                "constraints.y_max"
-            };
-            self.model.c_or_err(key)?;
-        }
-        check_bound_pair(&c.y_min, &c.y_max, "y", p, "p")?;
-        check_soft(&c.soft_x, &c.x_min, &c.x_max, "x")?;
-        check_soft(&c.soft_y, &c.y_min, &c.y_max, "y")?;
-
-        check_vector(&self.x0, "x0", n, "n")?;
-        check_vector(&self.u_prev, "u_prev", m, "m")?;
-        let (r_len, r_sym) = match self.track {
-            Tracking::State => (n, "n"),
-            Tracking::Output => (p, "p"),
-        };
-        for (k, r) in self.reference.iter().enumerate() {
-            check_vector(r, &format!("reference[{k}]"), r_len, r_sym)?;
-        }
-        for (k, u) in self.u_reference.iter().enumerate() {
-            check_vector(u, &format!("u_reference[{k}]"), m, "m")?;
-        }
-        Ok(())
     }
 }
 
@@ -457,12 +453,8 @@ fn dare_terminal(
     let solution = match track {
         Tracking::State => solve_dare(&model.a, &model.b, q, r, None),
         Tracking::Output => {
-            let c = model.c_or_err("cost.track = \"output\"")?;
-            let d = model.d_or_zero();
-            let ct_q = c.transpose() * q;
-            let qx = symmetrized(&(&ct_q * c));
-            let ru = symmetrized(&(r + d.transpose() * q * &d));
-            let s = &ct_q * &d;
+            model.c_or_err("cost.track = \"output\"")?;
+            let (qx, s, ru) = output_tracking_weights(model, q, r);
             solve_dare(&model.a, &model.b, &qx, &ru, Some(&s))
         }
     }
@@ -550,9 +542,159 @@ fn parse_constraints(value: &Value, model: &Model) -> Result<Constraints, MpcErr
     check_bound_pair(&c.du_min, &c.du_max, "du", m, "m")?;
     check_bound_pair(&c.x_min, &c.x_max, "x", n, "n")?;
     check_bound_pair(&c.y_min, &c.y_max, "y", p, "p")?;
-    check_soft(&c.soft_x, &c.x_min, &c.x_max, "x")?;
-    check_soft(&c.soft_y, &c.y_min, &c.y_max, "y")?;
+    check_soft(&c.soft_x, "x")?;
+    check_soft(&c.soft_y, "y")?;
+    check_soft_used(&c.soft_x, &c.x_min, &c.x_max, "x")?;
+    check_soft_used(&c.soft_y, &c.y_min, &c.y_max, "y")?;
     Ok(constraints)
+}
+
+/// `terminal`: `{"set": "lqr-invariant"}` computes the invariant set of the
+/// LQR closed loop of the rest of the problem (an error naming `terminal.set`
+/// when there is none).
+fn parse_terminal(
+    value: Option<&Value>,
+    problem: &MpcProblem,
+) -> Result<Option<InvariantSet>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let obj = object(value, "terminal", TERMINAL_KEYS)?;
+    match string(required(obj, "terminal", "set")?, "terminal.set")? {
+        "lqr-invariant" => lqr_invariant_set(problem)
+            .map(Some)
+            .map_err(|e| MpcError::Invalid {
+                key: "terminal.set".into(),
+                reason: format!("no invariant set of the LQR closed loop: {e}"),
+            }),
+        other => Err(unknown_value(
+            "terminal.set",
+            other,
+            &TERMINAL_SETS
+                .iter()
+                .map(|s| format!("{s:?}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+        )),
+    }
+}
+
+/// `move_blocking`: a non-empty list of positive integers (an integral
+/// float such as `2.0` is accepted, like the horizon); the sum is checked
+/// against N by the validator.
+fn parse_move_blocking(value: Option<&Value>) -> Result<Option<Vec<usize>>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let items = array(
+        value,
+        "move_blocking",
+        "a list of positive integers summing to N",
+    )?;
+    if items.is_empty() {
+        return Err(MpcError::Invalid {
+            key: "move_blocking".into(),
+            reason: "expected a non-empty list of positive integers summing to N, got []".into(),
+        });
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let key = format!("move_blocking[{i}]");
+            let bad = || MpcError::Invalid {
+                key: key.clone(),
+                reason: format!(
+                    "expected a positive integer block length, got {}",
+                    describe(v)
+                ),
+            };
+            match v {
+                Value::Number(num) => match (num.as_u64(), num.as_f64()) {
+                    (Some(k), _) if k >= 1 => usize::try_from(k).map_err(|_| bad()),
+                    (None, Some(f))
+                        if f.is_finite()
+                            && f >= 1.0
+                            && f.fract() == 0.0
+                            && f <= 9_007_199_254_740_992.0 =>
+                    {
+                        usize::try_from(f as u64).map_err(|_| bad())
+                    }
+                    _ => Err(bad()),
+                },
+                _ => Err(bad()),
+            }
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Some)
+}
+
+/// `offset_free`: `{"disturbance": "output" | "input", "process_noise": S,
+/// "measurement_noise": S}`, S a number (times the identity) or `{"diag":
+/// [...]}` (n + n_d and p entries); the design is checked by the validator.
+fn parse_offset_free(value: Option<&Value>, model: &Model) -> Result<Option<OffsetFree>, MpcError> {
+    let Some(value) = value else { return Ok(None) };
+    let obj = object(value, "offset_free", OFFSET_FREE_KEYS)?;
+    let disturbance = match string(
+        required(obj, "offset_free", "disturbance")?,
+        "offset_free.disturbance",
+    )? {
+        "output" => Disturbance::Output,
+        "input" => Disturbance::Input,
+        other => {
+            return Err(unknown_value(
+                "offset_free.disturbance",
+                other,
+                "\"output\", \"input\"",
+            ))
+        }
+    };
+    model.c_or_err("offset_free")?;
+    let mut spec = OffsetFree::new(disturbance, model);
+    let (nx, p) = (spec.process_noise.len(), spec.measurement_noise.len());
+    if let Some(v) = optional(obj, "process_noise") {
+        spec.process_noise = noise(v, "offset_free.process_noise", nx, "n + n_d", false)?;
+    }
+    if let Some(v) = optional(obj, "measurement_noise") {
+        spec.measurement_noise = noise(v, "offset_free.measurement_noise", p, "p", true)?;
+    }
+    Ok(Some(spec))
+}
+
+/// A noise covariance S: a number (times the identity of size `len`) or
+/// `{"diag": [...]}` of `len` entries; a number must be ≥ 0 (> 0 when `positive`).
+fn noise(
+    value: &Value,
+    key: &str,
+    len: usize,
+    sym: &str,
+    positive: bool,
+) -> Result<DVector<f64>, MpcError> {
+    match value {
+        Value::Number(_) => {
+            let s = number(value, key)?;
+            if s < 0.0 || (positive && s == 0.0) {
+                return Err(MpcError::Invalid {
+                    key: key.into(),
+                    reason: format!(
+                        "expected a variance {}, got {s}",
+                        if positive { "> 0" } else { "≥ 0" }
+                    ),
+                });
+            }
+            Ok(DVector::from_element(len, s))
+        }
+        Value::Object(_) => {
+            let obj = object(value, key, &["diag"])?;
+            vector(
+                required(obj, key, "diag")?,
+                &format!("{key}.diag"),
+                len,
+                sym,
+            )
+        }
+        other => Err(MpcError::Shape {
+            key: key.into(),
+            expected: format!("a number or {{\"diag\": [...]}} of {len} entries ({sym})"),
+            got: describe(other),
+        }),
+    }
 }
 
 fn soft_weights(value: &Value, key: &str) -> Result<SoftWeights, MpcError> {
@@ -587,221 +729,6 @@ fn soft_weights(value: &Value, key: &str) -> Result<SoftWeights, MpcError> {
         l1: l1.unwrap_or(0.0),
         l2: l2.unwrap_or(0.0),
     })
-}
-
-// ---------------------------------------------------------------------------
-// checks shared by parsing and `validate`
-
-#[derive(Clone, Copy, PartialEq)]
-enum Definiteness {
-    Semidefinite,
-    Definite,
-}
-
-/// Finite, symmetric within `SYMMETRY_REL_TOL`, and PSD or PD within
-/// `EIGEN_REL_TOL` (on the matrix scaled to max|entry| = 1).
-fn check_weight(key: &str, w: &DMatrix<f64>, kind: Definiteness) -> Result<(), MpcError> {
-    let dim = w.nrows();
-    if w.ncols() != dim {
-        return Err(shape(key, "a square matrix".into(), w));
-    }
-    check_finite(key, w)?;
-    let scale = w.amax();
-    if scale == 0.0 {
-        return match kind {
-            Definiteness::Semidefinite => Ok(()),
-            Definiteness::Definite => Err(MpcError::Invalid {
-                key: key.into(),
-                reason: "expected a symmetric positive definite matrix, got the zero matrix".into(),
-            }),
-        };
-    }
-    for i in 0..dim {
-        for j in (i + 1)..dim {
-            let (a, b) = (w[(i, j)], w[(j, i)]);
-            if (a - b).abs() > SYMMETRY_REL_TOL * scale {
-                return Err(MpcError::Invalid {
-                    key: key.into(),
-                    reason: format!(
-                        "expected a symmetric matrix (|W_ij − W_ji| ≤ {SYMMETRY_REL_TOL:e}·max|W|), \
-                         but entry [{i}][{j}] = {a} and entry [{j}][{i}] = {b}"
-                    ),
-                });
-            }
-        }
-    }
-    let scaled = symmetrized(&(w / scale));
-    let max_iter = 1000 + 100 * dim;
-    let Some(eig) = SymmetricEigen::try_new(scaled, f64::EPSILON, max_iter) else {
-        return Err(MpcError::Invalid {
-            key: key.into(),
-            reason: "the symmetric eigen-decomposition did not converge".into(),
-        });
-    };
-    let lambda_min = eig.eigenvalues.min();
-    let lambda_abs = eig.eigenvalues.amax();
-    let tol = EIGEN_REL_TOL * lambda_abs;
-    match kind {
-        Definiteness::Semidefinite if lambda_min < -tol => Err(MpcError::Invalid {
-            key: key.into(),
-            reason: format!(
-                "expected a positive semidefinite matrix, but its smallest eigenvalue is {:e} \
-                 (below −{EIGEN_REL_TOL:e}·max|λ|)",
-                lambda_min * scale
-            ),
-        }),
-        Definiteness::Definite if lambda_min <= tol => Err(MpcError::Invalid {
-            key: key.into(),
-            reason: format!(
-                "expected a positive definite matrix, but its smallest eigenvalue is {:e} \
-                 (not above {EIGEN_REL_TOL:e}·max|λ| = {:e})",
-                lambda_min * scale,
-                tol * scale
-            ),
-        }),
-        _ => Ok(()),
-    }
-}
-
-fn check_bound_pair(
-    lo: &Option<DVector<f64>>,
-    hi: &Option<DVector<f64>>,
-    family: &str,
-    len: usize,
-    sym: &str,
-) -> Result<(), MpcError> {
-    let lo_key = format!("constraints.{family}_min");
-    let hi_key = format!("constraints.{family}_max");
-    for (v, key, lower) in [(lo, &lo_key, true), (hi, &hi_key, false)] {
-        let Some(v) = v else { continue };
-        if v.len() != len {
-            return Err(MpcError::Shape {
-                key: key.clone(),
-                expected: format!("bound vector of length {len} ({sym})"),
-                got: format!("vector of length {}", v.len()),
-            });
-        }
-        for (i, &x) in v.iter().enumerate() {
-            let wrong_infinity = if lower {
-                x == f64::INFINITY
-            } else {
-                x == f64::NEG_INFINITY
-            };
-            if x.is_nan() || wrong_infinity {
-                return Err(MpcError::Invalid {
-                    key: format!("{key}[{i}]"),
-                    reason: format!(
-                        "expected a number or {} (unbounded), got {x}",
-                        if lower { "−∞" } else { "+∞" }
-                    ),
-                });
-            }
-        }
-    }
-    if let (Some(lo), Some(hi)) = (lo, hi) {
-        for i in 0..len.min(lo.len()).min(hi.len()) {
-            if lo[i] > hi[i] {
-                return Err(MpcError::Invalid {
-                    key: format!("{lo_key}[{i}]"),
-                    reason: format!(
-                        "lower bound {} is above the upper bound {hi_key}[{i}] = {}",
-                        lo[i], hi[i]
-                    ),
-                });
-            }
-        }
-    }
-    Ok(())
-}
-
-fn check_soft(
-    weights: &Option<SoftWeights>,
-    lo: &Option<DVector<f64>>,
-    hi: &Option<DVector<f64>>,
-    family: &str,
-) -> Result<(), MpcError> {
-    let Some(w) = weights else { return Ok(()) };
-    let key = format!("constraints.soft.{family}");
-    for (name, value) in [("l1", w.l1), ("l2", w.l2)] {
-        if !(value.is_finite() && value >= 0.0) {
-            return Err(MpcError::Invalid {
-                key: format!("{key}.{name}"),
-                reason: format!("expected a finite weight ≥ 0, got {value}"),
-            });
-        }
-    }
-    if w.l1 == 0.0 && w.l2 == 0.0 {
-        return Err(MpcError::Invalid {
-            key,
-            reason: "l1 and l2 are both 0: the soft bounds would cost nothing \
-                     (give a positive l1 or l2, or drop the family)"
-                .into(),
-        });
-    }
-    let finite =
-        |b: &Option<DVector<f64>>| b.as_ref().is_some_and(|b| b.iter().any(|v| v.is_finite()));
-    if !finite(lo) && !finite(hi) {
-        return Err(MpcError::Invalid {
-            key,
-            reason: format!(
-                "soft weights for the {family} bounds, but constraints.{family}_min and \
-                 constraints.{family}_max have no finite entry"
-            ),
-        });
-    }
-    Ok(())
-}
-
-fn check_vector(v: &DVector<f64>, key: &str, len: usize, sym: &str) -> Result<(), MpcError> {
-    if v.len() != len {
-        return Err(MpcError::Shape {
-            key: key.into(),
-            expected: format!("vector of length {len} ({sym})"),
-            got: format!("vector of length {}", v.len()),
-        });
-    }
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(MpcError::Invalid {
-            key: format!("{key}[{i}]"),
-            reason: format!("expected a finite number, got {}", v[i]),
-        });
-    }
-    Ok(())
-}
-
-fn expect_dims(
-    w: &DMatrix<f64>,
-    key: &str,
-    rows: usize,
-    cols: usize,
-    sym: &str,
-) -> Result<(), MpcError> {
-    if w.nrows() == rows && w.ncols() == cols {
-        Ok(())
-    } else {
-        Err(shape(key, format!("{rows}×{cols} matrix ({sym})"), w))
-    }
-}
-
-/// (W + Wᵀ)/2 without overflow, leaving exactly symmetric pairs untouched.
-fn symmetrized(w: &DMatrix<f64>) -> DMatrix<f64> {
-    let (rows, cols) = w.shape();
-    DMatrix::from_fn(rows, cols, |i, j| {
-        let (a, b) = (w[(i, j)], w.get((j, i)).copied().unwrap_or(w[(i, j)]));
-        if a == b {
-            a
-        } else {
-            0.5 * a + 0.5 * b
-        }
-    })
-}
-
-fn terminal_name(t: &Terminal) -> &'static str {
-    match t {
-        Terminal::State { .. } => "Terminal::State",
-        Terminal::Output { .. } => "Terminal::Output",
-        Terminal::OutputDare { .. } => "Terminal::OutputDare",
-    }
 }
 
 // ---------------------------------------------------------------------------
@@ -841,13 +768,31 @@ fn object<'a>(
         expected: format!("an object with the keys {}", allowed.join(", ")),
         got: describe(value),
     })?;
-    if let Some(extra) = obj.keys().find(|k| !allowed.contains(&k.as_str())) {
-        return Err(MpcError::Invalid {
-            key: join(key, extra),
-            reason: format!("unknown key; {key} accepts {}", allowed.join(", ")),
-        });
-    }
+    refuse_unknown(obj, key, allowed)?;
     Ok(obj)
+}
+
+/// An error naming the first key of `obj` (inside `parent`, "" at the top
+/// level) that is not in `allowed`, with the list of the accepted ones.
+fn refuse_unknown(
+    obj: &Map<String, Value>,
+    parent: &str,
+    allowed: &[&str],
+) -> Result<(), MpcError> {
+    match obj.keys().find(|k| !allowed.contains(&k.as_str())) {
+        None => Ok(()),
+        Some(extra) => {
+            let owner = if parent.is_empty() {
+                "an mpc-problem/1 document"
+            } else {
+                parent
+            };
+            Err(MpcError::Invalid {
+                key: join(parent, &key_text(extra)),
+                reason: format!("unknown key; {owner} accepts {}", allowed.join(", ")),
+            })
+        }
+    }
 }
 
 fn string<'a>(value: &'a Value, key: &str) -> Result<&'a str, MpcError> {
@@ -861,7 +806,7 @@ fn string<'a>(value: &'a Value, key: &str) -> Result<&'a str, MpcError> {
 fn unknown_value(key: &str, got: &str, accepted: &str) -> MpcError {
     MpcError::Invalid {
         key: key.into(),
-        reason: format!("unknown value {got:?}; accepted: {accepted}"),
+        reason: format!("unknown value {}; accepted: {accepted}", quote(got)),
     }
 }
 
@@ -1097,85 +1042,17 @@ fn sized(
     Ok(raw.dense())
 }
 
-/// The dotted path (`model.A[0][1]`) of the innermost value open at the
-/// 1-based `line`/`column` (in bytes, as serde_json reports them) of `text`;
-/// [`DOCUMENT_KEY`] outside every value. A scan of the text up to that point
-/// with an explicit stack: no recursion, no panic on any input.
-fn json_path_at(text: &str, line: usize, column: usize) -> String {
-    enum Frame {
-        Object(Option<String>),
-        Array(usize),
-    }
-    let bytes = text.as_bytes();
-    let mut start = 0;
-    for _ in 1..line {
-        match bytes[start..].iter().position(|&b| b == b'\n') {
-            Some(i) => start += i + 1,
-            None => break,
-        }
-    }
-    let end = start.saturating_add(column).min(bytes.len());
-    let mut stack: Vec<Frame> = Vec::new();
-    let mut i = 0;
-    while i < end {
-        match bytes[i] {
-            b'{' => stack.push(Frame::Object(None)),
-            b'[' => stack.push(Frame::Array(0)),
-            b'}' | b']' => {
-                stack.pop();
-            }
-            b',' => match stack.last_mut() {
-                Some(Frame::Array(k)) => *k += 1,
-                Some(Frame::Object(key)) => *key = None,
-                None => {}
-            },
-            b'"' => {
-                let from = i + 1;
-                let mut j = from;
-                while j < bytes.len() && bytes[j] != b'"' {
-                    j += if bytes[j] == b'\\' { 2 } else { 1 };
-                }
-                let to = j.min(bytes.len());
-                if let Some(Frame::Object(key @ None)) = stack.last_mut() {
-                    *key = Some(String::from_utf8_lossy(&bytes[from..to]).into_owned());
-                }
-                i = j;
-            }
-            _ => {}
-        }
-        i += 1;
-    }
-    let mut path = String::new();
-    for frame in &stack {
-        match frame {
-            Frame::Object(Some(key)) => {
-                if !path.is_empty() {
-                    path.push('.');
-                }
-                path.push_str(key);
-            }
-            Frame::Object(None) => break,
-            Frame::Array(k) => path.push_str(&format!("[{k}]")),
-        }
-    }
-    if path.is_empty() {
-        DOCUMENT_KEY.into()
-    } else {
-        path
-    }
-}
-
 /// A short description of a JSON value for error messages.
 fn describe(value: &Value) -> String {
     match value {
         Value::Null => "null".into(),
         Value::Bool(b) => format!("boolean {b}"),
         Value::Number(n) => format!("number {n}"),
-        Value::String(s) if s.chars().count() <= 40 => format!("string {s:?}"),
+        Value::String(s) if s.chars().count() <= 40 => format!("string {}", quote(s)),
         Value::String(_) => "a string".into(),
         Value::Array(a) => format!("array of {} entries", a.len()),
         Value::Object(o) if o.len() <= 6 => {
-            let keys: Vec<&str> = o.keys().map(String::as_str).collect();
+            let keys: Vec<String> = o.keys().map(|k| key_text(k)).collect();
             format!("object with keys {{{}}}", keys.join(", "))
         }
         Value::Object(o) => format!("object with {} keys", o.len()),

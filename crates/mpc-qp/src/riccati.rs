@@ -29,7 +29,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::MpcError;
-use crate::formulation::{check_problem, rollout, LqCost};
+use crate::formulation::LqCost;
 use crate::problem::MpcProblem;
 
 /// The unconstrained optimum of an MPC problem from the Riccati recursion.
@@ -62,10 +62,23 @@ impl RiccatiSolution {
 
 /// Solves the unconstrained problem by the Riccati recursion (module docs).
 ///
-/// Errors: a shape or value the recursion cannot use, or an `S_k` that is
-/// not positive definite (only possible when R is not).
+/// Errors: a shape or value the recursion cannot use, move blocking with a
+/// block longer than one step, or an `S_k` that is not positive definite
+/// (only possible when R is not).
 pub fn solve_riccati(problem: &MpcProblem) -> Result<RiccatiSolution, MpcError> {
-    check_problem(problem)?;
+    problem.validate()?;
+    if problem
+        .move_blocking
+        .as_ref()
+        .is_some_and(|b| b.iter().any(|&l| l > 1))
+    {
+        return Err(MpcError::Invalid {
+            key: "move_blocking".into(),
+            reason: "the Riccati recursion decides one input per step; it cannot hold the \
+                     input within blocks"
+                .into(),
+        });
+    }
     let pb = problem;
     let (n, m, nh) = (pb.n(), pb.m(), pb.horizon);
     let a = &pb.model.a;
@@ -77,9 +90,9 @@ pub fn solve_riccati(problem: &MpcProblem) -> Result<RiccatiSolution, MpcError> 
 
     let mut k_mat = lq.px.clone();
     let r_n = pb.reference_at(nh);
-    lq.terminal_linear(r_n.as_slice(), &mut qx);
+    lq.terminal_linear(r_n.as_slice(), &zero_n, &mut qx);
     let mut g = DVector::from_column_slice(&qx);
-    let mut w = lq.terminal_value(&zero_n, r_n.as_slice());
+    let mut w = lq.terminal_value(&zero_n, r_n.as_slice(), &zero_n);
 
     let mut gains = vec![DMatrix::zeros(m, n); nh];
     let mut feedforward = vec![DVector::zeros(m); nh];
@@ -129,7 +142,7 @@ pub fn solve_riccati(problem: &MpcProblem) -> Result<RiccatiSolution, MpcError> 
         x = a * &x + b * &u;
         inputs.push(u);
     }
-    let states = rollout(a, b, x0.as_slice(), &inputs);
+    let states = pb.model.rollout(x0.as_slice(), &inputs);
     Ok(RiccatiSolution {
         gains,
         feedforward,

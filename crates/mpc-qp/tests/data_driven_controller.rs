@@ -128,6 +128,9 @@ fn start(model: &Model, y0_max: f64) -> Start {
         u_prev: warmup.u().column(WARMUP - 1).into_owned(),
         reference,
         u_reference: vec![],
+        terminal_set: None,
+        offset_free: None,
+        move_blocking: None,
     };
     problem.validate().expect("a valid problem");
     Start { problem, warmup }

@@ -10,7 +10,10 @@ use serde_json::{json, Value};
 // helpers
 
 fn data(name: &str) -> String {
-    let path = format!("{}/tests/data/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../tests/data/problems/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("reading {path}: {e}"))
 }
 
@@ -296,9 +299,18 @@ fn rejects_missing_or_unknown_format() {
 }
 
 #[test]
-fn accepts_unknown_top_level_keys_and_rejects_unknown_nested_keys() {
-    let doc = with("comment", Some(json!({"anything": [1, "x", null]})));
-    MpcProblem::from_json(&doc).expect("extra top-level keys are ignored");
+fn rejects_unknown_keys_at_every_level() {
+    // a misspelt key, free text under a made-up key, a feature this reader does not know
+    for key in ["horizn", "comment", "warm_start", "Horizon"] {
+        rejects(
+            &with(key, Some(json!({"anything": [1, "x", null]}))),
+            key,
+            &[
+                "unknown key",
+                "accepts format, name, description, meta, model",
+            ],
+        );
+    }
     rejects(
         &with("model.E", Some(json!([[1]]))),
         "model.E",
@@ -319,6 +331,71 @@ fn accepts_unknown_top_level_keys_and_rejects_unknown_nested_keys() {
         "cost.R.off",
         &["diag"],
     );
+}
+
+#[test]
+fn metadata_keys_are_typed_and_ignored() {
+    let mut doc = base();
+    set(&mut doc, "description", Some(json!("a triple integrator")));
+    set(
+        &mut doc,
+        "meta",
+        Some(json!({"source": [1, {"x": null}], "by": "me"})),
+    );
+    let with_meta = MpcProblem::from_json(&doc).expect("metadata is accepted");
+    assert_eq!(with_meta, MpcProblem::from_json(&base()).unwrap());
+    rejects(
+        &with("description", Some(json!(3))),
+        "description",
+        &["a string"],
+    );
+    rejects(&with("meta", Some(json!([1]))), "meta", &["an object"]);
+}
+
+#[test]
+fn rejects_duplicate_keys_naming_them() {
+    let text = base().to_string();
+    let cases = [
+        // the first Q is invalid, the last valid: a plain reader would keep the last
+        (
+            text.replacen("\"Q\":", "\"Q\":{\"diag\":[-1,1,1]},\"Q\":", 1),
+            "cost.Q",
+        ),
+        (
+            text.replacen("\"horizon\":5", "\"horizon\":5,\"horizon\":6", 1),
+            "horizon",
+        ),
+        (
+            text.replacen("\"u_min\":[-1]", "\"u_min\":[-1],\"u_min\":[-1]", 1),
+            "constraints.u_min",
+        ),
+    ];
+    for (doc, key) in cases {
+        assert_ne!(doc, text, "the edit applies");
+        let err = MpcProblem::from_json_str(&doc).unwrap_err();
+        assert_eq!(key_of(&err), key, "{err}");
+        assert!(err.to_string().contains("duplicate key"), "{err}");
+    }
+}
+
+#[test]
+fn messages_stay_on_one_line_and_short() {
+    let long = "x".repeat(1_000_000);
+    let cases = [
+        with("format", Some(json!(long.clone()))),
+        with("cost.track", Some(json!(format!("out\nput{long}")))),
+        with(&format!("hori\nzon{long}"), Some(json!(1))),
+        with("model.time", Some(json!("cont\u{7}inuous"))),
+    ];
+    for doc in cases {
+        let err = MpcProblem::from_json(&doc).unwrap_err().to_string();
+        assert!(!err.contains(char::is_control), "{err:?}");
+        assert!(
+            err.chars().count() < 400,
+            "{} characters",
+            err.chars().count()
+        );
+    }
 }
 
 #[test]
@@ -511,9 +588,9 @@ fn rejects_a_continuous_model_that_overflows() {
     let mut doc = with("model.time", Some(json!("continuous")));
     set(&mut doc, "model.sample_time", Some(json!(1.0)));
     set(&mut doc, "model.A", Some(json!({"diag": [1e4, 0, 0]})));
-    rejects(&doc, "model", &["overflows"]);
+    rejects(&doc, "model.sample_time", &["overflows", "model.A"]);
     set(&mut doc, "model.A", Some(json!({"diag": [1e300, 0, 0]})));
-    rejects(&doc, "model", &["1-norm"]);
+    rejects(&doc, "model.sample_time", &["1-norm"]);
 }
 
 // ---------------------------------------------------------------------------
@@ -987,5 +1064,36 @@ fn dare_terminal_is_the_dare_of_the_stated_weights() {
     assert!(
         rel < 1e-12,
         "terminal P differs from the DARE solution by {rel:e}"
+    );
+}
+
+/// The largest model the reader takes, diagonal: it parses and validates
+/// (definiteness by the sparse Cholesky test, no eigendecomposition; the
+/// time is measured in `benches/front_door.rs`), and an indefinite weight
+/// of that size is found, naming its row.
+#[test]
+fn a_4096_state_diagonal_model_parses_and_validates() {
+    let n = mpc_qp::parse::MAX_DIMENSION;
+    let list = |v: &str| vec![v; n].join(",");
+    let doc = |q: &str| {
+        format!(
+            r#"{{"format": "mpc-problem/1",
+            "model": {{"A": {{"diag": [{}]}}, "B": [{}]}},
+            "horizon": 10, "cost": {{"Q": {{"diag": [{q}]}}, "R": [[1]]}},
+            "x0": [{}]}}"#,
+            list("0.5"),
+            list("[1]"),
+            list("0")
+        )
+    };
+    let p = MpcProblem::from_json_str(&doc(&list("1"))).expect("valid");
+    assert_eq!(p.n(), n);
+    let mut q: Vec<&str> = vec!["1"; n];
+    q[n - 7] = "-1";
+    let err = MpcProblem::from_json_str(&doc(&q.join(","))).unwrap_err();
+    assert_eq!(key_of(&err), "cost.Q");
+    assert!(
+        err.to_string().contains(&format!("({0}, {0})", n - 7)),
+        "{err}"
     );
 }

@@ -18,18 +18,29 @@
 //! * Residuals are computed here ([`Qp::residuals_with`]) from the returned
 //!   `(z, y)`, never copied from a solver, so backends are compared on one
 //!   measure.
+//! * [`polish`] refines an interior-point answer by an exact solve on its
+//!   active set, kept only when it passes the optimality checks; the
+//!   interior-point backends call it by default ([`CommonSettings::polish`],
+//!   reported as [`SolveSummary::polished`]).
 //!
 //! The backends ([`backends`], one module each):
 //!
-//! | backend | method | warm start | certifies infeasibility |
-//! | --- | --- | --- | --- |
-//! | `clarabel` | interior point on the zero and nonnegative cones | no | yes |
-//! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes |
-//! | `newton` | classical log-barrier Newton, infeasible start | no | no |
-//! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes |
-//! | `riccati-ipm` | the same interior point, Newton system by a Riccati recursion over the stages (staged QPs only: [`stages`]) | yes | yes |
-//! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no |
-//! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no |
+//! | backend | method | warm start | certifies infeasibility | budget iterate usable, gap certificate | preferred form |
+//! | --- | --- | --- | --- | --- | --- |
+//! | `active-set` (the default) | dual active set on the least-distance form, hot-started across solves | yes | yes | no | dense |
+//! | `clarabel` | interior point on the zero and nonnegative cones | no | yes | no | sparse |
+//! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes | no | sparse |
+//! | `newton` | classical log-barrier Newton, infeasible start, phase I on failure | no | yes | no | sparse |
+//! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes | no | sparse |
+//! | `riccati-ipm` | the same interior point, Newton system by a Riccati recursion over the stages (staged QPs only: [`stages`]) | yes | yes | no | sparse |
+//! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no | yes | dense |
+//! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no | yes | dense |
+//!
+//! These facts are [`Capabilities`] ([`Backend::capabilities`], known
+//! before any setup): code outside this crate asks them, never a backend's
+//! identity. Every backend reads infinity by one rule, owned by [`Qp`]: a
+//! bound with `|b| ≥ 10²⁰` is absent ([`rows`]). The cargo feature `clap`
+//! derives `clap::ValueEnum` on [`Backend`].
 //!
 //! This crate knows nothing about MPC.
 //!
@@ -50,18 +61,23 @@
 
 pub mod backend;
 pub mod backends;
+pub mod convexity;
 pub mod csc;
 pub mod error;
 pub mod io;
+pub mod json;
+pub mod polish;
 pub mod qp;
+pub mod rows;
 pub mod settings;
 pub mod solution;
 pub mod stages;
 
-pub use backend::{Backend, Capabilities, QpSolver};
+pub use backend::{Backend, Capabilities, ProblemForm, QpSolver};
 pub use csc::CscMatrix;
 pub use error::{QpError, SolverError};
 pub use qp::{Qp, Residuals};
+pub use rows::{is_finite_bound, RowClassification, RowKind, INFINITE_BOUND};
 pub use settings::CommonSettings;
 pub use solution::{SolutionView, SolveSummary, Status};
 pub use stages::{Stage, StageStructure};

@@ -19,7 +19,8 @@ pub enum Status {
     PrimalInfeasible,
     /// A certificate of dual infeasibility (unboundedness) was found.
     DualInfeasible,
-    /// The solver broke down numerically.
+    /// The solver broke down numerically during the solve (a failed
+    /// factorization, a non-finite iterate): always this status, never an `Err`.
     NumericalError,
 }
 
@@ -96,11 +97,16 @@ pub struct SolveSummary {
     /// An a-posteriori bound on the optimality gap, when the method provides
     /// one (the subgradient certificate (54)); `None` otherwise.
     pub gap_bound: Option<f64>,
+    /// The returned point is a polished one ([`crate::polish`], or OSQP's
+    /// own polishing): an exact solve on the guessed active set replaced the
+    /// iterate, after passing the optimality checks at the tolerance.
+    pub polished: bool,
 }
 
 impl SolveSummary {
-    /// The summary of a solve that broke down without a point (a backend's
-    /// `Err(SolverError::Numerical)` reported as the status `numerical_error`).
+    /// The summary of a solve that produced no point: status
+    /// `numerical_error`, NaN objective and residuals, no times (what a
+    /// caller records when it could not set up or run a solver at all).
     pub fn breakdown() -> Self {
         Self {
             status: Status::NumericalError,
@@ -111,6 +117,7 @@ impl SolveSummary {
             primal_residual: f64::NAN,
             dual_residual: f64::NAN,
             gap_bound: None,
+            polished: false,
         }
     }
 }

@@ -21,6 +21,14 @@ fn data_dir() -> PathBuf {
         .join("data")
 }
 
+/// The shared sample problems of the workspace.
+fn samples_dir() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/data/problems"
+    ))
+}
+
 fn read_qp(path: &Path) -> Qp {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     qp_from_json_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -64,8 +72,58 @@ fn rel_err(f: f64, fref: f64) -> f64 {
     (f - fref).abs() / 1f64.max(fref.abs())
 }
 
-/// Problems `newton-pd` misses at 1e-6, with the reason. Empty: it reaches
-/// every published optimum of the n + m ≤ 2000 subset.
+/// A solve that counts: status `solved` (not `solved_inaccurate`), the
+/// objective within `tol` of the published optimum, and the engine's own
+/// residuals within 1e-6 of the data's scale (primal: the largest finite
+/// bound; dual: the largest entry of q and P).
+fn reaches(qp: &Qp, r: &SolveSummary, fref: f64, tol: f64) -> Result<(), String> {
+    let finite = |v: &&f64| v.abs() < 1e20;
+    let scale_p = qp
+        .l()
+        .iter()
+        .chain(qp.u())
+        .filter(finite)
+        .fold(1.0_f64, |a, v| a.max(v.abs()));
+    let scale_d = qp
+        .q()
+        .iter()
+        .chain(&qp.p().nzval)
+        .fold(1.0_f64, |a, v| a.max(v.abs()));
+    let mut why = Vec::new();
+    if r.status != Status::Solved {
+        why.push(format!("status {}", r.status));
+    }
+    // written so that a NaN fails
+    let within = |v: f64, bound: f64| v <= bound;
+    if !within(rel_err(r.objective, fref), tol) {
+        why.push(format!(
+            "objective {} vs {fref} (rel {:.2e})",
+            r.objective,
+            rel_err(r.objective, fref)
+        ));
+    }
+    if !within(r.primal_residual, 1e-6 * scale_p) {
+        why.push(format!(
+            "primal residual {:.2e} (scale {scale_p:.1e})",
+            r.primal_residual
+        ));
+    }
+    if !within(r.dual_residual, 1e-6 * scale_d) {
+        why.push(format!(
+            "dual residual {:.2e} (scale {scale_d:.1e})",
+            r.dual_residual
+        ));
+    }
+    if why.is_empty() {
+        Ok(())
+    } else {
+        Err(why.join(", "))
+    }
+}
+
+/// Problems `newton-pd` misses (status `solved`, objective within 1e-6,
+/// residuals within 1e-6 of the data's scale), with the reason. Empty: it
+/// reaches every published optimum of the n + m ≤ 2000 subset.
 const PD_KNOWN_FAILURES: &[(&str, &str)] = &[];
 
 #[test]
@@ -73,20 +131,19 @@ fn newton_pd_reaches_every_maros_meszaros_optimum_with_n_plus_m_up_to_2000() {
     let list = manifest();
     assert_eq!(list.len(), 67, "the n + m ≤ 2000 subset");
     let mut failures = Vec::new();
+    let mut checked = 0;
     for (name, _, _, fref) in &list {
-        let r = solve_pd(&maros(name));
-        let ok = r.status.has_solution() && rel_err(r.objective, *fref) <= 1e-6;
+        let qp = maros(name);
+        let r = solve_pd(&qp);
+        let verdict = reaches(&qp, &r, *fref, 1e-6);
         let known = PD_KNOWN_FAILURES.iter().any(|(k, _)| k == name);
-        if ok == known {
-            failures.push(format!(
-                "{name}: status {}, objective {} vs {fref} (rel {:.2e}), known failure: {known}",
-                r.status,
-                r.objective,
-                rel_err(r.objective, *fref)
-            ));
+        if verdict.is_ok() == known {
+            failures.push(format!("{name}: {verdict:?}, known failure: {known}"));
         }
+        checked += 1;
     }
     assert!(failures.is_empty(), "{failures:#?}");
+    assert_eq!(checked, 67);
 }
 
 /// Problems of the small subset (n + m ≤ 300) the classical barrier method
@@ -105,14 +162,16 @@ fn newton_reaches_the_small_maros_meszaros_optima() {
             continue;
         }
         total += 1;
-        let r = solve_barrier(&maros(&name));
-        let ok = r.status.has_solution() && rel_err(r.objective, fref) <= 1e-5;
+        let qp = maros(&name);
+        let r = solve_barrier(&qp);
+        let verdict = reaches(&qp, &r, fref, 1e-5);
+        let ok = verdict.is_ok();
         solved += ok as usize;
         let known = BARRIER_KNOWN_FAILURES.iter().any(|(k, _)| *k == name);
         if ok == known {
             failures.push(format!(
-                "{name}: status {}, {} steps, objective {} vs {fref}, known failure: {known}",
-                r.status, r.iterations, r.objective
+                "{name}: {verdict:?} after {} steps, known failure: {known}",
+                r.iterations
             ));
         }
     }
@@ -129,9 +188,9 @@ fn qp_samples() -> Vec<(String, Qp, f64, Vec<f64>)> {
     ["qp_tiny", "qp_small_mixed_n8"]
         .iter()
         .map(|name| {
-            let qp = read_qp(&data_dir().join(format!("{name}.json")));
-            let text =
-                std::fs::read_to_string(data_dir().join(format!("{name}.ref.json"))).expect("ref");
+            let qp = read_qp(&samples_dir().join(format!("{name}.json")));
+            let text = std::fs::read_to_string(samples_dir().join(format!("{name}.ref.json")))
+                .expect("ref");
             let v: serde_json::Value = serde_json::from_str(&text).expect("ref JSON");
             assert_eq!(v["status"], "solved");
             let z = v["z"]
@@ -201,13 +260,9 @@ fn both_methods_agree_with_clarabel() {
                 .setup(&qp, &CommonSettings::default())
                 .expect("setup");
             let r = s.solve().expect("solve");
-            assert!(r.status.has_solution(), "{name} {method}: {}", r.status);
-            assert!(
-                rel_err(r.objective, rc.objective) <= tol,
-                "{name} {method}: {} vs clarabel {}",
-                r.objective,
-                rc.objective
-            );
+            if let Err(why) = reaches(&qp, &r, rc.objective, tol) {
+                panic!("{name} {method} against clarabel: {why}");
+            }
         }
     }
 }
@@ -417,16 +472,53 @@ fn newton_pd_reports_dual_infeasible() {
     assert_eq!(r.status, Status::DualInfeasible, "{r:?}");
 }
 
+/// `z₀ + z₁ = 3` with `0 ≤ z ≤ 1`: an equality row against a box.
+fn equality_against_box() -> Qp {
+    let a =
+        CscMatrix::from_triplets("A", 3, 2, &[0, 0, 1, 2], &[0, 1, 0, 1], &[1.0; 4]).expect("A");
+    bounds_qp(
+        CscMatrix::identity(2),
+        vec![1.0, -1.0],
+        a,
+        vec![3.0, 0.0, 0.0],
+        vec![3.0, 1.0, 1.0],
+    )
+}
+
 #[test]
-fn the_barrier_method_does_not_claim_infeasibility() {
-    let mut s =
-        NewtonBackend::setup(&two_row_infeasible(), NewtonSettings::default()).expect("setup");
-    let r = s.solve().expect("solve");
-    assert!(
-        !r.status.has_solution() && r.status != Status::PrimalInfeasible,
-        "{r:?}"
-    );
-    assert!(!s.capabilities().detects_infeasibility);
+fn the_barrier_method_certifies_infeasibility_by_its_phase_one() {
+    assert!(Backend::Newton.capabilities().detects_infeasibility);
+    for (name, qp) in [
+        ("two rows", two_row_infeasible()),
+        ("equality against a box", equality_against_box()),
+        ("double integrator", infeasible_double_integrator()),
+    ] {
+        for kkt in [KktMethod::Dense, KktMethod::Sparse] {
+            let settings = NewtonSettings {
+                kkt: Some(kkt),
+                ..NewtonSettings::default()
+            };
+            let mut s = NewtonBackend::setup(&qp, settings).expect("setup");
+            let r = s.solve().expect("solve");
+            assert_eq!(r.status, Status::PrimalInfeasible, "{name} {kkt:?}: {r:?}");
+            assert!(r.objective.is_nan(), "{name}");
+            assert_farkas(&qp, s.solution().y);
+        }
+    }
+    // The phase-I problem follows bound updates: with the position bounds
+    // widened the double integrator is feasible and solved.
+    let qp = infeasible_double_integrator();
+    let mut s = NewtonBackend::setup(&qp, NewtonSettings::default()).expect("setup");
+    let m = qp.m();
+    let (mut l, mut u) = (qp.l().to_vec(), qp.u().to_vec());
+    for i in m - 10..m {
+        l[i] = -100.0;
+        u[i] = 100.0;
+    }
+    s.update_bounds(&l, &u).expect("update");
+    assert_eq!(s.solve().expect("solve").status, Status::Solved);
+    s.update_bounds(qp.l(), qp.u()).expect("update");
+    assert_eq!(s.solve().expect("solve").status, Status::PrimalInfeasible);
 }
 
 #[test]

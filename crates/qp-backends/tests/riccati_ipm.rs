@@ -435,7 +435,7 @@ fn a_qp_without_stage_structure_is_refused_by_name() {
         matches!(
             err,
             SolverError::Unsupported {
-                backend: "riccati-ipm",
+                backend: Backend::RiccatiIpm,
                 ..
             }
         ),

@@ -16,8 +16,45 @@ pub const SUCCESS_GAP: f64 = 1e-3;
 /// (see [`success`]).
 pub const SUCCESS_VIOLATION: f64 = 1e-6;
 
-/// Median, extremes and (with at least 20 samples) the 95th percentile of
-/// repeated timings, in seconds.
+/// Below this many samples [`TimeStats::of`] gives no 95th percentile (a
+/// benchmark case repeats a handful of times: its p95 would be its maximum).
+pub const P95_MIN_SAMPLES: usize = 20;
+
+/// The median of `v` (the mean of the two middle values for an even count);
+/// NaN when `v` is empty. NaN entries sort last ([`f64::total_cmp`]).
+pub fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    sorted_median(&s)
+}
+
+/// The nearest-rank percentile `pct` (0 < pct ≤ 100) of `v`: the ⌈pct/100 · k⌉-th
+/// smallest of the k values; NaN when `v` is empty.
+pub fn percentile(v: &[f64], pct: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    sorted_percentile(&s, pct)
+}
+
+fn sorted_median(s: &[f64]) -> f64 {
+    match s.len() {
+        0 => f64::NAN,
+        k if k % 2 == 1 => s[k / 2],
+        k => 0.5 * (s[k / 2 - 1] + s[k / 2]),
+    }
+}
+
+fn sorted_percentile(s: &[f64], pct: f64) -> f64 {
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    // Nearest rank: the smallest sample with at least pct % at or below it.
+    let rank = ((pct / 100.0) * s.len() as f64).ceil() as usize;
+    s[rank.clamp(1, s.len()) - 1]
+}
+
+/// Median, extremes and the 95th percentile of timings, in seconds: the
+/// repeated solves of a benchmark case, the steps of a closed loop.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TimeStats {
     /// The median (mean of the two middle samples for an even count).
@@ -26,36 +63,34 @@ pub struct TimeStats {
     pub min: f64,
     /// The largest sample.
     pub max: f64,
-    /// The 95th percentile (nearest rank), `None` below 20 samples.
+    /// The 95th percentile (nearest rank); `None` below the constructor's
+    /// minimum count ([`P95_MIN_SAMPLES`] for [`TimeStats::of`]).
     pub p95: Option<f64>,
     /// Number of samples.
     pub samples: usize,
 }
 
 impl TimeStats {
-    /// Statistics of `samples`; `None` when there are none or one is not finite.
+    /// Statistics of `samples`, the 95th percentile from [`P95_MIN_SAMPLES`]
+    /// samples on; `None` when there are none or one is not finite.
     pub fn of(samples: &[f64]) -> Option<TimeStats> {
+        Self::with_p95_from(samples, P95_MIN_SAMPLES)
+    }
+
+    /// Statistics of `samples`, the 95th percentile from `p95_min` samples
+    /// on (1: always); `None` when there are none or one is not finite.
+    pub fn with_p95_from(samples: &[f64], p95_min: usize) -> Option<TimeStats> {
         if samples.is_empty() || samples.iter().any(|t| !t.is_finite()) {
             return None;
         }
         let mut v = samples.to_vec();
         v.sort_by(f64::total_cmp);
         let k = v.len();
-        let median = if k % 2 == 1 {
-            v[k / 2]
-        } else {
-            0.5 * (v[k / 2 - 1] + v[k / 2])
-        };
-        let p95 = (k >= 20).then(|| {
-            // Nearest rank: the smallest sample with at least 95 % at or below it.
-            let rank = ((0.95 * k as f64).ceil() as usize).clamp(1, k);
-            v[rank - 1]
-        });
         Some(TimeStats {
-            median,
+            median: sorted_median(&v),
             min: v[0],
             max: v[k - 1],
-            p95,
+            p95: (k >= p95_min).then(|| sorted_percentile(&v, 95.0)),
             samples: k,
         })
     }
@@ -171,68 +206,99 @@ pub fn fit_power_law(points: &[(f64, f64)]) -> Option<PowerFit> {
     })
 }
 
-/// Performance ratios r_{p,s} = t_{p,s} / min_s t_{p,s} of a table of times
-/// (`times[p][s]`, instance p, solver s; `None` for a failure, whose ratio
-/// is +∞, as is every ratio of an instance no solver solved).
-pub fn performance_ratios(times: &[Vec<Option<f64>>]) -> Vec<Vec<f64>> {
-    times
+/// What one solver did on one instance of a performance-profile table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ProfileEntry {
+    /// It did not run the instance (a warm-start case of a backend without
+    /// warm start, a backend left out of a suite): the instance is not in
+    /// this solver's denominator.
+    NotRun,
+    /// It ran the instance and did not succeed.
+    Failed,
+    /// It succeeded, in this many seconds.
+    Solved(f64),
+}
+
+/// Performance ratios r_{p,s} = t_{p,s} / min t_{p,·} of a table
+/// (`table[p][s]`, instance p, solver s), the minimum over the solvers that
+/// solved p: `None` where s did not run p, +∞ where it failed (and for every
+/// solver of an instance no one solved).
+pub fn performance_ratios(table: &[Vec<ProfileEntry>]) -> Vec<Vec<Option<f64>>> {
+    table
         .iter()
         .map(|row| {
             let best = row
                 .iter()
-                .flatten()
-                .copied()
-                .filter(|t| t.is_finite() && *t >= 0.0)
+                .filter_map(|e| match e {
+                    ProfileEntry::Solved(t) if t.is_finite() && *t >= 0.0 => Some(*t),
+                    _ => None,
+                })
                 .fold(f64::INFINITY, f64::min);
             row.iter()
-                .map(|t| match t {
-                    Some(t) if t.is_finite() && best.is_finite() => {
-                        if best > 0.0 {
+                .map(|e| match e {
+                    ProfileEntry::NotRun => None,
+                    ProfileEntry::Solved(t) if t.is_finite() && best.is_finite() => {
+                        Some(if best > 0.0 {
                             t / best
                         } else if *t == 0.0 {
                             1.0
                         } else {
                             f64::INFINITY
-                        }
+                        })
                     }
-                    _ => f64::INFINITY,
+                    _ => Some(f64::INFINITY),
                 })
                 .collect()
         })
         .collect()
 }
 
-/// The Dolan–Moré performance profile: for each solver s and each τ in
-/// `taus`, the fraction of instances with r_{p,s} ≤ τ (`profile[s][j]` at
-/// `taus[j]`). Every instance counts in the denominator, solved by someone
-/// or not. `solvers` is the number of columns of `times`.
+/// The Dolan–Moré performance profile with per-solver denominators: for
+/// each solver s and each τ in `taus`, the fraction of **the instances s
+/// ran** with r_{p,s} ≤ τ (`profile[s][j]` at `taus[j]`; 0 for a solver
+/// that ran none). An instance s did not run counts neither for nor against
+/// it, so the plateau of s (τ at or above every finite ratio) is its
+/// success rate over the instances it ran. `solvers` is the number of
+/// columns of `table`.
 pub fn performance_profile(
-    times: &[Vec<Option<f64>>],
+    table: &[Vec<ProfileEntry>],
     solvers: usize,
     taus: &[f64],
 ) -> Vec<Vec<f64>> {
-    let ratios = performance_ratios(times);
-    let np = ratios.len().max(1) as f64;
+    let ratios = performance_ratios(table);
     (0..solvers)
         .map(|s| {
+            let ran: Vec<f64> = ratios
+                .iter()
+                .filter_map(|row| row.get(s).copied().flatten())
+                .collect();
+            let denominator = ran.len().max(1) as f64;
             taus.iter()
-                .map(|&tau| {
-                    ratios
-                        .iter()
-                        .filter(|row| row.get(s).is_some_and(|r| *r <= tau))
-                        .count() as f64
-                        / np
-                })
+                .map(|&tau| ran.iter().filter(|r| **r <= tau).count() as f64 / denominator)
                 .collect()
+        })
+        .collect()
+}
+
+/// The number of instances each solver ran (the denominators of
+/// [`performance_profile`]).
+pub fn instances_run(table: &[Vec<ProfileEntry>], solvers: usize) -> Vec<usize> {
+    (0..solvers)
+        .map(|s| {
+            table
+                .iter()
+                .filter(|row| row.get(s).is_some_and(|e| *e != ProfileEntry::NotRun))
+                .count()
         })
         .collect()
 }
 
 /// The largest finite performance ratio (1 when there is none): where a
 /// profile stops changing.
-pub fn max_finite_ratio(times: &[Vec<Option<f64>>]) -> f64 {
-    performance_ratios(times)
+pub fn max_finite_ratio(table: &[Vec<ProfileEntry>]) -> f64 {
+    performance_ratios(table)
         .iter()
+        .flatten()
         .flatten()
         .copied()
         .filter(|r| r.is_finite())

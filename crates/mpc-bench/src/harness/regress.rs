@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use super::run::{RunConfig, RunResults};
 use super::suites::SuiteSpec;
 use crate::error::BenchError;
+use crate::files::{read_text, write_json};
 
 /// The `format` of a baseline file.
 pub const BASELINE_FORMAT: &str = "mpc-bench-baseline/1";
@@ -121,10 +122,7 @@ impl Baseline {
 
     /// Reads a baseline file; errors name the file and the key.
     pub fn read(path: &Path) -> Result<Self, BenchError> {
-        let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = read_text(path)?;
         let b: Baseline = serde_json::from_str(&text).map_err(|e| {
             BenchError::Input(format!("{}: not a baseline document: {e}", path.display()))
         })?;
@@ -140,12 +138,7 @@ impl Baseline {
 
     /// Writes the baseline as pretty JSON.
     pub fn write(&self, path: &Path) -> Result<(), BenchError> {
-        let text =
-            serde_json::to_string_pretty(self).map_err(|e| BenchError::Input(e.to_string()))?;
-        std::fs::write(path, format!("{text}\n")).map_err(|source| BenchError::Io {
-            path: path.display().to_string(),
-            source,
-        })
+        write_json(path, self)
     }
 
     /// The run configuration that repeats this baseline: its backends that
@@ -336,15 +329,29 @@ pub fn compare(
     rep
 }
 
-/// Re-runs the baseline's cases (restricted to `suites` when given) and compares.
+/// Re-runs the baseline's cases (restricted to `suites` when given) and
+/// compares; each case's build is bounded by `max_memory` bytes.
 pub fn regress(
     baseline: &Baseline,
     suites: Option<&[SuiteSpec]>,
     data: Option<std::path::PathBuf>,
     tol: &Tolerances,
     progress: bool,
+    max_memory: u64,
 ) -> Result<(RunResults, RegressReport), BenchError> {
     let mut config = baseline.config(suites, data);
+    if let Some(&big) = config
+        .suite_options
+        .sizes
+        .iter()
+        .find(|&&k| k == 0 || k > mpc_qp::parse::MAX_DIMENSION)
+    {
+        return Err(BenchError::Input(format!(
+            "run.sizes: the baseline asks for size {big}, outside 1..={}",
+            mpc_qp::parse::MAX_DIMENSION
+        )));
+    }
+    config.max_memory = max_memory;
     // Times only matter with a time factor: one repeat otherwise.
     config.repeats = if tol.time_factor.is_some() {
         baseline.run.repeats.max(1)

@@ -112,6 +112,10 @@ pub struct BackendSummary {
     pub worst_gap_case: Option<String>,
     /// Median iteration count.
     pub median_iterations: Option<f64>,
+    /// Median iteration count of the warm cases (the re-solve after a
+    /// change of x₀: a hot start for the active set, which keeps its working
+    /// set, a warm start for the others); `None` without warm cases.
+    pub median_warm_iterations: Option<f64>,
 }
 
 /// The instance of a measurement: its key without the backend.
@@ -168,6 +172,11 @@ pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
                 .filter_map(|m| m.gap.map(|g| (g, m.key.clone())))
                 .max_by(|a, b| a.0.total_cmp(&b.0));
             let iters: Vec<f64> = ms.iter().map(|m| m.iterations as f64).collect();
+            let warm_iters: Vec<f64> = ms
+                .iter()
+                .filter(|m| m.warm)
+                .map(|m| m.iterations as f64)
+                .collect();
             BackendSummary {
                 backend: b,
                 cases: ms.len(),
@@ -183,6 +192,7 @@ pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
                 worst_gap: worst.as_ref().map(|w| w.0),
                 worst_gap_case: worst.map(|w| w.1),
                 median_iterations: metrics::TimeStats::of(&iters).map(|s| s.median),
+                median_warm_iterations: metrics::TimeStats::of(&warm_iters).map(|s| s.median),
             }
         })
         .collect()
@@ -325,6 +335,8 @@ pub fn summary_table(summary: &[BackendSummary]) -> String {
                 sci(s.worst_gap),
                 s.median_iterations
                     .map_or("-".into(), |m| format!("{m:.0}")),
+                s.median_warm_iterations
+                    .map_or("-".into(), |m| format!("{m:.0}")),
             ]
         })
         .collect();
@@ -338,6 +350,7 @@ pub fn summary_table(summary: &[BackendSummary]) -> String {
             "sgm solve ms (solved by all: n)",
             "worst gap",
             "median iters",
+            "median iters (warm/hot)",
         ],
         &[false, true, true, true, true, true, true, true],
         &rows,
@@ -389,7 +402,8 @@ pub fn markdown(
     md.push_str(&summary_table(&summary));
     md.push_str(&format!(
         "\n* gap = |value − reference| / max(1, |reference|), value = the MPC cost J of formats.md \
-         (`problem.cost(u)`, states rolled out from the returned u) or the QP objective.\n\
+         on the formulation's own trajectory (the solver's states on the sparse form, the prediction \
+         on the condensed one) or the QP objective.\n\
          * success: `solved`/`solved_inaccurate` with gap ≤ {SUCCESS_GAP:.0e}; `max_iterations`/`time_limit` \
          (the fixed-budget subgradient methods end there by design) with gap ≤ {SUCCESS_GAP:.0e} of the \
          returned iterate and constraint violation ≤ {SUCCESS_VIOLATION:.0e}; for an infeasible reference, \
@@ -505,7 +519,7 @@ pub fn markdown(
         md.push('\n');
     }
     md.push_str(
-        "## Plots\n\n* `performance_profile.svg`: fraction of instances solved within τ × the best time.\n\
+        "## Plots\n\n* `performance_profile.svg`: for each backend, the fraction of the instances it ran that it solved (the summary's success rule) within τ × the best time; its plateau is its success rate.\n\
          * `time_vs_n.svg`: solve time against N (scaling suite), log–log.\n\
          * `gap_per_backend.svg`: every case's gap, per backend.\n",
     );
@@ -633,9 +647,5 @@ pub fn json(
 
 /// Writes `text` to `dir/file`.
 pub fn write(dir: &Path, file: &str, text: &str) -> Result<(), BenchError> {
-    let path = dir.join(file);
-    std::fs::write(&path, text).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
-        source,
-    })
+    crate::files::write_text(&dir.join(file), text)
 }

@@ -13,14 +13,17 @@
 //!   same start before each repeat; the outcome reported is the first
 //!   re-solve's (later repeats only add timings). The scaling suite runs
 //!   cold only.
-//! * **Value**: the MPC cost J of formats.md, `problem.cost(u)` with u read
-//!   from the returned z (states rolled out exactly), or the QP objective
+//! * **Value**: the MPC cost J of formats.md on the formulation's own
+//!   trajectory (`problem.cost_of_trajectory(x, u)` with u and x read from
+//!   the returned z: the solver's states on the sparse form, the
+//!   (pre-stabilized) prediction on the condensed one), or the QP objective
 //!   ½zᵀPz + qᵀz + c. A budget-limited solve (`max_iterations`,
 //!   `time_limit`) is evaluated at its returned iterate when that is finite.
 //! * **Residuals**: recomputed from the returned (z, y) on the QP
 //!   ([`qp_backends::Qp::residuals`]); **violation**: for MPC the largest
 //!   violation of the problem's hard bounds (input, rate, state, output) by
-//!   u and its rolled-out states, for a QP the primal residual.
+//!   u and its rolled-out states ([`crate::violation::plan_violation`]), for
+//!   a QP the primal residual.
 //! * **Reference**: the problem's own (`.ref.json`, manifest) for cold
 //!   solves, else (and always for the perturbed warm problem) a Clarabel
 //!   solve at tolerance 1e-10 of the sparse formulation, labeled
@@ -39,6 +42,7 @@ use super::suites::{
     self, BenchProblem, ProblemData, RefSource, Reference, SuiteOptions, SuiteSpec,
 };
 use crate::error::BenchError;
+use crate::violation::plan_violation;
 
 /// Tolerance of the reference solves.
 pub const REFERENCE_TOL: f64 = 1e-10;
@@ -64,6 +68,9 @@ pub struct RunConfig {
     pub warm: bool,
     /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
     pub progress: bool,
+    /// The memory budget of each case's build and setup (a case over it is
+    /// recorded as a formulation error, the run goes on).
+    pub max_memory: u64,
 }
 
 impl RunConfig {
@@ -85,6 +92,7 @@ impl RunConfig {
             time_limit: None,
             warm: true,
             progress: false,
+            max_memory: mpc_qp::DEFAULT_MAX_MEMORY,
         }
     }
 }
@@ -140,7 +148,9 @@ pub struct Measurement {
     pub solve_time: Option<TimeStats>,
     /// Whether a per-solve time limit was set.
     pub time_limited: bool,
-    /// The summary's success rule ([`metrics::success`]).
+    /// The summary's success rule ([`metrics::success`]), with a measured
+    /// solve time: what the summary table and the performance profile count
+    /// as solved.
     pub success: bool,
     /// A setup or solve error, reported as `numerical_error`.
     pub error: Option<String>,
@@ -155,47 +165,6 @@ pub struct RunResults {
     pub measurements: Vec<Measurement>,
     /// Wall-clock seconds of the run.
     pub wall_time_s: f64,
-}
-
-/// Largest violation of the hard bounds of `pb` by inputs `u` and their rolled-out states.
-pub fn mpc_violation(pb: &MpcProblem, u: &[DVector<f64>]) -> f64 {
-    let x = pb.rollout(u);
-    let c = &pb.constraints;
-    let mut viol: f64 = 0.0;
-    let mut check = |v: &DVector<f64>, lo: &Option<DVector<f64>>, hi: &Option<DVector<f64>>| {
-        for i in 0..v.len() {
-            if let Some(lo) = lo {
-                viol = viol.max(lo[i] - v[i]);
-            }
-            if let Some(hi) = hi {
-                viol = viol.max(v[i] - hi[i]);
-            }
-        }
-    };
-    for (k, uk) in u.iter().enumerate() {
-        check(uk, &c.u_min, &c.u_max);
-        let prev = if k == 0 {
-            pb.u_prev.clone()
-        } else {
-            u[k - 1].clone()
-        };
-        check(&(uk - prev), &c.du_min, &c.du_max);
-    }
-    let nh = u.len();
-    for k in 1..=nh {
-        if c.soft_x.is_none() {
-            check(&x[k], &c.x_min, &c.x_max);
-        }
-        if c.soft_y.is_none() && (c.y_min.is_some() || c.y_max.is_some()) && pb.model.c.is_some() {
-            let y = if k < nh {
-                pb.output(&x[k], Some(&u[k]))
-            } else {
-                pb.output(&x[k], None)
-            };
-            check(&y, &c.y_min, &c.y_max);
-        }
-    }
-    viol.max(0.0)
 }
 
 /// The perturbed x₀ of the warm cases.
@@ -247,7 +216,10 @@ pub fn clarabel_reference(data: &ProblemData) -> Reference {
     }
     let z = solver.solution().z;
     let value = match (data, formulated) {
-        (ProblemData::Mpc(pb), Some(f)) => f.inputs(z).ok().map(|u| pb.cost(&u)),
+        (ProblemData::Mpc(pb), Some(f)) => match (f.inputs(z), f.states(z)) {
+            (Ok(u), Ok(x)) => Some(pb.cost_of_trajectory(&x, &u)),
+            _ => None,
+        },
         _ => Some(qp.objective(z)),
     };
     Reference {
@@ -512,9 +484,9 @@ fn measure(
             dual = r.dual.is_finite().then_some(r.dual);
             match (problem, formulated) {
                 (Some(pb), Some(f)) => {
-                    if let Ok(u) = f.inputs(z) {
-                        value = Some(pb.cost(&u)).filter(|v| v.is_finite());
-                        violation = Some(mpc_violation(pb, &u)).filter(|v| v.is_finite());
+                    if let (Ok(u), Ok(x)) = (f.inputs(z), f.states(z)) {
+                        value = Some(pb.cost_of_trajectory(&x, &u)).filter(|v| v.is_finite());
+                        violation = Some(plan_violation(pb, &u)).filter(|v| v.is_finite());
                     }
                 }
                 _ => {
@@ -531,7 +503,11 @@ fn measure(
         None
     };
     let gap = metrics::gap(value, ref_value);
-    let success = metrics::success(status, status == reference.status, ref_has, gap, violation);
+    let solve_time = TimeStats::of(&solved.solve);
+    // A success has a solve time: the summary and the performance profile
+    // count the same cases.
+    let success = metrics::success(status, status == reference.status, ref_has, gap, violation)
+        && solve_time.is_some();
     let form_name = form.map_or("qp", |f| f.name()).to_string();
     let key = format!(
         "{}/{}/{}/{}/{}",
@@ -564,7 +540,7 @@ fn measure(
         violation,
         iterations: solved.summary.iterations,
         setup_time: TimeStats::of(&solved.setup),
-        solve_time: TimeStats::of(&solved.solve),
+        solve_time,
         time_limited,
         success,
         error: solved.error.clone(),
@@ -603,7 +579,10 @@ fn run_case(
             ));
         }
         (ProblemData::Mpc(pb), Some(f)) => {
-            let mut formulated = match MpcQp::build(pb, f) {
+            let build = mpc_qp::BuildOptions {
+                max_memory: config.max_memory,
+            };
+            let mut formulated = match MpcQp::build_with(pb, f, &build) {
                 Ok(x) => x,
                 Err(e) => {
                     let solved = Solved {

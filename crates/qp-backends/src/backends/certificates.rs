@@ -12,11 +12,11 @@
 //!   `ε·(−qᵀx)` (`(Ax)_i ≤` it on a finite upper side, `≥ −` it on a finite
 //!   lower side).
 //!
-//! A bound of magnitude at least [`BIG`] counts as infinite, as in the backends.
+//! A bound of magnitude at least [`INFINITE_BOUND`](crate::rows::INFINITE_BOUND) counts as infinite, as in the backends.
 
 use crate::qp::Qp;
 
-use super::newton::ipm::BIG;
+use crate::rows::INFINITE_BOUND as BIG;
 
 /// Whether `y` (one entry per row of A) certifies that `qp` is primal
 /// infeasible at tolerance `eps` (see the [module docs](self)). `Aᵀy` is

@@ -21,22 +21,36 @@
 //! the tolerances `eps_prim_inf` (`eps_dual_inf`).
 //!
 //! # Mapping
-//! * Bounds: `±∞` (and any `|bound| > 10³⁰`) become `±OSQP_INFTY = ±10³⁰`,
-//!   OSQP's own infinity (its infeasibility test would multiply a true `∞` by
-//!   zero). Note OSQP treats any bound beyond `±10²⁶` (`OSQP_INFTY ×
-//!   MIN_SCALING`) as infinite when it classifies rows.
+//! * Bounds: an infinite side by the rule of [`crate::rows`] (`|b| ≥ 10²⁰`,
+//!   `±∞` included) becomes `±OSQP_INFTY = ±10³⁰`, OSQP's own infinity (its
+//!   infeasibility test would multiply a true `∞` by zero); a finite side is
+//!   passed unchanged. OSQP treats any bound beyond `±10²⁶` (`OSQP_INFTY ×
+//!   MIN_SCALING`) as infinite when it classifies rows, so with every finite
+//!   side below 10²⁰ it classifies them as the rest of the engine does.
 //! * Settings: `tol` → `eps_abs = eps_rel = tol`; `max_iter` → OSQP's
-//!   `max_iter` (default 4000, OSQP's own); `time_limit` → OSQP's
+//!   `max_iter` (default 4000, OSQP's own, and 100 000 at `tol ≤ 1e-6`,
+//!   where ADMM needs tens of thousands of iterations on ill-conditioned
+//!   MPC problems: see [`TIGHT_MAX_ITER`]); `time_limit` → OSQP's
 //!   `time_limit` (on the first solve OSQP counts its setup time against
-//!   it); `verbose`, `polish` → the same OSQP switches. See
+//!   it); `verbose`, `polish` (on by default) → the same OSQP switches. See
 //!   [`OsqpSettings`] for the rest.
+//!
+//! # Tight tolerances
+//! With polishing on (the default) and the iteration limit above, `tol =
+//! 1e-9` reaches every shared sample to 1e-6 relative cost (the reference
+//! test). ρ adaptation stays as it is (every 25 iterations, a new ρ taken
+//! when it differs by a factor 5, [`OsqpSettings::adaptive_rho_tolerance`]):
+//! measured on the built-in problems at 1e-7 and 1e-9, an interval of 50 or
+//! 100 saves only 7–9 % of the iterations, and a factor 2 makes the
+//! condensed AFTI-16 stall at the limit.
 //! * Statuses: solved, solved inaccurate, iteration and time limit map to
 //!   the same [`Status`]; primal / dual infeasible (accurate or inaccurate)
 //!   to [`Status::PrimalInfeasible`] / [`Status::DualInfeasible`]; OSQP's
 //!   "non convex" to [`SolverError::NonConvex`] (from `setup` when the KKT
 //!   factorization shows it, from `solve` when the iterates diverge); a
 //!   failure inside OSQP during a solve (a refactorization after a ρ
-//!   update) to [`Status::NumericalError`]. The raw OSQP status is kept in
+//!   update, or a solve after an update that failed there) to
+//!   [`Status::NumericalError`]. The raw OSQP status is kept in
 //!   [`OsqpInfo`].
 //! * Duals: `y` as OSQP gives it, which is the trait's convention
 //!   (`Pz + q + Aᵀy = 0`, positive where the upper bound binds).
@@ -77,6 +91,7 @@ use std::time::{Duration, Instant};
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::{QpError, SolverError};
 use crate::qp::{Qp, Residuals};
+use crate::rows::is_finite_bound;
 use crate::settings::CommonSettings;
 use crate::solution::{SolutionView, SolveSummary, Status};
 
@@ -84,12 +99,23 @@ use crate::solution::{SolutionView, SolveSummary, Status};
 /// cross-checks can call it directly with the same version.
 pub use ::osqp as osqp_crate;
 
-/// OSQP's infinity (`OSQP_INFTY` in its `constants.h`): bounds are clipped
-/// to `[−OSQP_INFTY, OSQP_INFTY]` before they reach the library.
+/// OSQP's infinity (`OSQP_INFTY` in its `constants.h`): an infinite side
+/// (the rule of [`crate::rows`]) reaches the library as `±OSQP_INFTY`.
 pub const OSQP_INFTY: f64 = 1e30;
 
-/// OSQP's default iteration limit (`MAX_ITER` in its `constants.h`).
+/// OSQP's default iteration limit (`MAX_ITER` in its `constants.h`), the
+/// default here for `tol` above [`TIGHT_TOL`].
 pub const OSQP_DEFAULT_MAX_ITER: usize = 4000;
+
+/// From this `tol` down, a tight tolerance for a first-order method: the
+/// default iteration limit is [`TIGHT_MAX_ITER`].
+pub const TIGHT_TOL: f64 = 1e-6;
+
+/// The default iteration limit at `tol ≤` [`TIGHT_TOL`]. At `tol = 1e-9`
+/// the built-in MPC problems of the bench suites take up to ~8 000 ADMM
+/// iterations on the sparse form and ~40 000 on the condensed AFTI-16 at
+/// N = 40; OSQP's 4 000 stopped every AFTI-16 solve at `max_iterations`.
+pub const TIGHT_MAX_ITER: usize = 100_000;
 
 /// The largest integer setting passed to OSQP (its `c_int` may be 32 bits).
 const MAX_INT_SETTING: usize = i32::MAX as usize;
@@ -100,8 +126,9 @@ const MAX_INT_SETTING: usize = i32::MAX as usize;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OsqpSettings {
     /// The shared block: `tol` sets `eps_abs = eps_rel = tol`; `max_iter`
-    /// defaults to [`OSQP_DEFAULT_MAX_ITER`]; `time_limit`, `verbose`,
-    /// `polish` map to OSQP's switches of the same names.
+    /// defaults to [`OsqpSettings::default_max_iter`] ([`OSQP_DEFAULT_MAX_ITER`],
+    /// [`TIGHT_MAX_ITER`] at `tol ≤ 1e-6`); `time_limit`, `verbose`, `polish`
+    /// (on by default) map to OSQP's switches of the same names.
     pub common: CommonSettings,
     /// Initial ADMM step ρ (OSQP default 0.1); positive, finite.
     pub rho: f64,
@@ -116,6 +143,9 @@ pub struct OsqpSettings {
     /// run to run); the default `Some(25)` (one termination check) is
     /// reproducible. Must be at least 1 when set.
     pub adaptive_rho_interval: Option<usize>,
+    /// ρ is changed only when the new estimate is at least this factor
+    /// larger or smaller than the current one (OSQP's default 5); above 1.
+    pub adaptive_rho_tolerance: f64,
     /// Ruiz scaling iterations (OSQP default 10); 0 turns scaling off.
     pub scaling: usize,
     /// Primal infeasibility tolerance; `None` takes
@@ -147,6 +177,7 @@ impl Default for OsqpSettings {
             alpha: 1.6,
             adaptive_rho: true,
             adaptive_rho_interval: Some(25),
+            adaptive_rho_tolerance: 5.0,
             scaling: 10,
             eps_prim_inf: None,
             eps_dual_inf: None,
@@ -187,6 +218,16 @@ fn int_setting(what: &'static str, x: usize, min: usize) -> Result<u32, SolverEr
 }
 
 impl OsqpSettings {
+    /// The iteration limit used when `common.max_iter` is `None`:
+    /// [`OSQP_DEFAULT_MAX_ITER`], or [`TIGHT_MAX_ITER`] at `tol ≤` [`TIGHT_TOL`].
+    pub fn default_max_iter(&self) -> usize {
+        if self.common.tol <= TIGHT_TOL {
+            TIGHT_MAX_ITER
+        } else {
+            OSQP_DEFAULT_MAX_ITER
+        }
+    }
+
     /// The infeasibility tolerance used when `eps_prim_inf` / `eps_dual_inf`
     /// are `None`.
     pub fn default_eps_inf(&self) -> f64 {
@@ -202,7 +243,7 @@ impl OsqpSettings {
     fn osqp_settings(&self) -> Result<osqp::Settings, SolverError> {
         let c = &self.common;
         c.validate()?;
-        let max_iter = int_setting("max_iter", c.max_iter_or(OSQP_DEFAULT_MAX_ITER), 1)?;
+        let max_iter = int_setting("max_iter", c.max_iter_or(self.default_max_iter()), 1)?;
         let rho = positive_finite("rho", self.rho)?;
         let sigma = positive_finite("sigma", self.sigma)?;
         let delta = positive_finite("delta", self.delta)?;
@@ -213,6 +254,16 @@ impl OsqpSettings {
             ));
         }
         let scaling = int_setting("scaling", self.scaling, 0)?;
+        if !(self.adaptive_rho_tolerance > 1.0 && self.adaptive_rho_tolerance.is_finite()) {
+            return Err(invalid(
+                "adaptive_rho_tolerance",
+                format!(
+                    "must be a finite number above 1, got {}",
+                    self.adaptive_rho_tolerance
+                ),
+            ));
+        }
+        let rho_tolerance = self.adaptive_rho_tolerance;
         let interval = match self.adaptive_rho_interval {
             None => None,
             Some(k) => Some(int_setting("adaptive_rho_interval", k, 1)?),
@@ -245,6 +296,7 @@ impl OsqpSettings {
             .alpha(self.alpha)
             .delta(delta)
             .adaptive_rho(self.adaptive_rho)
+            .adaptive_rho_tolerance(rho_tolerance)
             .adaptive_rho_interval(interval)
             .scaling(if scaling == 0 { None } else { Some(scaling) })
             .polish_refine_iter(refine)
@@ -335,7 +387,7 @@ pub struct OsqpBackend {
     qp: Qp,
     settings: OsqpSettings,
     problem: osqp::Problem,
-    /// Bounds clipped to `±OSQP_INFTY`, handed to OSQP.
+    /// Bounds with the infinite sides at `±OSQP_INFTY`, handed to OSQP.
     l_buf: Vec<f64>,
     u_buf: Vec<f64>,
     z: Vec<f64>,
@@ -350,12 +402,24 @@ pub struct OsqpBackend {
     info: OsqpInfo,
 }
 
+/// A bound as OSQP takes it: finite sides unchanged, infinite ones at
+/// `±OSQP_INFTY`.
+fn to_osqp(x: f64) -> f64 {
+    if is_finite_bound(x) {
+        x
+    } else if x > 0.0 {
+        OSQP_INFTY
+    } else {
+        -OSQP_INFTY
+    }
+}
+
 fn clip_bounds(l: &[f64], u: &[f64], l_buf: &mut [f64], u_buf: &mut [f64]) {
     for (dst, &x) in l_buf.iter_mut().zip(l) {
-        *dst = x.clamp(-OSQP_INFTY, OSQP_INFTY);
+        *dst = to_osqp(x);
     }
     for (dst, &x) in u_buf.iter_mut().zip(u) {
-        *dst = x.clamp(-OSQP_INFTY, OSQP_INFTY);
+        *dst = to_osqp(x);
     }
 }
 
@@ -417,11 +481,11 @@ impl OsqpBackend {
     pub fn setup(qp: &Qp, settings: OsqpSettings) -> Result<Self, SolverError> {
         let start = Instant::now();
         let os = settings.osqp_settings()?;
-        qp.validate()?;
+        qp.check_solvable()?;
         let (n, m) = (qp.n(), qp.m());
         if n == 0 {
             return Err(SolverError::Backend {
-                backend: "osqp",
+                backend: Backend::Osqp,
                 message: "OSQP needs at least one variable (n = 0)".into(),
             });
         }
@@ -443,13 +507,13 @@ impl OsqpBackend {
             Ok(Err(osqp::SetupError::NonConvex)) => return Err(SolverError::NonConvex),
             Ok(Err(e)) => {
                 return Err(SolverError::Backend {
-                    backend: "osqp",
+                    backend: Backend::Osqp,
                     message: format!("setup failed: {e}"),
                 })
             }
             Err(p) => {
                 return Err(SolverError::Backend {
-                    backend: "osqp",
+                    backend: Backend::Osqp,
                     message: format!("setup failed: {}", panic_message(p.as_ref())),
                 })
             }
@@ -505,11 +569,7 @@ impl QpSolver for OsqpBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: true,
-            detects_infeasibility: true,
-        }
+        Backend::Osqp.capabilities()
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
@@ -557,9 +617,29 @@ impl QpSolver for OsqpBackend {
 
     fn solve(&mut self) -> Result<SolveSummary, SolverError> {
         if let Some(why) = &self.broken {
-            return Err(SolverError::Numerical(format!(
-                "OSQP cannot solve after a failed update ({why}); update again or set up anew"
-            )));
+            // The factorization is not usable: a breakdown, reported as a status.
+            if self.settings.common.verbose {
+                eprintln!(
+                    "osqp: cannot solve after a failed update ({why}); update again or set up anew"
+                );
+            }
+            self.z.iter_mut().for_each(|v| *v = f64::NAN);
+            self.y.iter_mut().for_each(|v| *v = f64::NAN);
+            self.info = OsqpInfo {
+                status: OsqpStatus::Failed,
+                ..OsqpInfo::unsolved(self.info.setup_time_s)
+            };
+            return Ok(SolveSummary {
+                status: Status::NumericalError,
+                objective: f64::NAN,
+                iterations: 0,
+                setup_time_s: self.setup_time_s,
+                solve_time_s: 0.0,
+                primal_residual: f64::NAN,
+                dual_residual: f64::NAN,
+                gap_bound: None,
+                polished: false,
+            });
         }
         // With warm start off OSQP cold-starts by itself, but its
         // `osqp_warm_start` switches the setting on: put it back afterwards.
@@ -684,6 +764,7 @@ impl QpSolver for OsqpBackend {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            polished: has_point && info.polish == PolishOutcome::Successful,
         })
     }
 

@@ -7,8 +7,9 @@
 //! Each finite side of a non-equality row is one inequality `g_k z ≤ h_k`
 //! with a slack `s_k > 0` and a multiplier `λ_k` (`g = +A_i`, `h = u_i` for
 //! an upper side, `g = −A_i`, `h = −l_i` for a lower side). Equality rows
-//! (`l_i = u_i`) are linear constraints with a free multiplier. A bound of
-//! magnitude at least [`BIG`] counts as infinite. The multiplier reported for
+//! (`l_i = u_i`) are linear constraints with a free multiplier. A side is
+//! infinite by the rule of [`crate::rows`] (`|b| ≥ 10²⁰`), the row kinds
+//! are [`RowKind`]s frozen at setup. The multiplier reported for
 //! row `i` is `y_i = λ_up − λ_lo` (OSQP's convention), and `y_i` of an
 //! equality row is its own multiplier.
 //!
@@ -19,28 +20,18 @@
 //! system of [`super::kkt`] with `E_i = 1/(w_up + w_lo)` and right-hand side
 //! `[−r_d; −(β_up − β_lo)/W_i]` (`−r_eq,i` for an equality row).
 
+use crate::backend::Backend;
 use crate::backends::certificates;
 use crate::csc::CscMatrix;
 use crate::error::SolverError;
+use crate::polish::{PolishOutcome, Polisher};
 use crate::qp::Qp;
+use crate::rows::RowClassification;
+pub(crate) use crate::rows::RowKind;
 use crate::solution::{SolveSummary, Status};
 
 use super::kkt::{Kkt, KktMethod, NONE};
 use super::scaling::Scaling;
-
-/// Bounds at least this large in magnitude are treated as infinite.
-pub(crate) const BIG: f64 = 1e20;
-
-/// How a row of A enters the problem; frozen at setup.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum RowKind {
-    /// Both sides infinite: the row is dropped.
-    Free,
-    /// `l_i = u_i`.
-    Equality,
-    /// At least one finite side, `l_i < u_i`.
-    Inequality,
-}
 
 /// Stopping measures, in the units of the original (unscaled) problem.
 #[derive(Debug, Clone, Copy, Default)]
@@ -83,6 +74,8 @@ pub(crate) struct Core {
     pub qp: Qp,
     pub n: usize,
     pub m: usize,
+    /// The row kinds, frozen at setup (a free row is dropped).
+    classes: RowClassification,
     pub kind: Vec<RowKind>,
     pub has_u: Vec<bool>,
     pub has_l: Vec<bool>,
@@ -109,6 +102,8 @@ pub(crate) struct Core {
     // Direction.
     pub dz: Vec<f64>,
     pub dy: Vec<f64>,
+    /// A multiplier vector to test as a certificate (scaled).
+    cand: Vec<f64>,
     pub dsu: Vec<f64>,
     pub dsl: Vec<f64>,
     pub dlu: Vec<f64>,
@@ -158,33 +153,20 @@ impl Core {
         equilibrate: bool,
         kkt_method: Option<KktMethod>,
     ) -> Result<Self, SolverError> {
-        qp.validate()?;
+        qp.check_solvable()?;
         let (n, m) = (qp.n(), qp.m());
-        let (l, u) = (qp.l(), qp.u());
-        let mut kind = Vec::with_capacity(m);
-        let mut has_u = vec![false; m];
-        let mut has_l = vec![false; m];
+        let classes = qp.row_kinds();
+        let kind = classes.kinds().to_vec();
+        let has_u: Vec<bool> = kind.iter().map(|k| k.has_upper()).collect();
+        let has_l: Vec<bool> = kind.iter().map(|k| k.has_lower()).collect();
+        let ns = has_u.iter().chain(&has_l).filter(|&&b| b).count();
         let mut krow = vec![NONE; m];
         let mut kept = Vec::new();
-        let mut ns = 0;
-        for i in 0..m {
-            let k = if l[i] == u[i] {
-                RowKind::Equality
-            } else {
-                has_u[i] = u[i] < BIG;
-                has_l[i] = l[i] > -BIG;
-                ns += has_u[i] as usize + has_l[i] as usize;
-                if has_u[i] || has_l[i] {
-                    RowKind::Inequality
-                } else {
-                    RowKind::Free
-                }
-            };
-            if k != RowKind::Free {
+        for (i, k) in kind.iter().enumerate() {
+            if *k != RowKind::Free {
                 krow[i] = kept.len();
                 kept.push(i);
             }
-            kind.push(k);
         }
         let nk = kept.len();
         let sc = if equilibrate {
@@ -198,6 +180,7 @@ impl Core {
             qp: qp.clone(),
             n,
             m,
+            classes,
             kind,
             has_u,
             has_l,
@@ -219,6 +202,7 @@ impl Core {
             ll: vec![0.0; m],
             dz: vec![0.0; n],
             dy: vec![0.0; m],
+            cand: vec![0.0; m],
             dsu: vec![0.0; m],
             dsl: vec![0.0; m],
             dlu: vec![0.0; m],
@@ -284,39 +268,6 @@ impl Core {
             .scale_bounds(self.qp.l(), self.qp.u(), &mut self.l, &mut self.u);
     }
 
-    /// Checks that new bounds keep the row classification frozen at setup.
-    pub fn check_bounds_shape(
-        &self,
-        l: &[f64],
-        u: &[f64],
-        backend: &'static str,
-    ) -> Result<(), SolverError> {
-        if l.len() != self.m || u.len() != self.m {
-            return Err(SolverError::DimensionMismatch {
-                what: "bounds",
-                expected: self.m,
-                got: if l.len() != self.m { l.len() } else { u.len() },
-            });
-        }
-        for i in 0..self.m {
-            let same = match self.kind[i] {
-                RowKind::Equality => l[i] == u[i],
-                RowKind::Free => l[i] <= -BIG && u[i] >= BIG,
-                RowKind::Inequality => {
-                    l[i] != u[i] && (l[i] > -BIG) == self.has_l[i] && (u[i] < BIG) == self.has_u[i]
-                }
-            };
-            // Inverted or NaN bounds are reported by the QP's own check.
-            if !same && l[i] <= u[i] {
-                return Err(SolverError::Unsupported {
-                    backend,
-                    operation: "an update that changes which bounds are finite or which rows are equalities",
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// Upper-side data of row i: (g sign, h).
     #[inline]
     fn sides(&self, i: usize) -> (bool, bool) {
@@ -344,7 +295,7 @@ impl Core {
                     self.rpu[i] = self.az[i] - self.u[i];
                     self.rpl[i] = 0.0;
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     let (hu, hl) = self.sides(i);
                     self.rpu[i] = if hu {
                         self.az[i] + self.su[i] - self.u[i]
@@ -443,7 +394,7 @@ impl Core {
                 RowKind::Equality => {
                     self.dy[i] = self.sol[n + r];
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     // The multiplier step of the row is the solved dy (the
                     // formula β + w·g amplifies the error of g = A_i dz by the
                     // weight, huge on an active side); only the side with the
@@ -633,7 +584,7 @@ impl Core {
     /// Sets `y_i = λ_up − λ_lo` on the inequality rows.
     pub fn sync_y(&mut self) {
         for i in 0..self.m {
-            if self.kind[i] == RowKind::Inequality {
+            if self.kind[i].is_inequality() {
                 let mut v = 0.0;
                 if self.has_u[i] {
                     v += self.lu[i];
@@ -679,7 +630,7 @@ impl Core {
                     m.pnorm = m.pnorm.max(1.0 + (self.az[i] * inv).abs());
                     hl += self.u[i] * self.y[i];
                 }
-                RowKind::Inequality => {
+                RowKind::Lower | RowKind::Upper | RowKind::Range => {
                     m.pnorm = m.pnorm.max(1.0 + (self.az[i] * inv).abs());
                     if self.has_u[i] {
                         m.pres = m.pres.max((self.rpu[i] * inv).abs());
@@ -727,6 +678,7 @@ impl Core {
         let v = match which {
             Which::Iterate => &self.y,
             Which::Direction => &self.dy,
+            Which::Candidate => &self.cand,
         };
         for i in 0..self.m {
             self.y_out[i] = self.sc.e[i] * v[i];
@@ -738,6 +690,16 @@ impl Core {
         found
     }
 
+    /// [`Core::primal_certificate`] of multipliers `y` in the units of the
+    /// problem (OSQP's sign convention), found outside the iteration (the
+    /// phase-I problem of the barrier method).
+    pub fn primal_certificate_of(&mut self, y: &[f64], eps: f64) -> bool {
+        for i in 0..self.m {
+            self.cand[i] = self.sc.c * y[i] / self.sc.e[i];
+        }
+        self.primal_certificate(Which::Candidate, eps)
+    }
+
     /// Whether `x` (the scaled primal iterate or direction) certifies dual
     /// infeasibility ([`crate::backends::certificates`], checked in unscaled
     /// units on `D x`). On success the unscaled direction, normalized to
@@ -746,6 +708,8 @@ impl Core {
         let x = match which {
             Which::Iterate => &self.z,
             Which::Direction => &self.dz,
+            // Only multipliers are handed in from outside.
+            Which::Candidate => return false,
         };
         for j in 0..self.n {
             self.z_out[j] = self.sc.d[j] * x[j];
@@ -775,9 +739,9 @@ impl Core {
         &mut self,
         l: &[f64],
         u: &[f64],
-        backend: &'static str,
+        backend: Backend,
     ) -> Result<(), SolverError> {
-        self.check_bounds_shape(l, u, backend)?;
+        self.classes.check_update(l, u, backend)?;
         self.qp.set_bounds(l, u)?;
         self.rescale_bounds();
         Ok(())
@@ -795,6 +759,49 @@ impl Core {
         self.qp.set_a_values(values)?;
         self.rescale_a();
         Ok(())
+    }
+
+    /// Ends a solve on a numerical breakdown `e` (printed when `verbose`):
+    /// no point (z and y NaN); returns the status `numerical_error`.
+    pub fn breakdown(&mut self, e: &SolverError, backend: Backend, verbose: bool) -> Status {
+        if verbose {
+            eprintln!("{backend}: numerical breakdown: {e}");
+        }
+        self.z_out.iter_mut().for_each(|v| *v = f64::NAN);
+        self.y_out.iter_mut().for_each(|v| *v = f64::NAN);
+        Status::NumericalError
+    }
+
+    /// Polishes the returned point ([`crate::polish`]) when there is a
+    /// polisher and the status has a point worth polishing (`solved`,
+    /// `solved_inaccurate`, `max_iterations`); an accepted point makes the
+    /// status `solved`. Returns the status and whether the point was polished.
+    pub fn polish(
+        &mut self,
+        polisher: Option<&mut Polisher>,
+        status: Status,
+        tol: f64,
+        verbose: bool,
+        backend: Backend,
+    ) -> (Status, bool) {
+        let Some(polisher) = polisher else {
+            return (status, false);
+        };
+        if !matches!(
+            status,
+            Status::Solved | Status::SolvedInaccurate | Status::MaxIterations
+        ) {
+            return (status, false);
+        }
+        let outcome = polisher.polish(&self.qp, tol, &mut self.z_out, &mut self.y_out);
+        if verbose {
+            eprintln!("{backend}: polishing: {outcome:?}");
+        }
+        if outcome == PolishOutcome::Accepted {
+            (Status::Solved, true)
+        } else {
+            (status, false)
+        }
     }
 
     /// The summary of a solve that ended with `status`: objective and
@@ -822,6 +829,7 @@ impl Core {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            polished: false,
         }
     }
 }
@@ -833,4 +841,6 @@ pub(crate) enum Which {
     Iterate,
     /// The last Newton direction (Δy or Δz).
     Direction,
+    /// Multipliers handed in by [`Core::primal_certificate_of`] (primal test only).
+    Candidate,
 }

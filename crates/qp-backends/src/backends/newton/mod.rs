@@ -10,8 +10,9 @@
 //! is evaluated in the original units.
 //!
 //! * [`barrier`]: the classical method — μ-centering problems solved by the
-//!   infeasible-start Newton method (no phase I), backtracking line search
-//!   strictly inside `s > 0`, μ decreased geometrically.
+//!   infeasible-start Newton method, backtracking line search strictly
+//!   inside `s > 0`, μ decreased geometrically; a phase-I problem (sum of
+//!   infeasibilities) certifies an infeasible QP.
 //! * [`pdip`]: the improved method — Mehrotra predictor–corrector on the
 //!   primal–dual system, fraction-to-boundary rule, infeasibility detection
 //!   by checked Farkas / recession certificates.
@@ -27,6 +28,11 @@
 //! with the factors frozen at setup); an update that changes which bounds
 //! are finite or which rows are equalities is refused. Neither method takes
 //! a warm start.
+//!
+//! With [`crate::CommonSettings::polish`] (the default) a returned point is
+//! polished ([`crate::polish`]): an exact solve on its active set, kept only
+//! when it passes the optimality checks at `tol`; a kept point is reported
+//! `solved` with [`crate::SolveSummary::polished`] set.
 //!
 //! ```
 //! use qp_backends::backends::newton::{NewtonPdBackend, NewtonPdSettings};
@@ -44,9 +50,10 @@
 
 pub mod barrier;
 pub(crate) mod ipm;
-mod kkt;
+pub(crate) mod kkt;
 pub mod pdip;
-mod scaling;
+mod phase_one;
+pub(crate) mod scaling;
 mod settings;
 
 pub use barrier::NewtonBackend;

@@ -11,9 +11,10 @@ use super::kkt::KktMethod;
 pub struct NewtonSettings {
     /// The shared block: `tol` is the relative tolerance of the primal and
     /// dual residuals, of the complementarity `sᵀν` and of the primal–dual
-    /// objective gap; `max_iter` counts Newton steps (default 500; the MPC
-    /// samples take 20–65 at `tol = 1e-9`, the small Maros–Meszaros problems
-    /// up to ~150).
+    /// objective gap (and of polishing's checks); `max_iter` counts Newton
+    /// steps, the phase I's included (default 500; the MPC samples take
+    /// 20–65 at `tol = 1e-9`, the small Maros–Meszaros problems up to ~150);
+    /// `polish` polishes the returned point (see [`super`]).
     pub common: CommonSettings,
     /// Ruiz equilibration of the data (default on).
     pub equilibrate: bool,
@@ -32,6 +33,10 @@ pub struct NewtonSettings {
     /// slack shrinks at most to the next centre; 0.99 leaves the active
     /// slacks far below it and costs ~50% more steps).
     pub step_fraction: f64,
+    /// Tolerance ε of the infeasibility certificate taken from the phase-I
+    /// problem (the test of `newton-pd`, see [`super::barrier`]), positive
+    /// (default 1e-8).
+    pub infeasibility_tol: f64,
     /// Force the dense or sparse KKT factorization (`None`: automatic).
     pub kkt: Option<KktMethod>,
 }
@@ -45,6 +50,7 @@ impl Default for NewtonSettings {
             centering_tol: 0.25,
             backtrack: 0.5,
             step_fraction: 0.9,
+            infeasibility_tol: 1e-8,
             kkt: None,
         }
     }
@@ -57,6 +63,17 @@ fn open_unit(what: &'static str, x: f64) -> Result<(), SolverError> {
         Err(SolverError::InvalidSettings {
             what,
             reason: format!("must lie in (0, 1), got {x}"),
+        })
+    }
+}
+
+fn positive(what: &'static str, x: f64) -> Result<(), SolverError> {
+    if x > 0.0 && x.is_finite() {
+        Ok(())
+    } else {
+        Err(SolverError::InvalidSettings {
+            what,
+            reason: format!("must be a positive finite number, got {x}"),
         })
     }
 }
@@ -76,7 +93,8 @@ impl NewtonSettings {
             });
         }
         open_unit("backtrack", self.backtrack)?;
-        open_unit("step_fraction", self.step_fraction)
+        open_unit("step_fraction", self.step_fraction)?;
+        positive("infeasibility_tol", self.infeasibility_tol)
     }
 }
 
@@ -85,7 +103,9 @@ impl NewtonSettings {
 pub struct NewtonPdSettings {
     /// The shared block: `tol` is the relative tolerance of the primal and
     /// dual residuals, of the complementarity `sᵀλ` and of the primal–dual
-    /// objective gap; `max_iter` counts iterations (default 100).
+    /// objective gap (and of polishing's checks); `max_iter` counts
+    /// iterations (default 100); `polish` polishes the returned point (see
+    /// [`super`]).
     pub common: CommonSettings,
     /// Ruiz equilibration of the data (default on).
     pub equilibrate: bool,
@@ -115,15 +135,7 @@ impl NewtonPdSettings {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SolverError> {
         self.common.validate()?;
-        if !(self.infeasibility_tol > 0.0 && self.infeasibility_tol.is_finite()) {
-            return Err(SolverError::InvalidSettings {
-                what: "infeasibility_tol",
-                reason: format!(
-                    "must be a positive finite number, got {}",
-                    self.infeasibility_tol
-                ),
-            });
-        }
+        positive("infeasibility_tol", self.infeasibility_tol)?;
         open_unit("step_fraction", self.step_fraction)
     }
 }

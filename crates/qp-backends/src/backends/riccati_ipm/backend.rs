@@ -12,8 +12,6 @@ use super::ipm::Ipm;
 use super::settings::RiccatiIpmSettings;
 use super::stage_data::{RowRole, StageData};
 
-pub(crate) const NAME: &str = "riccati-ipm";
-
 /// The Riccati-structured interior-point backend set up on one staged QP.
 pub struct RiccatiIpmBackend {
     ipm: Ipm,
@@ -32,11 +30,11 @@ impl RiccatiIpmBackend {
     pub fn setup(qp: &Qp, settings: RiccatiIpmSettings) -> Result<Self, SolverError> {
         let start = Instant::now();
         settings.validate()?;
-        qp.validate()?;
+        qp.check_solvable()?;
         let Some(stages) = qp.stages() else {
             return Err(SolverError::Unsupported {
-                backend: NAME,
-                operation: "a QP without a stage structure (it needs the stage structure of the sparse MPC formulation, or one attached with `Qp::with_stages`)",
+                backend: Backend::RiccatiIpm,
+                operation: "a QP without a stage structure (it needs the stage structure of the sparse MPC formulation, which has none when move_blocking joins steps, or one attached with `Qp::with_stages`)",
             });
         };
         let data = StageData::new(qp, stages)?;
@@ -60,11 +58,7 @@ impl QpSolver for RiccatiIpmBackend {
     }
 
     fn capabilities(&self) -> Capabilities {
-        Capabilities {
-            matrix_updates: true,
-            warm_start: true,
-            detects_infeasibility: true,
-        }
+        crate::backends::capabilities(Backend::RiccatiIpm)
     }
 
     fn update_q(&mut self, q: &[f64]) -> Result<(), SolverError> {
@@ -86,7 +80,7 @@ impl QpSolver for RiccatiIpmBackend {
             }
         }
         let data = &self.ipm.data;
-        let big = crate::backends::newton::ipm::BIG;
+        let big = crate::rows::INFINITE_BOUND;
         for i in 0..m {
             // Inverted or NaN bounds are reported by the QP's own check.
             if l[i].is_nan() || u[i].is_nan() || l[i] > u[i] {
@@ -102,7 +96,7 @@ impl QpSolver for RiccatiIpmBackend {
             };
             if !same {
                 return Err(SolverError::Unsupported {
-                    backend: NAME,
+                    backend: Backend::RiccatiIpm,
                     operation: "an update that changes which bounds are finite or makes a dynamics row an inequality",
                 });
             }

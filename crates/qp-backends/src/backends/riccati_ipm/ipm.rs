@@ -705,6 +705,10 @@ impl Ipm {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
+            // No polishing: the interior point stops at the default tol
+            // already within the references (module docs), and an active-set
+            // KKT solve on the whole QP would cost more than the solve.
+            polished: false,
         }
     }
 }

@@ -19,7 +19,7 @@ use crate::error::{QpError, SolverError};
 use crate::qp::Qp;
 use crate::stages::{RowSlot, StageStructure, VarSlot};
 
-use crate::backends::newton::ipm::BIG;
+use crate::rows::INFINITE_BOUND as BIG;
 
 use super::kernels::{gemv, has_avx2, Block};
 
@@ -124,7 +124,7 @@ pub(crate) struct StageData {
 /// recursion.
 pub(crate) fn equality_row() -> SolverError {
     SolverError::Unsupported {
-        backend: super::backend::NAME,
+        backend: crate::backend::Backend::RiccatiIpm,
         operation: "a stage row with l = u (only the dynamics rows may be equalities)",
     }
 }
