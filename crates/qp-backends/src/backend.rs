@@ -38,6 +38,9 @@ pub struct Capabilities {
     pub gap_certificate: bool,
     /// The form of QP the method is designed for.
     pub preferred_form: ProblemForm,
+    /// The backend solves only QPs carrying a stage descriptor
+    /// ([`Qp::with_stages`]) and refuses any other at setup.
+    pub needs_stages: bool,
 }
 
 /// A QP solver set up once for one problem; the sparsity pattern is frozen at

@@ -2,7 +2,8 @@
 //! one infinity rule every backend follows.
 
 use qp_backends::{
-    Backend, CommonSettings, CscMatrix, ProblemForm, Qp, QpError, RowKind, SolverError, Status,
+    Backend, CommonSettings, CscMatrix, ProblemForm, Qp, QpError, RowKind, SolverError, Stage,
+    StageStructure, Status,
 };
 
 /// The tiny QP of formats.md with the bounds of its two box rows replaced:
@@ -21,10 +22,78 @@ fn tiny(lo: f64, hi: f64) -> Qp {
     .unwrap()
 }
 
+/// A two-stage QP with the same row kinds, for the backends that need a
+/// stage descriptor: min ½(v² + x²) s.t. x = 2 + v (the dynamics row),
+/// lo ≤ v ≤ hi, lo ≤ x ≤ hi; unbounded, the optimum is v = −1, x = 1,
+/// objective 1.
+fn staged_tiny(lo: f64, hi: f64) -> Qp {
+    let a = CscMatrix::from_triplets(
+        "A",
+        3,
+        2,
+        &[0, 1, 0, 2],
+        &[0, 0, 1, 1],
+        &[-1.0, 1.0, 1.0, 1.0],
+    )
+    .unwrap();
+    let stages = StageStructure::new(vec![
+        Stage {
+            state: vec![],
+            inputs: vec![0],
+            dynamics: vec![0],
+            rows: vec![1],
+        },
+        Stage {
+            state: vec![1],
+            inputs: vec![],
+            dynamics: vec![],
+            rows: vec![2],
+        },
+    ])
+    .unwrap();
+    Qp::new(
+        CscMatrix::identity(2),
+        vec![0.0; 2],
+        0.0,
+        a,
+        vec![2.0, lo, lo],
+        vec![2.0, hi, hi],
+    )
+    .unwrap()
+    .with_stages(stages)
+    .unwrap()
+}
+
+/// The test QP for `backend` with box bounds lo, hi, its unbounded optimal
+/// objective and first variable.
+fn problem_for(backend: Backend, lo: f64, hi: f64) -> (Qp, f64, f64) {
+    if backend.capabilities().needs_stages {
+        (staged_tiny(lo, hi), 1.0, -1.0)
+    } else {
+        (tiny(lo, hi), 1.875, 0.25)
+    }
+}
+
+#[test]
+fn a_backend_that_needs_stages_refuses_a_qp_without_them() {
+    for backend in Backend::built() {
+        let res = backend.setup(&tiny(0.0, 0.7), &CommonSettings::default());
+        if backend.capabilities().needs_stages {
+            match res {
+                Err(SolverError::Unsupported { backend: b, .. }) => assert_eq!(b, backend),
+                Err(e) => panic!("{backend}: {e}"),
+                Ok(_) => panic!("{backend}: accepted a QP without stages"),
+            }
+        } else {
+            assert!(res.is_ok(), "{backend}");
+        }
+    }
+}
+
 #[test]
 fn static_capabilities_are_those_of_a_set_up_solver() {
-    let qp = tiny(0.0, 0.7);
     for backend in Backend::built() {
+        let qp = problem_for(backend, 0.0, 0.7).0;
         let solver = backend
             .setup(&qp, &CommonSettings::default())
             .expect("setup");
@@ -67,18 +136,19 @@ fn a_backend_error_names_the_backend_as_a_value() {
 fn every_backend_reads_huge_bounds_as_infinite() {
     // The box rows with both sides at ±1e25 are free rows, exactly as with ±∞:
     // every backend sees the same problem and runs the same iterations; the
-    // optimum of z₀ + z₁ = 1 alone is z = (1/4, 3/4), objective 15/8.
+    // optimum of z₀ + z₁ = 1 alone is z = (1/4, 3/4), objective 15/8 (for a
+    // backend that needs stages, the staged QP's v = −1, objective 1).
     let settings = CommonSettings {
         tol: 1e-9,
         max_iter: Some(20_000),
         ..CommonSettings::default()
     };
-    let inf = tiny(f64::NEG_INFINITY, f64::INFINITY);
-    let huge = tiny(-1e25, 1e25);
-    assert!(huge.row_kinds().kinds()[1..]
-        .iter()
-        .all(|k| *k == RowKind::Free));
     for backend in Backend::built() {
+        let (inf, _, _) = problem_for(backend, f64::NEG_INFINITY, f64::INFINITY);
+        let (huge, objective, z0) = problem_for(backend, -1e25, 1e25);
+        assert!(huge.row_kinds().kinds()[1..]
+            .iter()
+            .all(|k| *k == RowKind::Free));
         let mut a = backend.setup(&inf, &settings).expect("setup ∞");
         let mut b = backend.setup(&huge, &settings).expect("setup 1e25");
         let (sa, sb) = (a.solve().expect("solve ∞"), b.solve().expect("solve 1e25"));
@@ -89,11 +159,11 @@ fn every_backend_reads_huge_bounds_as_infinite() {
         }
         if sb.status.has_solution() {
             assert!(
-                (sb.objective - 1.875).abs() < 1e-5,
+                (sb.objective - objective).abs() < 1e-5,
                 "{backend}: {}",
                 sb.objective
             );
-            assert!((b.solution().z[0] - 0.25).abs() < 1e-4, "{backend}");
+            assert!((b.solution().z[0] - z0).abs() < 1e-4, "{backend}");
         } else {
             // Only a first-order method may run out of budget on this nonsmooth problem.
             assert!(

@@ -37,6 +37,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
         },
         Backend::Osqp => Capabilities {
             matrix_updates: true,
@@ -45,6 +46,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
         },
         Backend::Newton => Capabilities {
             matrix_updates: true,
@@ -53,6 +55,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
         },
         Backend::NewtonPd => Capabilities {
             matrix_updates: true,
@@ -61,6 +64,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
         },
         // The Riccati recursion needs the stage structure of the sparse form.
         Backend::RiccatiIpm => Capabilities {
@@ -70,6 +74,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: true,
         },
         // The dual active-set method factors a dense Hessian: it wants the
         // few variables of the dense (condensed) form.
@@ -80,6 +85,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Dense,
+            needs_stages: false,
         },
         // Both subgradient methods are fixed-budget online methods whose best
         // iterate is the answer, with the certificate (54); on the dense
@@ -92,6 +98,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: true,
             gap_certificate: true,
             preferred_form: ProblemForm::Dense,
+            needs_stages: false,
         },
     }
 }
