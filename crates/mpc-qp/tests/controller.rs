@@ -130,11 +130,15 @@ fn plant_step(pb: &MpcProblem, x: &[f64], u: &[f64]) -> Vec<f64> {
 /// tolerance 1e-10 (polishing on, the default): the Newton methods, which
 /// used to end `solved_inaccurate` or at their iteration limit on the
 /// quadrotor once its output bound is active, now solve every step.
-const CLOSED_LOOP_BACKENDS: [(Backend, f64, f64, &[Formulation]); 4] = [
+/// `riccati-ipm` needs the stage structure of the sparse form; it does not
+/// polish, and at 1e-10 its inputs are 2.5e-8 from the polished reference
+/// on the double integrator, so it runs at 1e-12 (solved on every step).
+const CLOSED_LOOP_BACKENDS: [(Backend, f64, f64, &[Formulation]); 5] = [
     (Backend::Newton, 1e-10, 1e-8, &Formulation::ALL),
     (Backend::Clarabel, 1e-10, 1e-8, &Formulation::ALL),
     (Backend::NewtonPd, 1e-10, 1e-8, &Formulation::ALL),
     (Backend::ActiveSet, 1e-10, 1e-8, &Formulation::ALL),
+    (Backend::RiccatiIpm, 1e-12, 1e-8, &[Formulation::Sparse]),
 ];
 
 #[test]
@@ -143,7 +147,7 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
     for (backend, solver_tol, tol, forms) in CLOSED_LOOP_BACKENDS {
         runs += closed_loop_against_fresh_clarabel(backend, solver_tol, tol, forms);
     }
-    assert_eq!(runs, 4 * 2 * 2, "backend × problem × formulation");
+    assert_eq!(runs, (4 * 2 + 1) * 2, "backend × formulation × problem");
 }
 
 fn closed_loop_against_fresh_clarabel(

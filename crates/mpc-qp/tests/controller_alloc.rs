@@ -87,6 +87,7 @@ fn step_allocates_nothing_for_the_native_backends() {
         Backend::Subgradient,
         Backend::SubgradientPd,
         Backend::ActiveSet,
+        Backend::RiccatiIpm,
         Backend::Clarabel,
     ] {
         if !backend.is_built() {
@@ -103,6 +104,10 @@ fn step_allocates_nothing_for_the_native_backends() {
             ..CommonSettings::default()
         };
         for formulation in Formulation::ALL {
+            // A backend that needs stages runs on the sparse form only.
+            if backend.capabilities().needs_stages && formulation != Formulation::Sparse {
+                continue;
+            }
             // Built here, stepped on another thread from its first step on.
             let ctrl = Controller::new(&pb, formulation, backend, &settings).expect("controller");
             // 10 000 steps for the native backends; 1 000 for Clarabel.
@@ -148,5 +153,9 @@ fn step_allocates_nothing_for_the_native_backends() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-    assert_eq!(measured, 6 * 2, "every native backend in both formulations");
+    assert_eq!(
+        measured,
+        6 * 2 + 1,
+        "every native backend in both formulations, riccati-ipm in the sparse one"
+    );
 }

@@ -138,7 +138,13 @@ fn unconstrained_unstable_plants_give_the_riccati_law() {
             "{label}: an unstable plant is pre-stabilized"
         );
         for f in Formulation::ALL {
+            let staged = build(pb, f).unwrap().qp().stages().is_some();
+            assert_eq!(staged, f == Formulation::Sparse, "{label}, {f}");
             for backend in exact_backends() {
+                // A backend that needs stages runs on the sparse form only.
+                if backend.capabilities().needs_stages && !staged {
+                    continue;
+                }
                 let (status, u0, j) = solve(pb, f, backend);
                 assert_eq!(status, Status::Solved, "{label}, {f}, {backend}");
                 let du = u0
@@ -156,7 +162,14 @@ fn unconstrained_unstable_plants_give_the_riccati_law() {
             }
         }
     }
-    assert_eq!(checked, cases.len() * 2 * exact_backends().len());
+    let staged_only = exact_backends()
+        .iter()
+        .filter(|b| b.capabilities().needs_stages)
+        .count();
+    assert_eq!(
+        checked,
+        cases.len() * (2 * exact_backends().len() - staged_only)
+    );
 }
 
 use mpc_qp::MpcQp;
@@ -209,7 +222,11 @@ fn condensed_matches_sparse_on_the_unstable_aircraft() {
     let (st, u0_ref, j_ref) = solve_with(&pb, Formulation::Sparse, Backend::Clarabel, &tight);
     assert!(st.has_solution(), "reference solve: {st}");
     let mut failures = Vec::new();
-    for backend in exact_backends() {
+    // The condensed QP has no stages: the backends that need them are out.
+    for backend in exact_backends()
+        .into_iter()
+        .filter(|b| !b.capabilities().needs_stages)
+    {
         let (status, u0, j) = solve(&pb, Formulation::Condensed, backend);
         let du = u0
             .iter()
