@@ -202,6 +202,17 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, BenchError> {
         machine.cores
     ));
     crate::files::say(&report::summary_table(&report::summarize(&results)));
+    if !results.skipped.is_empty() {
+        crate::files::say(&format!(
+            "\n{} cases skipped:\n{}\n",
+            results.skipped.len(),
+            results
+                .skipped
+                .iter()
+                .map(|s| format!("  {s}\n"))
+                .collect::<String>()
+        ));
+    }
     crate::files::say(&format!(
         "\nwrote {}/report.md, results.csv, results.json{}\n",
         args.out.display(),

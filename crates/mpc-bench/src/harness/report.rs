@@ -393,6 +393,13 @@ pub fn markdown(
         info.time_limit_s
             .map_or(String::new(), |t| format!(", time limit {t} s per solve"))
     ));
+    if !results.skipped.is_empty() {
+        md.push_str(&format!(
+            "Skipped ({}): {}.\n\n",
+            results.skipped.len(),
+            results.skipped.join("; ")
+        ));
+    }
     md.push_str(&format!(
         "Times are medians of up to {} repeats (fewer once a case has spent 0.3 s solving) \
          on a shared machine: compare ratios within one run, not absolute figures across runs.\n\n",

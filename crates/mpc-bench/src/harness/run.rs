@@ -163,6 +163,10 @@ pub struct RunResults {
     pub suites: Vec<String>,
     /// The measurements, in run order.
     pub measurements: Vec<Measurement>,
+    /// Cases not run, each `key: reason` (a backend that needs a staged QP
+    /// on a QP without stages: a `qp/1` problem, the condensed form, move
+    /// blocking).
+    pub skipped: Vec<String>,
     /// Wall-clock seconds of the run.
     pub wall_time_s: f64,
 }
@@ -299,6 +303,7 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
         bar.set_style(style.progress_chars("=> "));
     }
     let mut out = Vec::new();
+    let mut skipped = Vec::new();
     for problem in problems {
         // The scaling suite measures cold solves only (time against N).
         let warm = config.warm && problem.scaling.is_none();
@@ -316,7 +321,15 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
                     backend,
                     form.map_or("qp", |f| f.name())
                 ));
-                run_case(config, &settings, &prepared, backend, form, &mut out);
+                run_case(
+                    config,
+                    &settings,
+                    &prepared,
+                    backend,
+                    form,
+                    &mut out,
+                    &mut skipped,
+                );
                 bar.inc(1);
             }
         }
@@ -325,6 +338,7 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
     Ok(RunResults {
         suites: config.suites.iter().map(SuiteSpec::arg).collect(),
         measurements: out,
+        skipped,
         wall_time_s: start.elapsed().as_secs_f64(),
     })
 }
@@ -554,10 +568,26 @@ fn run_case(
     backend: Backend,
     form: Option<Formulation>,
     out: &mut Vec<Measurement>,
+    skipped: &mut Vec<String>,
 ) {
     let limited = config.time_limit.is_some();
+    let mut needs_stages = |qp: &Qp| {
+        let skip = backend.capabilities().needs_stages && qp.stages().is_none();
+        if skip {
+            skipped.push(format!(
+                "{}/{}/{backend}/{}: {backend} needs a staged QP (the sparse formulation without move blocking); this one has no stages",
+                prepared.problem.suite,
+                prepared.problem.name,
+                form.map_or("qp", |f| f.name())
+            ));
+        }
+        skip
+    };
     match (&prepared.problem.data, form) {
         (ProblemData::Qp(qp), _) => {
+            if needs_stages(qp) {
+                return;
+            }
             let (solved, solver) =
                 cold_solves(qp, backend, settings, config.repeats, config.case_budget_s);
             let zy = solver.as_ref().map(|s| {
@@ -617,6 +647,9 @@ fn run_case(
                     return;
                 }
             };
+            if needs_stages(formulated.qp()) {
+                return;
+            }
             let (solved, solver) = cold_solves(
                 formulated.qp(),
                 backend,
