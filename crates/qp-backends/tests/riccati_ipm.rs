@@ -411,7 +411,7 @@ fn a_stage_row_with_equal_bounds_is_refused() {
     };
     l[stage_row] = mid;
     u[stage_row] = mid;
-    let err = solver.update_bounds(&l, &u).err().expect("refused");
+    let err = solver.update_bounds(&l, &u).expect_err("refused");
     assert!(err.to_string().contains("l = u"), "{err}");
 }
 

@@ -464,7 +464,7 @@ impl Ipm {
     /// (+∞ with a negative multiplier or a NaN): the measure by which the
     /// best iterate is kept.
     fn achieved(m: &Measures, comp_max: f64) -> f64 {
-        if !(m.min_lambda >= 0.0) {
+        if m.min_lambda.is_nan() || m.min_lambda < 0.0 {
             return f64::INFINITY;
         }
         let fscale = 1f64.max(m.fp.abs().min(m.fd.abs()));

@@ -473,7 +473,7 @@ pub(crate) fn psd_cholesky(mut a: BlockMut<'_>, rel: f64) -> usize {
         let col = &mut left[*off + j * *ld..*off + j * *ld + n];
         col[..j].iter_mut().for_each(|v| *v = 0.0);
         let djj = col[j];
-        if !(djj > floor) {
+        if djj.is_nan() || djj <= floor {
             // A numerically zero (or, by rounding, negative) pivot: no
             // contribution to LLᵀ from this column.
             col[j..].iter_mut().for_each(|v| *v = 0.0);
