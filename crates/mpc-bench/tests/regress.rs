@@ -38,9 +38,24 @@ fn regress_passes_on_a_fresh_baseline_and_names_the_regressed_case() {
     let dir = tiny_suite();
     let cfg = config(&dir);
     let first = run(&cfg).unwrap();
-    // Every built backend on the QP and on both formulations of the MPC problem.
-    let nb = qp_backends::Backend::built().len();
-    assert!(first.measurements.iter().filter(|m| !m.warm).count() == 3 * nb);
+    // Every built backend on the QP and on both formulations of the MPC
+    // problem, except that a backend needing a staged QP runs on the sparse
+    // form only and is skipped, with its reason, on the other two.
+    let built = qp_backends::Backend::built();
+    let nb = built.len();
+    let staged = built
+        .iter()
+        .filter(|b| b.capabilities().needs_stages)
+        .count();
+    assert_eq!(
+        first.measurements.iter().filter(|m| !m.warm).count(),
+        3 * nb - 2 * staged
+    );
+    assert_eq!(first.skipped.len(), 2 * staged, "{:?}", first.skipped);
+    assert!(first
+        .skipped
+        .iter()
+        .all(|s| s.contains("needs a staged QP")));
     let baseline = Baseline::from_results(&cfg, &first);
     assert_eq!(baseline.cases.len(), first.measurements.len());
 
