@@ -96,8 +96,12 @@ fn worst_input_error(
 }
 
 fn check(problem: &MpcProblem, window: Window) {
-    for backend in [Backend::Clarabel, Backend::NewtonPd] {
+    for backend in [Backend::Clarabel, Backend::NewtonPd, Backend::RiccatiIpm] {
         for formulation in Formulation::ALL {
+            // riccati-ipm needs the stages of the sparse form.
+            if backend.capabilities().needs_stages && formulation != Formulation::Sparse {
+                continue;
+            }
             let (worst, polished) = worst_input_error(problem, formulation, backend, window);
             println!(
                 "{}: {backend} {formulation:?}: worst |u − u*| = {worst:.2e}, {polished} of {STEPS} steps polished",

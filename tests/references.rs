@@ -59,7 +59,13 @@ fn check(
     polished: bool,
 ) -> usize {
     let mut compared = 0;
-    let all = samples();
+    let staged_only = backend.capabilities().needs_stages;
+    // A backend that needs stages runs on the MPC samples only (a qp/1
+    // file has none).
+    let all: Vec<_> = samples()
+        .into_iter()
+        .filter(|(_, d, _)| !(staged_only && d["format"] == "qp/1"))
+        .collect();
     let solved = all
         .iter()
         .filter(|(_, _, r)| r["status"] == "solved")
@@ -155,6 +161,22 @@ fn clarabel_condensed_meets_every_reference() {
         EXACT_U,
         true,
     );
+}
+
+/// The Riccati-structured interior point, on the MPC samples in the
+/// sparse form (the only one with stages), unpolished; the infeasible
+/// sample is `primal_infeasible`.
+#[test]
+fn riccati_ipm_sparse_meets_every_reference() {
+    let compared = check(
+        Backend::RiccatiIpm,
+        Formulation::Sparse,
+        CommonSettings::default(),
+        EXACT_COST,
+        EXACT_U,
+        false,
+    );
+    assert!(compared > 0);
 }
 
 /// The improved Newton method (primal–dual interior point).
