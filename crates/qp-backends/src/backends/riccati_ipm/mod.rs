@@ -112,6 +112,34 @@
 //! side, each clipped to at least `warm_start_margin` (default 1e-3) so
 //! that the start lies inside s, λ > 0.
 //!
+//! # Equality stage rows
+//! A stage row with `l = u` is refused (`Unsupported`, at setup and on an
+//! update): as two inequality sides, both slacks go to zero together and
+//! their weights λ/s grow without bound (past 1e15 at μ = 1e-7 on a test
+//! chain), so the recursion loses every digit. Equalities belong in the
+//! dynamics rows. The sparse MPC formulation has none otherwise (and no
+//! descriptor at all when `move_blocking` joins steps).
+//!
+//! # Performance
+//! Criterion medians, solve only, one cold solve of the same sparse QP
+//! (`cargo bench --bench riccati_ipm -- --warm-up-time 1 --measurement-time 3`,
+//! shared 2-core machine, one run):
+//!
+//! | problem | N | riccati-ipm | newton-pd | clarabel | vs newton-pd |
+//! | --- | ---: | ---: | ---: | ---: | ---: |
+//! | quadrotor (`uav_state_tracking`) | 30 | 168 µs | 514 µs | 544 µs | 3.1× |
+//! | quadrotor | 100 | 550 µs | 1.34 ms | 1.51 ms | 2.4× |
+//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 421 µs | 1.07 ms | 1.31 ms | 2.5× |
+//! | aircraft | 100 | 1.11 ms | 3.26 ms | 4.15 ms | 2.9× |
+//! | masses (`oscillating_masses_N15`) | 30 | 1.27 ms | 4.91 ms | 5.75 ms | 3.9× |
+//! | masses | 100 | 5.43 ms | 18.9 ms | 28.4 ms | 3.5× |
+//!
+//! Time against N on the masses (N = 10..1000): 0.33 ms at N = 10 to 64 ms
+//! at N = 1000, fitted `t ≈ 2.1e-5·N^1.16` (R² = 0.999). The exponent is
+//! above 1 for two measured reasons: the iterations grow from 10 (N = 10)
+//! to 13 (N ≥ 100), and the time per stage and iteration from 3.3 µs to
+//! 4.9 µs as the stage data outgrow the caches.
+//!
 //! ```
 //! use qp_backends::backends::riccati_ipm::{RiccatiIpmBackend, RiccatiIpmSettings};
 //! use qp_backends::{CscMatrix, Qp, QpSolver, Stage, StageStructure, Status};
