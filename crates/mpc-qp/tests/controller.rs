@@ -8,7 +8,7 @@ use mpc_qp::{
     StepOutcome,
 };
 use nalgebra::DVector;
-use qp_backends::{Backend, CommonSettings, Status};
+use qp_backends::{Backend, CommonSettings, SolverError, Status};
 use serde_json::json;
 
 const INFEASIBLE: &str =
@@ -130,11 +130,15 @@ fn plant_step(pb: &MpcProblem, x: &[f64], u: &[f64]) -> Vec<f64> {
 /// tolerance 1e-10 (polishing on, the default): the Newton methods, which
 /// used to end `solved_inaccurate` or at their iteration limit on the
 /// quadrotor once its output bound is active, now solve every step.
-const CLOSED_LOOP_BACKENDS: [(Backend, f64, f64, &[Formulation]); 4] = [
+/// `riccati-ipm` needs the stage structure of the sparse form; it does not
+/// polish, and at 1e-10 its inputs are 2.5e-8 from the polished reference
+/// on the double integrator, so it runs at 1e-12 (solved on every step).
+const CLOSED_LOOP_BACKENDS: [(Backend, f64, f64, &[Formulation]); 5] = [
     (Backend::Newton, 1e-10, 1e-8, &Formulation::ALL),
     (Backend::Clarabel, 1e-10, 1e-8, &Formulation::ALL),
     (Backend::NewtonPd, 1e-10, 1e-8, &Formulation::ALL),
     (Backend::ActiveSet, 1e-10, 1e-8, &Formulation::ALL),
+    (Backend::RiccatiIpm, 1e-12, 1e-8, &[Formulation::Sparse]),
 ];
 
 #[test]
@@ -143,7 +147,7 @@ fn closed_loop_equals_open_loop_solves_from_scratch() {
     for (backend, solver_tol, tol, forms) in CLOSED_LOOP_BACKENDS {
         runs += closed_loop_against_fresh_clarabel(backend, solver_tol, tol, forms);
     }
-    assert_eq!(runs, 4 * 2 * 2, "backend × problem × formulation");
+    assert_eq!(runs, (4 * 2 + 1) * 2, "backend × formulation × problem");
 }
 
 fn closed_loop_against_fresh_clarabel(
@@ -317,6 +321,9 @@ fn every_built_backend_stays_finite_on_the_infeasible_sample() {
         for formulation in Formulation::ALL {
             let mut ctrl = match Controller::new(&pb, formulation, backend, &settings) {
                 Ok(c) => c,
+                // A backend that needs another formulation (riccati-ipm
+                // needs the stage structure of the sparse one) says so.
+                Err(MpcError::Solver(SolverError::Unsupported { .. })) => continue,
                 Err(e) => panic!("{backend} {formulation}: setup failed: {e}"),
             };
             let mut x = pb.x0.as_slice().to_vec();

@@ -38,6 +38,9 @@ pub struct Capabilities {
     pub gap_certificate: bool,
     /// The form of QP the method is designed for.
     pub preferred_form: ProblemForm,
+    /// The backend solves only QPs carrying a stage descriptor
+    /// ([`Qp::with_stages`]) and refuses any other at setup.
+    pub needs_stages: bool,
 }
 
 /// A QP solver set up once for one problem; the sparsity pattern is frozen at
@@ -98,19 +101,24 @@ pub enum Backend {
     Newton,
     /// Improved Newton: primal–dual interior point, Mehrotra predictor–corrector.
     NewtonPd,
+    /// Interior point on the stage structure: Mehrotra predictor–corrector,
+    /// Newton system by a Riccati recursion (needs a staged QP: the sparse
+    /// MPC formulation).
+    RiccatiIpm,
     /// Dual active set on the least-distance form, hot-started across solves.
     ActiveSet,
 }
 
 impl Backend {
     /// Every backend the engine names, built in or not.
-    pub const ALL: [Backend; 7] = [
+    pub const ALL: [Backend; 8] = [
         Backend::Clarabel,
         Backend::Osqp,
         Backend::Subgradient,
         Backend::SubgradientPd,
         Backend::Newton,
         Backend::NewtonPd,
+        Backend::RiccatiIpm,
         Backend::ActiveSet,
     ];
 
@@ -123,6 +131,7 @@ impl Backend {
             Backend::SubgradientPd => "subgradient-pd",
             Backend::Newton => "newton",
             Backend::NewtonPd => "newton-pd",
+            Backend::RiccatiIpm => "riccati-ipm",
             Backend::ActiveSet => "active-set",
         }
     }

@@ -27,10 +27,12 @@
 //!
 //! | backend | method | warm start | certifies infeasibility | budget iterate usable, gap certificate | preferred form |
 //! | --- | --- | --- | --- | --- | --- |
+//! | `active-set` (the default) | dual active set on the least-distance form, hot-started across solves | yes | yes | no | dense |
 //! | `clarabel` | interior point on the zero and nonnegative cones | no | yes | no | sparse |
 //! | `osqp` (feature `osqp`) | ADMM (operator splitting), the C library | yes | yes | no | sparse |
 //! | `newton` | classical log-barrier Newton, infeasible start, phase I on failure | no | yes | no | sparse |
 //! | `newton-pd` | primal–dual interior point, Mehrotra predictor–corrector | no | yes | no | sparse |
+//! | `riccati-ipm` | the same interior point, Newton system by a Riccati recursion over the stages (staged QPs only: [`stages`]) | yes | yes | no | sparse |
 //! | `subgradient` | projected subgradient on an exact penalty (accelerated when smooth), certificate (54) | yes | no | yes | dense |
 //! | `subgradient-pd` | primal–dual (Arrow–Hurwicz) subgradient | yes | no | yes | dense |
 //!
@@ -69,6 +71,7 @@ pub mod qp;
 pub mod rows;
 pub mod settings;
 pub mod solution;
+pub mod stages;
 
 pub use backend::{Backend, Capabilities, ProblemForm, QpSolver};
 pub use csc::CscMatrix;
@@ -77,3 +80,4 @@ pub use qp::{Qp, Residuals};
 pub use rows::{is_finite_bound, RowClassification, RowKind, INFINITE_BOUND};
 pub use settings::CommonSettings;
 pub use solution::{SolutionView, SolveSummary, Status};
+pub use stages::{Stage, StageStructure};

@@ -20,7 +20,7 @@ pub struct CommonSettings {
     /// interior-point backends (`clarabel`, `newton`, `newton-pd`) refine a
     /// solved point by an exact solve on its active set ([`crate::polish`]),
     /// kept only when it passes the optimality checks at `tol`; OSQP runs
-    /// its own polishing. The other backends ignore it. Whether a returned
+    /// its own polishing. The other backends (`riccati-ipm` among them) ignore it. Whether a returned
     /// point is polished is [`crate::SolveSummary::polished`].
     pub polish: bool,
 }

@@ -47,6 +47,7 @@ pub(crate) mod params;
 pub(crate) mod rows;
 mod skeleton;
 pub mod sparse;
+mod stages;
 
 pub use budget::{BuildOptions, MemoryEstimate, DEFAULT_MAX_MEMORY};
 pub use condensed::CondensedQp;

@@ -33,6 +33,10 @@
 //! 4. `s ≥ 0`;
 //! 5. the terminal set `H x_N ≤ h`, when the problem has one.
 //!
+//! The QP carries its stage descriptor ([`qp_backends::StageStructure`],
+//! see [`super::stages`]) for the backends that solve the chain of stages
+//! (`riccati-ipm`), except with `move_blocking` joining steps.
+//!
 //! # What changes with the parameters (P and A never change)
 //! | parameter | q | c | l, u |
 //! | --- | --- | --- | --- |
@@ -211,6 +215,11 @@ impl SparseQp {
             |_| Shift::None,
         );
         let qp = rows.assemble(p_mat, nz, &pb.name)?;
+        let qp = if blk.is_identity() {
+            super::stages::with_sparse_stages(qp, n, m, nh, &soft)?
+        } else {
+            qp
+        };
 
         let mut sk = Skeleton::new(pb, qp, lq, rows, soft, xb, yb, blk);
         let mut work = SparseWork {

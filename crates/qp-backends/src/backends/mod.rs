@@ -7,10 +7,12 @@ use crate::qp::Qp;
 use crate::settings::CommonSettings;
 
 pub mod active_set;
+mod certificates;
 pub mod clarabel;
 pub mod newton;
 #[cfg(feature = "osqp")]
 pub mod osqp;
+pub mod riccati_ipm;
 pub mod subgradient;
 
 /// Whether a backend's implementation exists in this build.
@@ -20,6 +22,7 @@ pub(crate) fn is_implemented(backend: Backend) -> bool {
         Backend::Osqp => cfg!(feature = "osqp"),
         Backend::Subgradient | Backend::SubgradientPd => true,
         Backend::Newton | Backend::NewtonPd => true,
+        Backend::RiccatiIpm => true,
     }
 }
 
@@ -34,6 +37,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
         },
         Backend::Osqp => Capabilities {
             matrix_updates: true,
@@ -42,6 +46,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
         },
         Backend::Newton => Capabilities {
             matrix_updates: true,
@@ -50,6 +55,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
         },
         Backend::NewtonPd => Capabilities {
             matrix_updates: true,
@@ -58,6 +64,17 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Sparse,
+            needs_stages: false,
+        },
+        // The Riccati recursion needs the stage structure of the sparse form.
+        Backend::RiccatiIpm => Capabilities {
+            matrix_updates: true,
+            warm_start: true,
+            detects_infeasibility: true,
+            budget_iterate_usable: false,
+            gap_certificate: false,
+            preferred_form: ProblemForm::Sparse,
+            needs_stages: true,
         },
         // The dual active-set method factors a dense Hessian: it wants the
         // few variables of the dense (condensed) form.
@@ -68,6 +85,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: false,
             gap_certificate: false,
             preferred_form: ProblemForm::Dense,
+            needs_stages: false,
         },
         // Both subgradient methods are fixed-budget online methods whose best
         // iterate is the answer, with the certificate (54); on the dense
@@ -80,6 +98,7 @@ pub(crate) fn capabilities(backend: Backend) -> Capabilities {
             budget_iterate_usable: true,
             gap_certificate: true,
             preferred_form: ProblemForm::Dense,
+            needs_stages: false,
         },
     }
 }
@@ -128,6 +147,13 @@ pub(crate) fn setup(
         Backend::NewtonPd => Ok(Box::new(newton::NewtonPdBackend::setup(
             qp,
             newton::NewtonPdSettings {
+                common: *settings,
+                ..Default::default()
+            },
+        )?)),
+        Backend::RiccatiIpm => Ok(Box::new(riccati_ipm::RiccatiIpmBackend::setup(
+            qp,
+            riccati_ipm::RiccatiIpmSettings {
                 common: *settings,
                 ..Default::default()
             },

@@ -49,7 +49,7 @@
 //! ```
 
 pub mod barrier;
-mod ipm;
+pub(crate) mod ipm;
 pub(crate) mod kkt;
 pub mod pdip;
 mod phase_one;

@@ -1,0 +1,714 @@
+//! The interior-point state and loop of `riccati-ipm`: the iterate, the
+//! residuals, the Newton direction through the Riccati recursion, the cold
+//! and warm starting points, the stopping measures and the Mehrotra loop.
+//!
+//! Each finite side of a bound row is one inequality with a slack `s > 0`
+//! and a multiplier `λ > 0` (`A_i z + s_u = u_i`, `−A_i z + s_l = −l_i`);
+//! the dynamics rows are equalities with a free multiplier π. The reported
+//! multiplier of a bound row is `y_i = λ_u − λ_l`, of a dynamics row `π_i`.
+
+use std::time::Instant;
+
+use crate::backends::certificates;
+use crate::backends::newton::ipm::Measures;
+use crate::error::SolverError;
+use crate::qp::Qp;
+use crate::solution::{SolveSummary, Status};
+
+use super::riccati::Riccati;
+use super::settings::RiccatiIpmSettings;
+use super::stage_data::StageData;
+
+/// The interior-point state. Inequality *sides* are stored compactly: side
+/// j belongs to row `side_row[j]` with sign `σ_j` (+1 for `A_i z ≤ u_i`, −1
+/// for `−A_i z ≤ −l_i`) and bound `h_j` (u_i or −l_i).
+pub(crate) struct Ipm {
+    /// The QP as held (after updates).
+    pub qp: Qp,
+    pub data: StageData,
+    ric: Riccati,
+    /// The factorization with unit side weights of the cold start (it
+    /// depends on P and A only): made at the first cold solve, kept until a
+    /// matrix update.
+    ric_cold: Riccati,
+    cold_factored: bool,
+    n: usize,
+    side_row: Vec<usize>,
+    side_sign: Vec<f64>,
+    // Iterate.
+    z: Vec<f64>,
+    y: Vec<f64>,
+    s: Vec<f64>,
+    lam: Vec<f64>,
+    // Direction.
+    dz: Vec<f64>,
+    dy: Vec<f64>,
+    ds: Vec<f64>,
+    dlam: Vec<f64>,
+    // Affine directions kept for the corrector.
+    aff_s: Vec<f64>,
+    aff_lam: Vec<f64>,
+    // Side weights λ/s and biases b (`Δλ = b + w σ A_iΔz`); side bounds h.
+    w: Vec<f64>,
+    b: Vec<f64>,
+    h_side: Vec<f64>,
+    // Row weights W = Σ w and biases β = Σ σ b (per row of A).
+    wrow: Vec<f64>,
+    beta: Vec<f64>,
+    // Residuals: r_d (n), r_p per side, r_eq per row (dynamics rows).
+    rd: Vec<f64>,
+    rp: Vec<f64>,
+    req: Vec<f64>,
+    // Products.
+    az: Vec<f64>,
+    pz: Vec<f64>,
+    aty: Vec<f64>,
+    adz: Vec<f64>,
+    // Right-hand sides of the stage LQ problem: gradient (n), dynamics (m).
+    h: Vec<f64>,
+    c: Vec<f64>,
+    // Outputs and scratch.
+    pub z_out: Vec<f64>,
+    pub y_out: Vec<f64>,
+    work_n: Vec<f64>,
+    work_m: Vec<f64>,
+    work_stage: Vec<f64>,
+    // The warm start of the next solve.
+    ws_z: Vec<f64>,
+    ws_y: Vec<f64>,
+    ws_pending: bool,
+}
+
+impl Ipm {
+    /// Allocates every buffer for `qp` and its stage data.
+    pub fn setup(qp: &Qp, data: StageData) -> Self {
+        let (n, m) = (qp.n(), qp.m());
+        let mut side_row = Vec::new();
+        let mut side_sign = Vec::new();
+        for &i in &data.rows {
+            if data.has_u[i] {
+                side_row.push(i);
+                side_sign.push(1.0);
+            }
+            if data.has_l[i] {
+                side_row.push(i);
+                side_sign.push(-1.0);
+            }
+        }
+        let ns = side_row.len();
+        let ric = Riccati::new(&data);
+        let ric_cold = Riccati::new(&data);
+        let zn = || vec![0.0; n];
+        let zm = || vec![0.0; m];
+        let zs = || vec![0.0; ns];
+        let mut ipm = Self {
+            qp: qp.clone(),
+            data,
+            ric,
+            ric_cold,
+            cold_factored: false,
+            n,
+            side_row,
+            side_sign,
+            z: zn(),
+            y: zm(),
+            s: zs(),
+            lam: zs(),
+            dz: zn(),
+            dy: zm(),
+            ds: zs(),
+            dlam: zs(),
+            aff_s: zs(),
+            aff_lam: zs(),
+            w: zs(),
+            b: zs(),
+            h_side: zs(),
+            wrow: zm(),
+            beta: zm(),
+            rd: zn(),
+            rp: zs(),
+            req: zm(),
+            az: zm(),
+            pz: zn(),
+            aty: zn(),
+            adz: zm(),
+            h: zn(),
+            c: zm(),
+            z_out: zn(),
+            y_out: zm(),
+            work_n: zn(),
+            work_m: zm(),
+            work_stage: Vec::new(),
+            ws_z: zn(),
+            ws_y: zm(),
+            ws_pending: false,
+        };
+        ipm.work_stage = vec![0.0; 2 * ipm.data.max_d + ipm.data.max_nxi];
+        ipm.refresh_bounds();
+        ipm
+    }
+
+    /// Re-reads the side bounds `h` from the QP's bounds (after an update).
+    pub fn refresh_bounds(&mut self) {
+        let (l, u) = (self.qp.l(), self.qp.u());
+        for (j, &i) in self.side_row.iter().enumerate() {
+            self.h_side[j] = if self.side_sign[j] > 0.0 { u[i] } else { -l[i] };
+        }
+    }
+
+    /// Forgets the cold-start factorization (after a change of P or A).
+    pub fn matrices_changed(&mut self) {
+        self.cold_factored = false;
+    }
+
+    /// Stores `(z, y)` as the start of the next solve (lengths and
+    /// finiteness checked by the caller).
+    pub fn set_warm_start(&mut self, z: &[f64], y: &[f64]) {
+        self.ws_z.copy_from_slice(z);
+        self.ws_y.copy_from_slice(y);
+        self.ws_pending = true;
+    }
+
+    fn ns(&self) -> usize {
+        self.side_row.len()
+    }
+
+    /// Computes Az, Pz, Aᵀy, the residuals r_d, r_p (slack form), r_eq, and
+    /// with them the stopping measures and `max s_j λ_j`.
+    fn residuals(&mut self) -> (Measures, f64) {
+        self.data.products(
+            &self.z,
+            &self.y,
+            &mut self.az,
+            &mut self.pz,
+            &mut self.aty,
+            &mut self.work_stage,
+        );
+        let q = self.qp.q();
+        let u = self.qp.u();
+        let (mut dres, mut pzn, mut qn, mut atyn) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut zpz, mut qz) = (0.0, 0.0);
+        for j in 0..self.n {
+            let r = self.pz[j] + q[j] + self.aty[j];
+            self.rd[j] = r;
+            dres = dres.max(r.abs());
+            pzn = pzn.max(self.pz[j].abs());
+            qn = qn.max(q[j].abs());
+            atyn = atyn.max(self.aty[j].abs());
+            zpz += self.z[j] * self.pz[j];
+            qz += q[j] * self.z[j];
+        }
+        // Dual objective: −½zᵀPz − Σ h λ − bᵀπ.
+        let (mut pres, mut azn, mut hl) = (0.0f64, 0.0f64, 0.0);
+        for &i in &self.data.dyn_rows {
+            let r = self.az[i] - u[i];
+            self.req[i] = r;
+            pres = pres.max(r.abs());
+            azn = azn.max(self.az[i].abs());
+            hl += u[i] * self.y[i];
+        }
+        for &i in &self.data.rows {
+            azn = azn.max(self.az[i].abs());
+        }
+        let (mut comp, mut comp_max, mut min_lambda) = (0.0, 0.0f64, f64::INFINITY);
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            let r = self.side_sign[j] * self.az[i] + self.s[j] - self.h_side[j];
+            self.rp[j] = r;
+            pres = pres.max(r.abs());
+            let (sj, lj) = (self.s[j], self.lam[j]);
+            comp += sj * lj;
+            comp_max = comp_max.max(sj * lj);
+            hl += self.h_side[j] * lj;
+            min_lambda = min_lambda.min(lj);
+        }
+        let meas = Measures {
+            pres,
+            pnorm: 1.0 + azn,
+            dres,
+            dnorm: 1.0 + pzn.max(qn).max(atyn),
+            comp,
+            fp: 0.5 * zpz + qz + self.qp.c(),
+            fd: -0.5 * zpz - hl + self.qp.c(),
+            min_lambda,
+        };
+        (meas, comp_max)
+    }
+
+    /// Row weights `W_i = Σ w` from the side weights.
+    fn row_weights(&mut self) {
+        for &i in &self.data.rows {
+            self.wrow[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.wrow[self.side_row[j]] += self.w[j];
+        }
+    }
+
+    /// Row weights from the side weights, and the factorization.
+    fn factor(&mut self) -> Result<(), SolverError> {
+        if self.w.iter().any(|w| !w.is_finite()) {
+            return Err(SolverError::Numerical(
+                "a barrier weight is not finite".into(),
+            ));
+        }
+        self.row_weights();
+        self.ric.factor(&self.data, &self.wrow)
+    }
+
+    /// Adds `Σ_i β_i A_iᵀ` over the bound rows to `h`.
+    fn add_row_biases(&mut self) {
+        let d = &self.data;
+        for (r, &i) in d.rows.iter().enumerate() {
+            let bi = self.beta[i];
+            if bi != 0.0 {
+                for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
+                    self.h[d.entry_col[e]] += bi * d.entry_val[e];
+                }
+            }
+        }
+    }
+
+    /// Row biases from the side biases.
+    fn row_biases(&mut self) {
+        for &i in &self.data.rows {
+            self.beta[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.beta[self.side_row[j]] += self.side_sign[j] * self.b[j];
+        }
+    }
+
+    /// Solves the stage LQ problem with gradient `h` and dynamics offsets
+    /// `c` into `dz` (and π into `dy` on the dynamics rows), with the
+    /// iteration's factorization or (`cold`) the cold start's.
+    fn solve_lq(&mut self, cold: bool) -> Result<(), SolverError> {
+        let ric = if cold {
+            &mut self.ric_cold
+        } else {
+            &mut self.ric
+        };
+        ric.solve(&self.data, &self.h, &self.c, &mut self.dz, &mut self.dy);
+        let dyn_finite = self.data.dyn_rows.iter().all(|&i| self.dy[i].is_finite());
+        if !dyn_finite || self.dz.iter().any(|x| !x.is_finite()) {
+            return Err(SolverError::Numerical(
+                "the Newton direction is not finite".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The direction for the side biases `b`: fills Δz, Δy, Δs, Δλ, and
+    /// returns the largest steps keeping s ≥ 0 and λ ≥ 0 (+∞ when nothing
+    /// limits them, NaN when a step is NaN).
+    fn direction(&mut self) -> Result<(f64, f64), SolverError> {
+        self.row_biases();
+        for &i in &self.data.dyn_rows {
+            self.c[i] = -self.req[i];
+        }
+        self.h.copy_from_slice(&self.rd);
+        self.add_row_biases();
+        self.solve_lq(false)?;
+        // A_iΔz and Δy on the bound rows.
+        let d = &self.data;
+        for (r, &i) in d.rows.iter().enumerate() {
+            let mut g = 0.0;
+            for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
+                g += d.entry_val[e] * self.dz[d.entry_col[e]];
+            }
+            self.adz[i] = g;
+            self.dy[i] = 0.0;
+        }
+        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
+        let mut nan = false;
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            let sg = self.side_sign[j] * self.adz[i];
+            let dl = self.b[j] + self.w[j] * sg;
+            let ds = -self.rp[j] - sg;
+            self.dlam[j] = dl;
+            self.ds[j] = ds;
+            self.dy[i] += self.side_sign[j] * dl;
+            nan |= dl.is_nan() || ds.is_nan();
+            // Branch-free ratio tests: +∞ where the step does not decrease.
+            let rs = if ds < 0.0 {
+                -self.s[j] / ds
+            } else {
+                f64::INFINITY
+            };
+            let rl = if dl < 0.0 {
+                -self.lam[j] / dl
+            } else {
+                f64::INFINITY
+            };
+            ap = if rs < ap { rs } else { ap };
+            ad = if rl < ad { rl } else { ad };
+        }
+        if nan {
+            return Ok((f64::NAN, f64::NAN));
+        }
+        Ok((ap, ad))
+    }
+
+    fn take_step(&mut self, alpha: f64) {
+        for (z, dz) in self.z.iter_mut().zip(&self.dz) {
+            *z += alpha * dz;
+        }
+        for &i in &self.data.dyn_rows {
+            self.y[i] += alpha * self.dy[i];
+        }
+        for &i in &self.data.rows {
+            self.y[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.s[j] += alpha * self.ds[j];
+            let l = self.lam[j] + alpha * self.dlam[j];
+            self.lam[j] = l;
+            self.y[self.side_row[j]] += self.side_sign[j] * l;
+        }
+    }
+
+    /// Sets `y_i = Σ σ λ` on the bound rows.
+    fn sync_y(&mut self) {
+        for &i in &self.data.rows {
+            self.y[i] = 0.0;
+        }
+        for j in 0..self.side_row.len() {
+            self.y[self.side_row[j]] += self.side_sign[j] * self.lam[j];
+        }
+    }
+
+    /// The cold start: the minimizer of `½zᵀPz + qᵀz + ½Σ(σ A_i z − h)²`
+    /// over the sides, subject to the dynamics (one Riccati solve with unit
+    /// side weights), slacks `s = h − σ A_i z` and multipliers `λ = −s`,
+    /// both shifted into the interior with Mehrotra's two shifts.
+    fn cold_point(&mut self) -> Result<(), SolverError> {
+        for j in 0..self.side_row.len() {
+            self.b[j] = -self.h_side[j];
+        }
+        if !self.cold_factored {
+            self.w.iter_mut().for_each(|w| *w = 1.0);
+            self.row_weights();
+            self.ric_cold.factor(&self.data, &self.wrow)?;
+            self.cold_factored = true;
+        }
+        self.row_biases();
+        let u = self.qp.u();
+        for &i in &self.data.dyn_rows {
+            self.c[i] = u[i];
+        }
+        self.h.copy_from_slice(self.qp.q());
+        self.add_row_biases();
+        self.solve_lq(true)?;
+        self.z.copy_from_slice(&self.dz);
+        for &i in &self.data.dyn_rows {
+            self.y[i] = self.dy[i];
+        }
+        self.az.iter_mut().for_each(|x| *x = 0.0);
+        self.qp.a().mul_add(&self.z, &mut self.az);
+        let (mut min_s, mut min_l) = (f64::INFINITY, f64::INFINITY);
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            self.s[j] = self.h_side[j] - self.side_sign[j] * self.az[i];
+            self.lam[j] = -self.s[j];
+            min_s = min_s.min(self.s[j]);
+            min_l = min_l.min(self.lam[j]);
+        }
+        if self.ns() > 0 {
+            let ds = (-1.5 * min_s).max(0.0);
+            let dl = (-1.5 * min_l).max(0.0);
+            self.s.iter_mut().for_each(|v| *v += ds);
+            self.lam.iter_mut().for_each(|v| *v += dl);
+            let sl_dot: f64 = self.s.iter().zip(&self.lam).map(|(a, b)| a * b).sum();
+            let sum_s: f64 = self.s.iter().sum();
+            let sum_l: f64 = self.lam.iter().sum();
+            let (ds2, dl2) = if sl_dot > 0.0 && sum_s > 0.0 && sum_l > 0.0 {
+                (0.5 * sl_dot / sum_l, 0.5 * sl_dot / sum_s)
+            } else {
+                (1.0, 1.0)
+            };
+            self.s.iter_mut().for_each(|v| *v = (*v + ds2).max(1e-8));
+            self.lam.iter_mut().for_each(|v| *v = (*v + dl2).max(1e-8));
+        }
+        self.sync_y();
+        Ok(())
+    }
+
+    /// The warm start: z and the dynamics multipliers as given, slacks
+    /// `s = h − σ A_i z` and multipliers from y (`λ_u = y⁺`, `λ_l = y⁻`),
+    /// each clipped to at least `margin` (away from the boundary of s, λ ≥ 0).
+    fn warm_point(&mut self, margin: f64) {
+        self.z.copy_from_slice(&self.ws_z);
+        self.az.iter_mut().for_each(|x| *x = 0.0);
+        self.qp.a().mul_add(&self.z, &mut self.az);
+        self.y.iter_mut().for_each(|v| *v = 0.0);
+        for &i in &self.data.dyn_rows {
+            self.y[i] = self.ws_y[i];
+        }
+        for j in 0..self.side_row.len() {
+            let i = self.side_row[j];
+            let sg = self.side_sign[j];
+            self.s[j] = (self.h_side[j] - sg * self.az[i]).max(margin);
+            self.lam[j] = (sg * self.ws_y[i]).max(margin);
+        }
+        self.sync_y();
+    }
+
+    /// The stopping test at tolerance `tol` (see the module docs): the
+    /// shared relative test of `newton-pd`, and `max s_j λ_j ≤ tol`.
+    fn converged(meas: &Measures, comp_max: f64, tol: f64) -> bool {
+        meas.converged(tol) && comp_max <= tol
+    }
+
+    /// The smallest tolerance the stopping test would accept at this point
+    /// (+∞ with a negative multiplier or a NaN): the measure by which the
+    /// best iterate is kept.
+    fn achieved(m: &Measures, comp_max: f64) -> f64 {
+        if m.min_lambda.is_nan() || m.min_lambda < 0.0 {
+            return f64::INFINITY;
+        }
+        let fscale = 1f64.max(m.fp.abs().min(m.fd.abs()));
+        let parts = [
+            m.pres / m.pnorm,
+            m.dres / m.dnorm,
+            m.comp / 1f64.max(m.fp.abs()),
+            (m.fp - m.fd).abs() / fscale,
+            comp_max,
+        ];
+        if parts.iter().any(|v| v.is_nan()) {
+            return f64::INFINITY;
+        }
+        parts.iter().fold(0.0, |a, &v| if v > a { v } else { a })
+    }
+
+    fn publish(&mut self) {
+        self.z_out.copy_from_slice(&self.z);
+        self.y_out.copy_from_slice(&self.y);
+    }
+
+    /// Whether the multipliers (`direction = false`) or their step certify
+    /// primal infeasibility; the normalized certificate is left in `y_out`.
+    fn primal_certificate(&mut self, direction: bool, eps: f64) -> bool {
+        let v = if direction { &self.dy } else { &self.y };
+        if !certificates::primal_infeasible(&self.qp, v, eps) {
+            return false;
+        }
+        self.y_out.copy_from_slice(v);
+        certificates::normalize(&mut self.y_out);
+        true
+    }
+
+    /// Whether the iterate (with its products Pz, Az from the residuals) or
+    /// its step certifies dual infeasibility; the normalized ray is left in
+    /// `z_out`.
+    fn dual_certificate(&mut self, direction: bool, eps: f64) -> bool {
+        let found = if direction {
+            certificates::dual_infeasible(
+                &self.qp,
+                &self.dz,
+                eps,
+                &mut self.work_n,
+                &mut self.work_m,
+            )
+        } else {
+            certificates::dual_infeasible_with(&self.qp, &self.z, &self.pz, &self.az, eps)
+        };
+        if found {
+            self.z_out
+                .copy_from_slice(if direction { &self.dz } else { &self.z });
+            certificates::normalize(&mut self.z_out);
+        }
+        found
+    }
+
+    /// The Mehrotra predictor–corrector loop (see the module docs of the
+    /// backend): returns the status and the iteration count; the point is in
+    /// `z_out`, `y_out`.
+    pub fn run(
+        &mut self,
+        settings: &RiccatiIpmSettings,
+        start: &Instant,
+    ) -> Result<(Status, usize), SolverError> {
+        let tol = settings.common.tol;
+        let inacc_tol = tol.sqrt().max(tol);
+        let eps_inf = settings.infeasibility_tol;
+        let tau = settings.step_fraction;
+        let max_iter = settings.common.max_iter_or(100);
+        let time_limit = settings.common.time_limit;
+        let verbose = settings.common.verbose;
+        if std::mem::take(&mut self.ws_pending) {
+            self.warm_point(settings.warm_start_margin);
+        } else {
+            self.cold_point()?;
+        }
+        let mut iter = 0;
+        let mut stalls = 0;
+        let mut last_alpha = 1.0;
+        // The best iterate so far (by `achieved`) is kept in z_out, y_out:
+        // a solve that cannot reach `tol` (the accuracy of the unrefined
+        // solves with extreme barrier weights, a limit) returns it.
+        let mut best = f64::INFINITY;
+        let mut since_best = 0;
+        loop {
+            let (meas, comp_max) = self.residuals();
+            if Self::converged(&meas, comp_max, tol) {
+                self.publish();
+                return Ok((Status::Solved, iter));
+            }
+            let achieved = Self::achieved(&meas, comp_max);
+            if achieved < best {
+                best = achieved;
+                since_best = 0;
+                self.publish();
+            } else if best <= inacc_tol {
+                // The end game: count iterations that do not improve on a
+                // point already accurate to √tol.
+                since_best += 1;
+            }
+            if iter > 0 {
+                if self.primal_certificate(false, eps_inf) || self.primal_certificate(true, eps_inf)
+                {
+                    self.z_out.copy_from_slice(&self.z);
+                    return Ok((Status::PrimalInfeasible, iter));
+                }
+                if self.dual_certificate(false, eps_inf) || self.dual_certificate(true, eps_inf) {
+                    return Ok((Status::DualInfeasible, iter));
+                }
+            }
+            let limit = if iter >= max_iter {
+                Some(Status::MaxIterations)
+            } else if time_limit.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
+                Some(Status::TimeLimit)
+            } else if stalls >= 5 || since_best >= 3 {
+                // Steps cut to nothing, or no progress for three iterations
+                // of the end game.
+                Some(Status::NumericalError)
+            } else {
+                None
+            };
+            if let Some(status) = limit {
+                let status = if best <= inacc_tol {
+                    Status::SolvedInaccurate
+                } else {
+                    status
+                };
+                return Ok((status, iter));
+            }
+            iter += 1;
+            // Weights w = λ/s, predictor biases b = λ (r_p/s − 1) (r_c = sλ), μ.
+            let mut mu = 0.0;
+            for j in 0..self.side_row.len() {
+                let (sj, lj) = (self.s[j], self.lam[j]);
+                let inv = 1.0 / sj;
+                self.w[j] = lj * inv;
+                self.b[j] = lj * (self.rp[j] * inv - 1.0);
+                mu += sj * lj;
+            }
+            if self.ns() > 0 {
+                mu /= self.ns() as f64;
+            }
+            if let Err(e) = self.factor() {
+                if verbose {
+                    eprintln!("riccati-ipm {iter:3} factorization failed: {e}");
+                }
+                if iter > 1 {
+                    let st = if best <= inacc_tol {
+                        Status::SolvedInaccurate
+                    } else {
+                        Status::NumericalError
+                    };
+                    return Ok((st, iter));
+                }
+                return Err(e);
+            }
+            // Predictor (affine target).
+            let (mut ap_max, mut ad_max) = self.direction()?;
+            let ns = self.ns();
+            if ns > 0 {
+                let ap = ap_max.min(1.0);
+                let ad = ad_max.min(1.0);
+                let mut mu_aff = 0.0;
+                for j in 0..ns {
+                    mu_aff += (self.s[j] + ap * self.ds[j]) * (self.lam[j] + ad * self.dlam[j]);
+                }
+                mu_aff /= ns as f64;
+                let mut sigma = if mu > 0.0 {
+                    (mu_aff / mu).clamp(0.0, 1.0).powi(3)
+                } else {
+                    0.0
+                };
+                if last_alpha < 0.1 {
+                    sigma = sigma.max(0.5);
+                }
+                // The corrector overwrites Δs, Δλ: keep the affine ones by swapping.
+                std::mem::swap(&mut self.aff_s, &mut self.ds);
+                std::mem::swap(&mut self.aff_lam, &mut self.dlam);
+                // Corrector: r_c = sλ + Δs_aff Δλ_aff − σμ, b = (−r_c + λ r_p)/s.
+                // The target σμ is kept above a tenth of what the stopping
+                // test asks (per side and in sum): aiming far below it only
+                // inflates the barrier weights and the error of the solves.
+                let floor = 0.1 * tol * (1f64.max(meas.fp.abs()) / ns as f64).min(1.0);
+                let smu = (sigma * mu).max(floor);
+                for j in 0..ns {
+                    let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
+                    self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];
+                }
+                (ap_max, ad_max) = self.direction()?;
+            }
+            let amax = ap_max.min(ad_max);
+            // Fraction to the boundary τ, raised towards 1 as μ → 0.
+            let tau_k = tau.max(1.0 - mu);
+            let alpha = (tau_k * amax).min(1.0);
+            if verbose {
+                eprintln!(
+                    "riccati-ipm {iter:3} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} fp {:14.7e} fd {:14.7e} mu {:9.2e} alpha {:9.2e} shifts {}",
+                    meas.pres, meas.pnorm, meas.dres, meas.dnorm, meas.comp, meas.fp, meas.fd, mu, alpha, self.ric.shifts
+                );
+            }
+            if alpha.is_nan() {
+                // A NaN step (Δs or Δλ) is never taken: the iterate stays finite.
+                stalls += 1;
+                continue;
+            }
+            if alpha <= 1e-10 {
+                stalls += 1;
+            } else {
+                stalls = 0;
+            }
+            self.take_step(alpha);
+            last_alpha = alpha;
+        }
+    }
+
+    /// The summary of a solve that ended with `status`: objective and
+    /// residuals from [`Qp::evaluate_with`] at `(z_out, y_out)` when the
+    /// status has a solution, NaN otherwise.
+    pub fn summary(
+        &mut self,
+        status: Status,
+        iterations: usize,
+        setup_time_s: f64,
+        solve_time_s: f64,
+    ) -> SolveSummary {
+        let (objective, res) = if status.has_solution() {
+            self.qp
+                .evaluate_with(&self.z_out, &self.y_out, &mut self.work_n, &mut self.work_m)
+        } else {
+            (f64::NAN, crate::qp::Residuals::NAN)
+        };
+        SolveSummary {
+            status,
+            objective,
+            iterations,
+            setup_time_s,
+            solve_time_s,
+            primal_residual: res.primal,
+            dual_residual: res.dual,
+            gap_bound: None,
+            // No polishing: the interior point stops at the default tol
+            // already within the references (module docs), and an active-set
+            // KKT solve on the whole QP would cost more than the solve.
+            polished: false,
+        }
+    }
+}
