@@ -136,7 +136,9 @@ fn median_time(m: &Measurement) -> Option<f64> {
 /// The per-backend summary of a run.
 pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
     let backends: BTreeSet<Backend> = results.measurements.iter().map(|m| m.backend).collect();
-    // Instances every backend solved.
+    // Instances solved by every backend that ran them (a backend that
+    // cannot run an instance — riccati-ipm on a QP without stages — does
+    // not empty the set), run by two backends at least.
     let mut by_instance: BTreeMap<String, Vec<&Measurement>> = BTreeMap::new();
     for m in &results.measurements {
         by_instance.entry(instance_key(m)).or_default().push(m);
@@ -144,7 +146,8 @@ pub fn summarize(results: &RunResults) -> Vec<BackendSummary> {
     let common: BTreeSet<String> = by_instance
         .iter()
         .filter(|(_, ms)| {
-            ms.len() == backends.len() && ms.iter().all(|m| m.success && m.solve_time.is_some())
+            ms.len() >= 2.min(backends.len())
+                && ms.iter().all(|m| m.success && m.solve_time.is_some())
         })
         .map(|(k, _)| k.clone())
         .collect();
@@ -417,7 +420,7 @@ pub fn markdown(
          returned iterate and constraint violation ≤ {SUCCESS_VIOLATION:.0e}; for an infeasible reference, \
          the same infeasibility status.\n\
          * sgm = shifted geometric mean exp(mean ln(t + s)) − s of the median solve times, s = {} ms \
-         (qpbenchmark's shift); \"solved by all\" is over the n instances every backend solved.\n\
+         (qpbenchmark's shift); \"solved by all\" is over the n instances solved by every backend that ran them (backends that need a staged QP run the sparse ones only).\n\
          * Reference (`ref`): `ref.json` (shared samples), `manifest` (data sets), or `clarabel-1e-10` \
          (a Clarabel solve at tolerance 1e-10 by the harness; always for warm cases).\n\
          * warm: re-solve after x₀ += 0.01·(|x₀| + 0.1)·(±1), warm-started from the cold solution \
