@@ -31,10 +31,10 @@
 //!
 //! # The runs
 //! `newton`, `newton-pd`, `subgradient` and `subgradient-pd` at iteration
-//! budgets 10, 100 and 1000 per step; `active-set`, `clarabel` and `osqp`
-//! (when built) at their defaults; each backend on its preferred
-//! formulation ([`mpc_qp::Formulation::preferred_for`]: condensed for the
-//! active set and the subgradient methods, sparse for the others). The
+//! budgets 10, 100 and 1000 per step; `active-set`, `riccati-ipm`,
+//! `clarabel` and `osqp` (when built) at their defaults; each backend on its
+//! preferred formulation ([`mpc_qp::Formulation::preferred_for`]: condensed
+//! for the active set and the subgradient methods, sparse for the others). The
 //! failure policy is each backend's default
 //! ([`mpc_qp::ControllerOptions::for_backend`]): a subgradient iterate at
 //! the end of its budget is applied (clipped); an interior-point solve cut
@@ -173,7 +173,12 @@ pub fn runs(budgets: &[usize], only: &[Backend]) -> Vec<(Backend, Formulation, O
         }
     }
     // The exact backends at their defaults, each on its preferred formulation.
-    for backend in [Backend::ActiveSet, Backend::Clarabel, Backend::Osqp] {
+    for backend in [
+        Backend::ActiveSet,
+        Backend::RiccatiIpm,
+        Backend::Clarabel,
+        Backend::Osqp,
+    ] {
         if wanted(backend) {
             out.push((backend, Formulation::preferred_for(backend), None));
         }
