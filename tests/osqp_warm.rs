@@ -52,7 +52,7 @@ fn a_shifted_warm_start_takes_no_more_iterations_than_a_cold_one() {
             assert_eq!(first.solve().unwrap().status, Status::Solved, "{name} {f}");
             let (z0, y0) = (first.solution().z.to_vec(), first.solution().y.to_vec());
             // the next sample: the plant moves with u₀, u_prev becomes u₀
-            let u0 = mpc.first_input(&z0).unwrap().to_vec();
+            let u0 = mpc.inputs(&z0).unwrap()[0].as_slice().to_vec();
             let x1 = &problem.model.a * &problem.x0
                 + &problem.model.b * nalgebra::DVector::from_column_slice(&u0);
             mpc.update_x0(x1.as_slice()).unwrap();

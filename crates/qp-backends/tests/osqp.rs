@@ -29,7 +29,7 @@ use qp_backends::backends::osqp::{
     OsqpBackend, OsqpSettings, OsqpStatus, PolishOutcome, OSQP_DEFAULT_MAX_ITER, TIGHT_MAX_ITER,
 };
 use qp_backends::io::qp_from_json_str;
-use qp_backends::{Backend, CommonSettings, CscMatrix, Qp, QpSolver, SolverError, Status};
+use qp_backends::{Backend, CommonSettings, CscMatrix, Qp, QpError, QpSolver, SolverError, Status};
 
 /// A data file: `maros/...` from this crate's `tests/data`, the shared
 /// sample problems from the workspace's `tests/data/problems`.
@@ -780,15 +780,19 @@ fn nonconvex_p_is_an_error() {
         vec![1.0; 2],
     )
     .expect("QP");
+    // Refused at setup by the convexity test every backend runs, naming P.
     match OsqpBackend::setup(&qp, OsqpSettings::default()) {
-        Err(SolverError::NonConvex) => {}
-        other => panic!("expected NonConvex, got {:?}", other.map(|_| ())),
+        Err(SolverError::Qp(QpError::NotConvex { what: "P", .. })) => {}
+        other => panic!(
+            "expected a nonconvex P refused, got {:?}",
+            other.map(|_| ())
+        ),
     }
     assert!(matches!(
         Backend::Osqp
             .setup(&qp, &CommonSettings::default())
             .map(|_| ()),
-        Err(SolverError::NonConvex)
+        Err(SolverError::Qp(QpError::NotConvex { what: "P", .. }))
     ));
 }
 
@@ -933,7 +937,7 @@ fn bad_input_is_an_error_not_a_panic() {
     }
     base.validate().expect("the defaults are valid");
 
-    // n = 0: OSQP needs a variable; an error, not a crash.
+    // n = 0: refused at setup (as by every backend); an error, not a crash.
     let empty = Qp::new(
         CscMatrix::zeros(0, 0),
         vec![],
@@ -945,7 +949,7 @@ fn bad_input_is_an_error_not_a_panic() {
     .expect("QP");
     assert!(matches!(
         OsqpBackend::setup(&empty, base),
-        Err(SolverError::Backend { .. })
+        Err(SolverError::Qp(QpError::NoVariables))
     ));
 }
 
