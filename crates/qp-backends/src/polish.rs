@@ -445,22 +445,9 @@ mod tests {
     use super::*;
     use crate::csc::CscMatrix;
 
-    /// The tiny QP of formats.md: optimum z = (0.3, 0.7), y = (−2.9, 0, 0.2).
-    fn tiny() -> Qp {
-        let p =
-            CscMatrix::from_triplets("P", 2, 2, &[0, 0, 1], &[0, 1, 1], &[4.0, 1.0, 2.0]).unwrap();
-        let a =
-            CscMatrix::from_triplets("A", 3, 2, &[0, 0, 1, 2], &[0, 1, 0, 1], &[1.0; 4]).unwrap();
-        Qp::new(
-            p,
-            vec![1.0, 1.0],
-            0.0,
-            a,
-            vec![1.0, 0.0, 0.0],
-            vec![1.0, 0.7, 0.7],
-        )
-        .unwrap()
-    }
+    // The tiny QP of formats.md (the qp module's fixture): optimum
+    // z = (0.3, 0.7), y = (−2.9, 0, 0.2).
+    use crate::qp::tests::tiny;
 
     #[test]
     fn a_near_optimal_point_polishes_to_the_exact_optimum() {

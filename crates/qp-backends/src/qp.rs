@@ -320,6 +320,24 @@ impl Qp {
         (f, self.residuals_from_gradient(z, y, work_n, work_m))
     }
 
+    /// [`Qp::evaluate_with`] when `has_point` (the status of a solve came
+    /// with a point worth reporting), `(NaN, Residuals::NAN)` otherwise: what
+    /// every backend's summary reports.
+    pub fn evaluate_if(
+        &self,
+        has_point: bool,
+        z: &[f64],
+        y: &[f64],
+        work_n: &mut [f64],
+        work_m: &mut [f64],
+    ) -> (f64, Residuals) {
+        if has_point {
+            self.evaluate_with(z, y, work_n, work_m)
+        } else {
+            (f64::NAN, Residuals::NAN)
+        }
+    }
+
     /// Residuals of `(z, y)` with caller scratch `work_n` (length n) and
     /// `work_m` (length m): allocation-free, for the per-step path.
     pub fn residuals_with(
@@ -442,7 +460,7 @@ fn check_bounds(l: &[f64], u: &[f64]) -> Result<(), QpError> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// The tiny QP of formats.md: optimum z = (0.3, 0.7), objective 1.88.

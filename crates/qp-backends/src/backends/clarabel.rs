@@ -363,12 +363,13 @@ impl QpSolver for ClarabelBackend {
             }
         }
         let solve_time_s = start.elapsed().as_secs_f64();
-        let (objective, res) = if status.has_solution() {
-            self.qp
-                .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
-        } else {
-            (f64::NAN, crate::qp::Residuals::NAN)
-        };
+        let (objective, res) = self.qp.evaluate_if(
+            status.has_solution(),
+            &self.z,
+            &self.y,
+            &mut self.work_n,
+            &mut self.work_m,
+        );
         Ok(SolveSummary {
             status,
             objective,

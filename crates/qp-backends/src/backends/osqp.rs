@@ -90,7 +90,7 @@ use std::time::{Duration, Instant};
 
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::{QpError, SolverError};
-use crate::qp::{Qp, Residuals};
+use crate::qp::Qp;
 use crate::rows::is_finite_bound;
 use crate::settings::CommonSettings;
 use crate::solution::{SolutionView, SolveSummary, Status};
@@ -749,12 +749,13 @@ impl QpSolver for OsqpBackend {
             has_point = false;
             status = Status::NumericalError;
         }
-        let (objective, res) = if has_point {
-            self.qp
-                .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
-        } else {
-            (f64::NAN, Residuals::NAN)
-        };
+        let (objective, res) = self.qp.evaluate_if(
+            has_point,
+            &self.z,
+            &self.y,
+            &mut self.work_n,
+            &mut self.work_m,
+        );
         Ok(SolveSummary {
             status,
             objective,

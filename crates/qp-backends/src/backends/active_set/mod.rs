@@ -376,12 +376,13 @@ impl ActiveSetBackend {
     fn summary(&mut self, status: Status, iterations: usize, start: Instant) -> SolveSummary {
         let has_point =
             status.has_solution() || matches!(status, Status::MaxIterations | Status::TimeLimit);
-        let (mut objective, mut res) = if has_point {
-            self.qp
-                .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m)
-        } else {
-            (f64::NAN, crate::qp::Residuals::NAN)
-        };
+        let (mut objective, mut res) = self.qp.evaluate_if(
+            has_point,
+            &self.z,
+            &self.y,
+            &mut self.work_n,
+            &mut self.work_m,
+        );
         if status == Status::Solved && self.settings.refine && !self.prox {
             (objective, res) = self.refine_further(objective, res);
         }

@@ -814,12 +814,13 @@ impl Core {
         setup_time_s: f64,
         solve_time_s: f64,
     ) -> SolveSummary {
-        let (objective, res) = if status.has_solution() {
-            self.qp
-                .evaluate_with(&self.z_out, &self.y_out, &mut self.work_n, &mut self.work_m)
-        } else {
-            (f64::NAN, crate::qp::Residuals::NAN)
-        };
+        let (objective, res) = self.qp.evaluate_if(
+            status.has_solution(),
+            &self.z_out,
+            &self.y_out,
+            &mut self.work_n,
+            &mut self.work_m,
+        );
         SolveSummary {
             status,
             objective,
