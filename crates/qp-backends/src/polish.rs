@@ -405,35 +405,75 @@ impl Polisher {
 
     /// The acceptance test of the module docs at the polished point.
     fn check(&mut self, qp: &Qp, tol: f64, given: f64) -> PolishOutcome {
-        let (f, res) = qp.evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m);
-        // evaluate_with leaves Az in work_m; Pz and Aᵀy for the relative
-        // dual test are recomputed.
-        let pnorm = 1.0 + max_abs(&self.work_m);
-        self.work_n.iter_mut().for_each(|v| *v = 0.0);
-        qp.p().sym_upper_mul_add(&self.z, &mut self.work_n);
-        let pz = max_abs(&self.work_n);
-        self.work_n.iter_mut().for_each(|v| *v = 0.0);
-        qp.a().tr_mul_add(&self.y, &mut self.work_n);
-        let aty = max_abs(&self.work_n);
-        let dnorm = 1.0 + pz.max(aty).max(max_abs(qp.q()));
-        self.ptol = tol * pnorm;
-        self.dtol = tol * dnorm;
-        self.ctol = tol * f.abs().max(1.0);
-        if !(f.is_finite() && res.primal.is_finite() && res.dual.is_finite()) {
-            return PolishOutcome::SolveFailed;
-        }
-        if res.primal > self.ptol {
-            PolishOutcome::PrimalInfeasible
-        } else if res.dual > self.dtol {
-            PolishOutcome::DualInfeasible
-        } else if res.complementarity > self.ctol {
-            PolishOutcome::NotComplementary
-        } else if f > given + tol * given.abs().max(1.0) {
-            PolishOutcome::ObjectiveWorse
-        } else {
-            PolishOutcome::Accepted
-        }
+        let (outcome, th) = acceptance(
+            qp,
+            tol,
+            given,
+            &self.z,
+            &self.y,
+            &mut self.work_n,
+            &mut self.work_m,
+        );
+        (self.ptol, self.dtol, self.ctol) = (th.primal, th.dual, th.complementarity);
+        outcome
     }
+}
+
+/// The thresholds of one acceptance test, in the units of the problem.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Thresholds {
+    /// Largest bound violation accepted: `tol·(1 + ‖Az‖∞)`.
+    pub primal: f64,
+    /// Largest stationarity residual accepted: `tol·(1 + max(‖Pz‖∞, ‖q‖∞, ‖Aᵀy‖∞))`.
+    pub dual: f64,
+    /// Largest complementarity product accepted: `tol·max(1, |f|)`.
+    pub complementarity: f64,
+}
+
+/// The acceptance test of the module docs at a polished point `(z, y)`
+/// against the objective `given` of the point it would replace, with its
+/// thresholds (for an active-set correction). Shared by every polishing
+/// method (this module's and the Riccati one of `riccati-ipm`), so that a
+/// point is accepted by one rule. `work_n`, `work_m`: scratch of length n, m.
+pub(crate) fn acceptance(
+    qp: &Qp,
+    tol: f64,
+    given: f64,
+    z: &[f64],
+    y: &[f64],
+    work_n: &mut [f64],
+    work_m: &mut [f64],
+) -> (PolishOutcome, Thresholds) {
+    let (f, res) = qp.evaluate_with(z, y, work_n, work_m);
+    // evaluate_with leaves Az in work_m; Pz and Aᵀy for the relative
+    // dual test are recomputed.
+    let pnorm = 1.0 + max_abs(work_m);
+    work_n.iter_mut().for_each(|v| *v = 0.0);
+    qp.p().sym_upper_mul_add(z, work_n);
+    let pz = max_abs(work_n);
+    work_n.iter_mut().for_each(|v| *v = 0.0);
+    qp.a().tr_mul_add(y, work_n);
+    let aty = max_abs(work_n);
+    let dnorm = 1.0 + pz.max(aty).max(max_abs(qp.q()));
+    let th = Thresholds {
+        primal: tol * pnorm,
+        dual: tol * dnorm,
+        complementarity: tol * f.abs().max(1.0),
+    };
+    let outcome = if !(f.is_finite() && res.primal.is_finite() && res.dual.is_finite()) {
+        PolishOutcome::SolveFailed
+    } else if res.primal > th.primal {
+        PolishOutcome::PrimalInfeasible
+    } else if res.dual > th.dual {
+        PolishOutcome::DualInfeasible
+    } else if res.complementarity > th.complementarity {
+        PolishOutcome::NotComplementary
+    } else if f > given + tol * given.abs().max(1.0) {
+        PolishOutcome::ObjectiveWorse
+    } else {
+        PolishOutcome::Accepted
+    };
+    (outcome, th)
 }
 
 fn max_abs(v: &[f64]) -> f64 {

@@ -19,9 +19,12 @@ pub struct CommonSettings {
     /// Polish the solution where the backend can (default on): the
     /// interior-point backends (`clarabel`, `newton`, `newton-pd`) refine a
     /// solved point by an exact solve on its active set ([`crate::polish`]),
-    /// kept only when it passes the optimality checks at `tol`; OSQP runs
-    /// its own polishing. The other backends (`riccati-ipm` among them) ignore it. Whether a returned
-    /// point is polished is [`crate::SolveSummary::polished`].
+    /// kept only when it passes the optimality checks at `tol`;
+    /// `riccati-ipm` does the same through its Riccati recursion, and also
+    /// ends a solve early when a polished iterate passes those checks at
+    /// `tol/100`; OSQP runs its own polishing. The other backends ignore it.
+    /// Whether a returned point is polished is
+    /// [`crate::SolveSummary::polished`].
     pub polish: bool,
 }
 

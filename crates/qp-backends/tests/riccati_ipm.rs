@@ -380,6 +380,85 @@ fn generated_chains_match_clarabel() {
     }
 }
 
+/// Polishing through the Riccati recursion (default settings) against an
+/// independent exact answer: Clarabel at 1e-12 polished by the general
+/// sparse-LDLᵀ polisher. Every solve is polished, its point agrees to
+/// near rounding (far inside tol = 1e-8), and the early end never takes
+/// more iterations than the unpolished solve, fewer on most chains.
+#[test]
+fn polishing_gives_the_exact_point_and_ends_solves_early() {
+    let shapes = [
+        BASE,
+        Shape { rate: true, ..BASE },
+        Shape {
+            general: true,
+            ..BASE
+        },
+        Shape {
+            singular_weights: true,
+            ..BASE
+        },
+        Shape {
+            stages: 40,
+            nx: 5,
+            nv: 3,
+            first_state: true,
+            rate: true,
+            general: true,
+            singular_weights: true,
+            equalities: false,
+            growth: 1.05,
+        },
+    ];
+    let (mut fewer, mut total, mut worst) = (0, 0, 0.0f64);
+    for (s, shape) in shapes.iter().enumerate() {
+        for seed in 0..4u64 {
+            let qp = chain(*shape, 100 * s as u64 + seed);
+            let mut reference = Backend::Clarabel.setup(&qp, &settings(1e-12)).unwrap();
+            let rsum = reference.solve().unwrap();
+            assert!(rsum.status == Status::Solved && rsum.polished);
+            let zref = reference.solution().z;
+            let mut solver = RiccatiIpmBackend::setup(&qp, RiccatiIpmSettings::default()).unwrap();
+            let sum = solver.solve().unwrap();
+            assert_eq!(sum.status, Status::Solved, "shape {s} seed {seed}");
+            assert!(sum.polished, "shape {s} seed {seed}: not polished");
+            let dz = max_diff(solver.solution().z, zref);
+            let scale = 1.0 + zref.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            assert!(
+                dz <= 1e-10 * scale,
+                "shape {s} seed {seed}: z differs by {dz:.2e} (scale {scale:.1e})"
+            );
+            let rel = (sum.objective - rsum.objective).abs() / rsum.objective.abs().max(1.0);
+            assert!(rel <= 1e-12, "shape {s} seed {seed}: objective {rel:.2e}");
+            worst = worst.max(dz / scale);
+            let mut plain = RiccatiIpmBackend::setup(
+                &qp,
+                RiccatiIpmSettings {
+                    common: CommonSettings {
+                        polish: false,
+                        ..CommonSettings::default()
+                    },
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let psum = plain.solve().unwrap();
+            assert_eq!(psum.status, Status::Solved);
+            assert!(!psum.polished);
+            assert!(
+                sum.iterations <= psum.iterations,
+                "shape {s} seed {seed}: {} iterations polished, {} without",
+                sum.iterations,
+                psum.iterations
+            );
+            fewer += (sum.iterations < psum.iterations) as usize;
+            total += 1;
+        }
+    }
+    println!("polished: worst relative |z − z*| {worst:.1e}; early end on {fewer} of {total}");
+    assert!(2 * fewer > total, "early end on {fewer} of {total} chains");
+}
+
 #[test]
 fn a_stage_row_with_equal_bounds_is_refused() {
     let qp = chain(

@@ -12,12 +12,25 @@ use std::time::Instant;
 use crate::backends::certificates;
 use crate::backends::newton::ipm::Measures;
 use crate::error::SolverError;
+use crate::polish::PolishOutcome;
 use crate::qp::Qp;
 use crate::solution::{SolveSummary, Status};
 
 use super::riccati::Riccati;
 use super::settings::RiccatiIpmSettings;
 use super::stage_data::StageData;
+
+/// Guesses (the first and its corrections) per polish.
+const POLISH_ROUNDS: usize = 4;
+/// Early polishes per solve.
+const EARLY_ATTEMPTS: usize = 2;
+/// An early polish must pass the optimality test at this fraction of tol.
+const EARLY_TOL: f64 = 1e-2;
+
+#[path = "polish.rs"]
+mod polish;
+
+use polish::From;
 
 /// The interior-point state. Inequality *sides* are stored compactly: side
 /// j belongs to row `side_row[j]` with sign `σ_j` (+1 for `A_i z ≤ u_i`, −1
@@ -77,6 +90,20 @@ pub(crate) struct Ipm {
     ws_z: Vec<f64>,
     ws_y: Vec<f64>,
     ws_pending: bool,
+    // Polishing (see `polish.rs`): the active side of each bound row (+1
+    // upper, −1 lower, 0 none), its bound, and the polished point.
+    // The guess at the iterate (kept to see whether it is stable), the
+    // guess being solved, the start point of the solve.
+    pol_guess: Vec<i8>,
+    pol_prev: Vec<i8>,
+    pol_act: Vec<i8>,
+    pol_b: Vec<f64>,
+    pol_z: Vec<f64>,
+    pol_y: Vec<f64>,
+    pol_z0: Vec<f64>,
+    pol_y0: Vec<f64>,
+    /// Whether the last solve's point was polished.
+    pub polished: bool,
 }
 
 impl Ipm {
@@ -142,6 +169,15 @@ impl Ipm {
             ws_z: zn(),
             ws_y: zm(),
             ws_pending: false,
+            pol_guess: vec![0; m],
+            pol_prev: vec![0; m],
+            pol_act: vec![0; m],
+            pol_b: zm(),
+            pol_z: zn(),
+            pol_y: zm(),
+            pol_z0: zn(),
+            pol_y0: zm(),
+            polished: false,
         };
         ipm.work_stage = vec![0.0; 2 * ipm.data.max_d + ipm.data.max_nxi];
         ipm.refresh_bounds();
@@ -521,10 +557,40 @@ impl Ipm {
         found
     }
 
+    /// A solve: the interior-point loop, then (with `polish` set) the
+    /// polishing of its point; an accepted polished point makes the status
+    /// `solved`. Returns the status and the iteration count; the point is in
+    /// `z_out`, `y_out`.
+    pub fn run(
+        &mut self,
+        settings: &RiccatiIpmSettings,
+        start: &Instant,
+    ) -> Result<(Status, usize), SolverError> {
+        self.polished = false;
+        let (status, iterations) = self.run_ipm(settings, start)?;
+        if settings.common.polish
+            && !self.polished
+            && matches!(
+                status,
+                Status::Solved | Status::SolvedInaccurate | Status::MaxIterations
+            )
+        {
+            let outcome = self.polish(settings.common.tol, POLISH_ROUNDS, From::Published);
+            if settings.common.verbose {
+                eprintln!("riccati-ipm: polishing: {outcome:?}");
+            }
+            if outcome == PolishOutcome::Accepted {
+                self.polished = true;
+                return Ok((Status::Solved, iterations));
+            }
+        }
+        Ok((status, iterations))
+    }
+
     /// The Mehrotra predictor–corrector loop (see the module docs of the
     /// backend): returns the status and the iteration count; the point is in
     /// `z_out`, `y_out`.
-    pub fn run(
+    fn run_ipm(
         &mut self,
         settings: &RiccatiIpmSettings,
         start: &Instant,
@@ -549,6 +615,8 @@ impl Ipm {
         // solves with extreme barrier weights, a limit) returns it.
         let mut best = f64::INFINITY;
         let mut since_best = 0;
+        let mut early_attempts = EARLY_ATTEMPTS;
+        let early_tol = EARLY_TOL * tol;
         loop {
             let (meas, comp_max) = self.residuals();
             if Self::converged(&meas, comp_max, tol) {
@@ -573,6 +641,22 @@ impl Ipm {
                 }
                 if self.dual_certificate(false, eps_inf) || self.dual_certificate(true, eps_inf) {
                     return Ok((Status::DualInfeasible, iter));
+                }
+            }
+            // An early end: once the guessed active set about stops
+            // changing, polish the iterate; an exact solution of that guess
+            // (after its corrections) passing the optimality test at a
+            // hundredth of tol ends the solve.
+            let stable = settings.common.polish && self.guess_is_stable();
+            if stable && iter > 0 && early_attempts > 0 {
+                early_attempts -= 1;
+                let o = self.polish(early_tol, POLISH_ROUNDS, From::Iterate);
+                if verbose {
+                    eprintln!("riccati-ipm {iter:3} early polish: {o:?}");
+                }
+                if o == PolishOutcome::Accepted {
+                    self.polished = true;
+                    return Ok((Status::Solved, iter));
                 }
             }
             let limit = if iter >= max_iter {
@@ -706,10 +790,7 @@ impl Ipm {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
-            // No polishing: the interior point stops at the default tol
-            // already within the references (module docs), and an active-set
-            // KKT solve on the whole QP would cost more than the solve.
-            polished: false,
+            polished: self.polished && status.has_solution(),
         }
     }
 }

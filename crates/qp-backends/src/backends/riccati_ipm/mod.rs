@@ -104,6 +104,26 @@
 //! `newton-pd` (see `backends/certificates.rs`): a reported
 //! `primal_infeasible` always comes with a checked certificate in `y`.
 //!
+//! # Polishing and the early end
+//! With [`CommonSettings::polish`](crate::CommonSettings::polish) (the
+//! default) the answer is polished as `newton-pd`'s is — active-set guess,
+//! exact solve of the equality-constrained QP of that guess, kept only when
+//! it passes the shared acceptance test at `tol`, at most four guesses —
+//! but the reduced system is solved through the same Riccati recursion
+//! (the active rows as penalties, then iterative refinement against the
+//! unregularized system; see `polish.rs`): one factorization and two or
+//! three solves, about one iteration. The same polish is tried on the
+//! iterates: once the guessed active set has about settled (at most a
+//! tenth of its sides changed since the previous iteration), a polished
+//! iterate that passes the acceptance test at `tol/100` ends the solve as
+//! `solved` (at most two such tries per solve). On the quadrotor this ends
+//! a cold solve after 3 iterations instead of 7, on the aircraft after 1
+//! instead of 8–10 (the corrections of the guess then act as a
+//! primal–dual active-set method), and warm-started closed-loop steps
+//! mostly after one iteration; the inputs are exact to the last digits
+//! (within 1e-11 of an independent solve at 1e-12 on the closed loops of
+//! the tests, against 3e-7 for the unpolished answer at the default tol).
+//!
 //! # Warm start
 //! [`QpSolver::warm_start`](crate::QpSolver::warm_start)`(z, y)` (e.g. the
 //! controller's previous plan and multipliers shifted one step) sets the

@@ -509,6 +509,18 @@ impl StageData {
         }
     }
 
+    /// The largest diagonal entry of the P blocks (0 for P = 0).
+    pub fn p_diag_max(&self) -> f64 {
+        let mut max = 0.0f64;
+        for s in &self.stages {
+            let d = s.d();
+            for j in 0..d {
+                max = max.max(self.h0[s.m_off + j * d + j]);
+            }
+        }
+        max
+    }
+
     /// Whether new values of A keep every next-state coefficient equal to 1;
     /// the offending position otherwise.
     pub fn check_unit_coefficients(&self, values: &[f64]) -> Result<(), usize> {

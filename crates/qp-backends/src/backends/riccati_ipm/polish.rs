@@ -1,0 +1,336 @@
+//! Polishing through the Riccati recursion: from the interior-point point,
+//! guess the active sides, solve the equality-constrained stage QP of that
+//! guess exactly, and keep the result only when it passes the engine's one
+//! acceptance test ([`crate::polish`]'s).
+//!
+//! # The reduced system without a general KKT factorization
+//! With `Aₐ` the active bound rows and `bₐ` their active bounds, the
+//! polished point solves
+//!
+//! ```text
+//! [ P     A_dynᵀ  Aₐᵀ ] [z ]   [ −q    ]
+//! [ A_dyn  0      0   ] [π ] = [ b_dyn ]
+//! [ Aₐ     0      0   ] [yₐ]   [ bₐ    ]
+//! ```
+//!
+//! The active rows are put into the stage Hessians as penalties
+//! `ρ_i aᵢᵀaᵢ` (`ρ_i = ρ₀ / ‖aᵢ‖²`, ρ₀ = 10⁸ times the largest diagonal
+//! entry of P): one backward Riccati factorization, exactly the one of an
+//! interior-point iteration with the barrier weights replaced by ρ on the
+//! active rows and 0 on the others. That factorization solves the
+//! regularized system (`−I/ρ` in the active block) exactly; the system
+//! above is then reached by iterative refinement: each round computes the
+//! residuals of the *unregularized* system at the current point
+//! (`r_d = Pz + q + Aᵀy`, `rₐ = Aₐz − bₐ`, `r_dyn = A_dyn z − b_dyn`) and
+//! solves for the correction with gradient `r_d + Σ ρ_i aᵢᵀ rₐ,ᵢ` and
+//! dynamics offsets `−r_dyn`, the correction of `yₐ` being
+//! `ρ(Aₐ Δz + rₐ)`. The error contracts by about `1/(1 + ρ σ)` per round
+//! (σ the curvature of the reduced problem along the active rows), so a
+//! handful of rounds reach the rounding level; starting from the
+//! interior-point multipliers keeps them where the active rows are
+//! dependent (an input bound and a rate bound active together).
+//!
+//! # The guess and its corrections
+//! A side is active when its slack, per unit of the row's norm, is smaller
+//! than its multiplier times that norm (`s/‖aᵢ‖ < λ‖aᵢ‖`: at an
+//! interior-point optimum an active side has a slack of order μ and a
+//! multiplier of order one, an inactive side the reverse). When the
+//! acceptance test fails only because of the guess, a violated side
+//! becomes active and an active side with a multiplier of the wrong sign
+//! inactive, and the system is solved again (at most `rounds` solves).
+//!
+//! # Cost
+//! One Riccati factorization and a few solves per guess: about one
+//! interior-point iteration. Nothing is allocated.
+
+use crate::polish::{acceptance, PolishOutcome, Thresholds};
+
+use super::Ipm;
+
+/// Penalty of an active row relative to the largest diagonal entry of P.
+const RHO_REL: f64 = 1e8;
+/// Refinement rounds per solve of the reduced system.
+const MAX_REFINE: usize = 8;
+/// The refinement stops when the relative residual is below this.
+const REFINED: f64 = 1e-14;
+/// A guess is stable when at most this fraction of its active sides
+/// changed since the previous iteration's.
+const STABLE_CHANGE: f64 = 0.1;
+
+/// Where a polish starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum From {
+    /// The published point (`z_out`, `y_out`): the end of a solve.
+    Published,
+    /// The current iterate (`z`, `y`) with the guess of the last
+    /// [`Ipm::guess_is_stable`]: an attempt to end the solve early.
+    Iterate,
+}
+
+impl Ipm {
+    /// Polishes from `from` at tolerance `tol` with at most `rounds`
+    /// guesses; on [`PolishOutcome::Accepted`] the polished point replaces
+    /// the published one. From the published point the polished objective
+    /// may not exceed the published one beyond `tol` (the shared test);
+    /// from an iterate, which need not be feasible, the optimality
+    /// conditions alone decide. Uses the iteration's factorization and
+    /// scratch (both recomputed by the next iteration).
+    pub(crate) fn polish(&mut self, tol: f64, rounds: usize, from: From) -> PolishOutcome {
+        let given = match from {
+            From::Published => {
+                if self
+                    .z_out
+                    .iter()
+                    .chain(self.y_out.iter())
+                    .any(|v| !v.is_finite())
+                {
+                    return PolishOutcome::NoPoint;
+                }
+                self.pol_z.copy_from_slice(&self.z_out);
+                self.pol_y.copy_from_slice(&self.y_out);
+                self.az.iter_mut().for_each(|v| *v = 0.0);
+                self.qp.a().mul_add(&self.z_out, &mut self.az);
+                self.guess_active_sides();
+                self.pol_act.copy_from_slice(&self.pol_guess);
+                self.qp.objective_with(&self.z_out, &mut self.work_n)
+            }
+            From::Iterate => {
+                self.pol_z.copy_from_slice(&self.z);
+                self.pol_y.copy_from_slice(&self.y);
+                self.pol_act.copy_from_slice(&self.pol_guess);
+                f64::INFINITY
+            }
+        };
+        self.pol_z0.copy_from_slice(&self.pol_z);
+        self.pol_y0.copy_from_slice(&self.pol_y);
+        let mut outcome = PolishOutcome::SolveFailed;
+        for _ in 0..rounds {
+            if let Err(failed) = self.solve_active() {
+                return failed;
+            }
+            let th;
+            (outcome, th) = acceptance(
+                &self.qp,
+                tol,
+                given,
+                &self.pol_z,
+                &self.pol_y,
+                &mut self.work_n,
+                &mut self.work_m,
+            );
+            if outcome == PolishOutcome::Accepted {
+                self.z_out.copy_from_slice(&self.pol_z);
+                self.y_out.copy_from_slice(&self.pol_y);
+                break;
+            }
+            let correctable = matches!(
+                outcome,
+                PolishOutcome::PrimalInfeasible
+                    | PolishOutcome::DualInfeasible
+                    | PolishOutcome::NotComplementary
+            );
+            if !(correctable && self.correct_active_sides(&th)) {
+                break;
+            }
+        }
+        outcome
+    }
+
+    /// Guesses the active sides at the current iterate (with `az = Az`
+    /// from its residuals) and returns whether it is stable: at most a
+    /// tenth of its active sides changed since the previous call's guess
+    /// (exactly equal when none is active), the sign that the iterate has
+    /// about found its active set and the corrections can do the rest.
+    pub(crate) fn guess_is_stable(&mut self) -> bool {
+        self.pol_z.copy_from_slice(&self.z);
+        self.pol_y.copy_from_slice(&self.y);
+        self.pol_prev.copy_from_slice(&self.pol_guess);
+        self.guess_active_sides();
+        let changed = self
+            .pol_guess
+            .iter()
+            .zip(&self.pol_prev)
+            .filter(|(a, b)| a != b)
+            .count();
+        let active = self.pol_guess.iter().filter(|a| **a != 0).count();
+        changed as f64 <= STABLE_CHANGE * active as f64
+    }
+
+    /// `‖aᵢ‖²` of bound row number `r` (position in the stage data's rows).
+    fn row_norm2(&self, r: usize) -> f64 {
+        let d = &self.data;
+        d.entry_val[d.entry_ptr[r]..d.entry_ptr[r + 1]]
+            .iter()
+            .map(|v| v * v)
+            .sum()
+    }
+
+    /// The guess of the module docs at `pol_z`, `pol_y` (with `az = A pol_z`)
+    /// into `pol_guess`: +1 (upper side active), −1 (lower side) or 0 for
+    /// each bound row.
+    fn guess_active_sides(&mut self) {
+        let (l, u) = (self.qp.l(), self.qp.u());
+        for r in 0..self.data.rows.len() {
+            let i = self.data.rows[r];
+            let norm = self.row_norm2(r).sqrt();
+            let yi = self.pol_y[i] * norm;
+            let upper = self.data.has_u[i] && (u[i] - self.az[i]) / norm < yi;
+            let lower = self.data.has_l[i] && (self.az[i] - l[i]) / norm < -yi;
+            self.pol_guess[i] = if upper {
+                1
+            } else if lower {
+                -1
+            } else {
+                0
+            };
+        }
+    }
+
+    /// After a failed acceptance test with thresholds `th` at `pol_z`,
+    /// `pol_y`: a violated side becomes active, an active side whose
+    /// multiplier has the wrong sign beyond the thresholds inactive (or the
+    /// other side when that one is violated). Returns whether anything
+    /// changed.
+    fn correct_active_sides(&mut self, th: &Thresholds) -> bool {
+        self.az.iter_mut().for_each(|v| *v = 0.0);
+        self.qp.a().mul_add(&self.pol_z, &mut self.az);
+        let (l, u) = (self.qp.l(), self.qp.u());
+        let mut changed = false;
+        for &i in &self.data.rows {
+            let (az, yi) = (self.az[i], self.pol_y[i]);
+            let two_sided = self.data.has_u[i] && self.data.has_l[i];
+            let above = self.data.has_u[i] && az - u[i] > th.primal;
+            let below = self.data.has_l[i] && l[i] - az > th.primal;
+            let wrong =
+                |v: f64| v > th.dual || (two_sided && v * (u[i] - l[i]) > th.complementarity);
+            let next = match self.pol_act[i] {
+                1 if wrong(-yi) => -(below as i8),
+                -1 if wrong(yi) => above as i8,
+                0 if above => 1,
+                0 if below => -1,
+                same => same,
+            };
+            changed |= next != self.pol_act[i];
+            self.pol_act[i] = next;
+        }
+        changed
+    }
+
+    /// Solves the reduced system of the guess `pol_act` from the start
+    /// point `pol_z0`, `pol_y0` (module docs) into `pol_z`, `pol_y`.
+    fn solve_active(&mut self) -> Result<(), PolishOutcome> {
+        let (l, u) = (self.qp.l(), self.qp.u());
+        let pmax = self.data.p_diag_max();
+        let rho0 = RHO_REL * if pmax > 0.0 { pmax } else { 1.0 };
+        for r in 0..self.data.rows.len() {
+            let i = self.data.rows[r];
+            let act = self.pol_act[i];
+            self.wrow[i] = if act != 0 {
+                rho0 / self.row_norm2(r)
+            } else {
+                0.0
+            };
+            self.pol_b[i] = if act > 0 { u[i] } else { l[i] };
+        }
+        if self.ric.factor(&self.data, &self.wrow).is_err() {
+            return Err(PolishOutcome::SolveFailed);
+        }
+        self.pol_z.copy_from_slice(&self.pol_z0);
+        self.pol_y.copy_from_slice(&self.pol_y0);
+        for &i in &self.data.rows {
+            if self.pol_act[i] == 0 {
+                self.pol_y[i] = 0.0;
+            }
+        }
+        let q = self.qp.q();
+        let mut last = f64::INFINITY;
+        for _ in 0..MAX_REFINE {
+            self.data.products(
+                &self.pol_z,
+                &self.pol_y,
+                &mut self.az,
+                &mut self.pz,
+                &mut self.aty,
+                &mut self.work_stage,
+            );
+            // Residuals of the unregularized system, relative to the sizes
+            // of the terms that make them.
+            let (mut dres, mut dnorm) = (0.0f64, 1.0f64);
+            for j in 0..self.n {
+                let r = self.pz[j] + q[j] + self.aty[j];
+                self.h[j] = r;
+                dres = dres.max(r.abs());
+                dnorm = dnorm
+                    .max(self.pz[j].abs())
+                    .max(q[j].abs())
+                    .max(self.aty[j].abs());
+            }
+            let (mut pres, mut pnorm) = (0.0f64, 1.0f64);
+            for &i in &self.data.dyn_rows {
+                let r = self.az[i] - u[i];
+                self.c[i] = -r;
+                pres = pres.max(r.abs());
+                pnorm = pnorm.max(self.az[i].abs());
+            }
+            for &i in &self.data.rows {
+                pnorm = pnorm.max(self.az[i].abs());
+                let r = if self.pol_act[i] != 0 {
+                    self.az[i] - self.pol_b[i]
+                } else {
+                    0.0
+                };
+                self.adz[i] = r;
+                pres = pres.max(r.abs());
+            }
+            let res = (dres / dnorm).max(pres / pnorm);
+            if !res.is_finite() {
+                return Err(PolishOutcome::SolveFailed);
+            }
+            // Stop at the rounding level, or when a round no longer gains.
+            if res <= REFINED || res > 0.5 * last {
+                break;
+            }
+            last = res;
+            // Gradient r_d + Σ ρ aᵢ rₐ,ᵢ of the correction.
+            let d = &self.data;
+            for (r, &i) in d.rows.iter().enumerate() {
+                let g = self.wrow[i] * self.adz[i];
+                if g != 0.0 {
+                    for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
+                        self.h[d.entry_col[e]] += g * d.entry_val[e];
+                    }
+                }
+            }
+            self.ric
+                .solve(&self.data, &self.h, &self.c, &mut self.dz, &mut self.dy);
+            if self.dz.iter().any(|v| !v.is_finite()) {
+                return Err(PolishOutcome::SolveFailed);
+            }
+            for (z, dz) in self.pol_z.iter_mut().zip(&self.dz) {
+                *z += dz;
+            }
+            for &i in &self.data.dyn_rows {
+                self.pol_y[i] += self.dy[i];
+            }
+            let d = &self.data;
+            for (r, &i) in d.rows.iter().enumerate() {
+                if self.pol_act[i] != 0 {
+                    let mut g = 0.0;
+                    for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
+                        g += d.entry_val[e] * self.dz[d.entry_col[e]];
+                    }
+                    self.pol_y[i] += self.wrow[i] * (g + self.adz[i]);
+                }
+            }
+        }
+        if self
+            .pol_z
+            .iter()
+            .chain(self.pol_y.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(PolishOutcome::SolveFailed);
+        }
+        Ok(())
+    }
+}
