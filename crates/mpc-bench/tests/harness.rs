@@ -261,3 +261,47 @@ fn a_missing_data_folder_is_an_error_naming_the_path() {
         "{err}"
     );
 }
+
+#[test]
+fn the_scaling_suite_runs_only_sparse_methods_above_its_dense_limit() {
+    use mpc_bench::harness::run::SCALING_DENSE_LIMIT;
+    use qp_backends::Backend;
+    let mut cfg = RunConfig::quick(vec![SuiteSpec::parse("scaling")]);
+    cfg.suite_options.horizons = vec![10, SCALING_DENSE_LIMIT + 1];
+    cfg.backends = vec![Backend::RiccatiIpm, Backend::NewtonPd, Backend::ActiveSet];
+    cfg.repeats = 1;
+    let results = mpc_bench::harness::run::run(&cfg).unwrap();
+    let long = format!("N{}", SCALING_DENSE_LIMIT + 1);
+    let ran = |backend: &str, form: &str, n: &str| {
+        results
+            .measurements
+            .iter()
+            .any(|m| m.problem.contains(n) && m.backend.name() == backend && m.formulation == form)
+    };
+    let skipped = |backend: &str, form: &str, n: &str| {
+        results
+            .skipped
+            .iter()
+            .any(|s| s.contains(n) && s.contains(&format!("/{backend}/{form}:")))
+    };
+    // At N = 10 every backend runs the forms it can.
+    for b in ["riccati-ipm", "newton-pd", "active-set"] {
+        assert!(ran(b, "sparse", "N10"), "{b} sparse at N = 10");
+    }
+    assert!(ran("active-set", "condensed", "N10"));
+    // Above the limit: the sparse form with the backends preferring it.
+    assert!(ran("riccati-ipm", "sparse", &long));
+    assert!(ran("newton-pd", "sparse", &long));
+    assert!(!ran("active-set", "sparse", &long) && skipped("active-set", "sparse", &long));
+    for b in ["riccati-ipm", "newton-pd", "active-set"] {
+        assert!(
+            !ran(b, "condensed", &long),
+            "{b} condensed ran above the limit"
+        );
+    }
+    assert!(
+        skipped("newton-pd", "condensed", &long),
+        "{:?}",
+        results.skipped
+    );
+}

@@ -46,7 +46,9 @@ pub struct BenchArgs {
     /// State dimensions of the random suite (default 4,8; full 4,8,16,32,64).
     #[arg(long, value_delimiter = ',')]
     pub sizes: Option<Vec<usize>>,
-    /// Horizons of the scaling suite (default 10,20,40; full 10,20,40,80,160).
+    /// Horizons of the scaling suite (default 10,20,40; full
+    /// 10,20,50,100,200,500,1000; above N = 200 only the sparse formulation,
+    /// with the backends that prefer it).
     #[arg(long, value_delimiter = ',')]
     pub horizons: Option<Vec<usize>>,
     /// The folder holding qp/ and qp-mpc/ (suites maros-meszaros, qp-mpc).
@@ -106,7 +108,7 @@ pub fn config(args: &BenchArgs) -> Result<RunConfig, BenchError> {
     c.suite_options.seed = args.seed;
     if args.full {
         c.suite_options.sizes = vec![4, 8, 16, 32, 64];
-        c.suite_options.horizons = vec![10, 20, 40, 80, 160];
+        c.suite_options.horizons = vec![10, 20, 50, 100, 200, 500, 1000];
         c.time_limit = Some(10.0);
     }
     if let Some(s) = &args.sizes {

@@ -34,7 +34,7 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_qp::{Formulation, MpcFormulation, MpcProblem, MpcQp};
 use nalgebra::DVector;
-use qp_backends::{Backend, CommonSettings, Qp, QpSolver, SolveSummary, Status};
+use qp_backends::{Backend, CommonSettings, ProblemForm, Qp, QpSolver, SolveSummary, Status};
 use serde::Serialize;
 
 use super::metrics::{self, TimeStats};
@@ -166,10 +166,41 @@ pub struct RunResults {
     pub measurements: Vec<Measurement>,
     /// Cases not run, each `key: reason` (a backend that needs a staged QP
     /// on a QP without stages: a `qp/1` problem, the condensed form, move
-    /// blocking).
+    /// blocking; the dense cases of the scaling suite's long horizons, see
+    /// [`SCALING_DENSE_LIMIT`]).
     pub skipped: Vec<String>,
     /// Wall-clock seconds of the run.
     pub wall_time_s: f64,
+}
+
+/// Above this horizon a scaling-suite problem runs the sparse formulation
+/// only, and only with the backends whose preferred form is sparse: the
+/// condensed form's dense blocks grow as N² (its solves as N³), and the
+/// dense-form backends (`active-set`, the subgradient methods) factor or
+/// scan the sparse form's Hessian as a dense n×n matrix. The long horizons
+/// measure how the sparse methods scale.
+pub const SCALING_DENSE_LIMIT: usize = 200;
+
+/// Why a scaling case is not run (see [`SCALING_DENSE_LIMIT`]), if it is not.
+fn scaling_exclusion(
+    horizon: usize,
+    backend: Backend,
+    form: Option<Formulation>,
+) -> Option<String> {
+    if horizon <= SCALING_DENSE_LIMIT {
+        return None;
+    }
+    if form == Some(Formulation::Condensed) {
+        return Some(format!(
+            "the scaling suite runs the condensed form up to N = {SCALING_DENSE_LIMIT} (its dense blocks grow as N²)"
+        ));
+    }
+    if backend.capabilities().preferred_form != ProblemForm::Sparse {
+        return Some(format!(
+            "above N = {SCALING_DENSE_LIMIT} the scaling suite runs the backends that prefer the sparse form ({backend} works on dense n×n matrices)"
+        ));
+    }
+    None
 }
 
 /// The perturbed x₀ of the warm cases.
@@ -312,6 +343,21 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
         };
         for form in forms {
             for &backend in &config.backends {
+                let excluded = prepared
+                    .problem
+                    .scaling
+                    .as_ref()
+                    .and_then(|&(_, n)| scaling_exclusion(n, backend, form));
+                if let Some(reason) = excluded {
+                    skipped.push(format!(
+                        "{}/{}/{backend}/{}: {reason}",
+                        prepared.problem.suite,
+                        prepared.problem.name,
+                        form.map_or("qp", |f| f.name())
+                    ));
+                    bar.inc(1);
+                    continue;
+                }
                 bar.set_message(format!(
                     "{}/{}/{}/{}",
                     prepared.problem.suite,

@@ -16,7 +16,7 @@
 //! | `classic` | double integrator (N = 30), OSQP's quadcopter (N = 10), Wang–Boyd oscillating masses (N = 30), AFTI-16 (N = 20) | Clarabel 1e-10 |
 //! | `random` | OSQP benchmark "Control" generator, n ∈ `--sizes`, m = n/2, N = 10 | Clarabel 1e-10 |
 //! | `samples` | the shared samples (`tests/data/problems/`, embedded) | their `.ref.json` |
-//! | `scaling` | oscillating masses, N ∈ `--horizons` | Clarabel 1e-10 |
+//! | `scaling` | oscillating masses, N ∈ `--horizons` (above N = 200 the sparse form and the backends preferring it only: [`crate::harness::run::SCALING_DENSE_LIMIT`]) | Clarabel 1e-10 |
 //! | `maros-meszaros` | `DATA/qp/*.json` (`--data DATA`) | manifest (published optima) |
 //! | `qp-mpc` | `DATA/qp-mpc/*.json` | manifest (Clarabel + second solver) |
 //! | a folder | every `*.json` in it | `NAME.ref.json`, else `manifest.json`, else Clarabel 1e-10 |

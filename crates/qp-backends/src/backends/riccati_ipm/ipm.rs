@@ -104,6 +104,8 @@ pub(crate) struct Ipm {
     pol_y0: Vec<f64>,
     /// Whether the last solve's point was polished.
     pub polished: bool,
+    /// Guesses solved by the last polish.
+    pol_rounds: usize,
 }
 
 impl Ipm {
@@ -178,6 +180,7 @@ impl Ipm {
             pol_z0: zn(),
             pol_y0: zm(),
             polished: false,
+            pol_rounds: 0,
         };
         ipm.work_stage = vec![0.0; 2 * ipm.data.max_d + ipm.data.max_nxi];
         ipm.refresh_bounds();
@@ -577,7 +580,10 @@ impl Ipm {
         {
             let outcome = self.polish(settings.common.tol, POLISH_ROUNDS, From::Published);
             if settings.common.verbose {
-                eprintln!("riccati-ipm: polishing: {outcome:?}");
+                eprintln!(
+                    "riccati-ipm: polishing: {outcome:?} ({} guesses)",
+                    self.pol_rounds
+                );
             }
             if outcome == PolishOutcome::Accepted {
                 self.polished = true;
@@ -652,7 +658,10 @@ impl Ipm {
                 early_attempts -= 1;
                 let o = self.polish(early_tol, POLISH_ROUNDS, From::Iterate);
                 if verbose {
-                    eprintln!("riccati-ipm {iter:3} early polish: {o:?}");
+                    eprintln!(
+                        "riccati-ipm {iter:3} early polish: {o:?} ({} guesses)",
+                        self.pol_rounds
+                    );
                 }
                 if o == PolishOutcome::Accepted {
                     self.polished = true;

@@ -104,7 +104,9 @@ impl Ipm {
         self.pol_z0.copy_from_slice(&self.pol_z);
         self.pol_y0.copy_from_slice(&self.pol_y);
         let mut outcome = PolishOutcome::SolveFailed;
+        self.pol_rounds = 0;
         for _ in 0..rounds {
+            self.pol_rounds += 1;
             if let Err(failed) = self.solve_active() {
                 return failed;
             }
