@@ -7,7 +7,9 @@
 //!   every step's first input equals newton-pd's at tol 1e-12 on the same
 //!   QP within 1e-7; the iterations per step are reported, warm and cold
 //!   (`cargo test --release --test riccati_ipm -- --nocapture`; the table is
-//!   also written to `target/riccati_ipm_closed_loop.md`).
+//!   also written to `target/riccati_ipm_closed_loop.md`);
+//! * an update of one stage of time-invariant dynamics (whose stages share
+//!   one copy of their blocks) against a fresh setup and Clarabel.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -174,4 +176,53 @@ fn closed_loops_with_warm_start_match_an_independent_solve() {
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/riccati_ipm_closed_loop.md");
     let _ = std::fs::create_dir_all(out.parent().unwrap());
     let _ = std::fs::write(&out, &md);
+}
+
+/// Time-invariant dynamics let every stage read one copy of its blocks; an
+/// update that changes one stage's dynamics (and the P block of another)
+/// must end that sharing for them: the updated solve equals a fresh setup
+/// of the changed QP, bit for bit, and differs from the unchanged one.
+#[test]
+fn an_update_of_one_stage_equals_a_fresh_setup() {
+    use mpc_engine::mpc_qp::build;
+    let f = build(&sample("oscillating_masses_N15"), Formulation::Sparse).unwrap();
+    let qp = f.qp().clone();
+    let stages = qp.stages().expect("the sparse form has stages").stages();
+    let (dyn_rows, p_cols) = (&stages[3].dynamics, &stages[5].inputs);
+    let settings = CommonSettings::default();
+    let mut solver = Backend::RiccatiIpm.setup(&qp, &settings).unwrap();
+    let before = solver.solve().unwrap();
+    let a = qp.a();
+    let mut av = a.nzval.clone();
+    for j in 0..a.ncols {
+        for k in a.colptr[j]..a.colptr[j + 1] {
+            // The unit next-state coefficients must stay 1.
+            if dyn_rows.contains(&a.rowval[k]) && av[k] != 1.0 {
+                av[k] *= 0.9;
+            }
+        }
+    }
+    let p = qp.p();
+    let mut pv = p.nzval.clone();
+    for j in p_cols {
+        for k in p.colptr[*j]..p.colptr[*j + 1] {
+            pv[k] *= 3.0;
+        }
+    }
+    let mut moved = qp.clone();
+    moved.set_a_values(&av).unwrap();
+    moved.set_p_values(&pv).unwrap();
+    solver.update_a_values(&av).unwrap();
+    solver.update_p_values(&pv).unwrap();
+    let updated = solver.solve().unwrap();
+    let mut fresh = Backend::RiccatiIpm.setup(&moved, &settings).unwrap();
+    let reference = fresh.solve().unwrap();
+    assert_eq!(updated.status, Status::Solved);
+    assert_eq!(updated.objective, reference.objective);
+    assert_eq!(solver.solution().z, fresh.solution().z);
+    assert!((updated.objective - before.objective).abs() > 1e-6 * before.objective.abs());
+    // And the changed QP's answer is the one an independent solver gives.
+    let mut clarabel = Backend::Clarabel.setup(&moved, &settings).unwrap();
+    let c = clarabel.solve().unwrap();
+    assert!((c.objective - updated.objective).abs() <= 1e-9 * c.objective.abs().max(1.0));
 }

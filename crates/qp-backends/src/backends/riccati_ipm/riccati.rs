@@ -107,7 +107,7 @@ impl Riccati {
             let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
             let (head, tail) = self.pk.split_at_mut(s.p_off + nxi * nxi);
             let mblock = &mut self.m[s.m_off..s.m_off + d * d];
-            let h0 = &data.h0[s.m_off..s.m_off + d * d];
+            let h0 = &data.h0[s.h_read..s.h_read + d * d];
             if k + 1 < kk {
                 // With Y_k = L_{k+1}ᵀ T_k: M = Y_kᵀ Y_k on the [v; x] block,
                 // zero elsewhere, + H0. Formed as Y_kᵀ = T_kᵀ L_{k+1} (T_kᵀ is
@@ -120,7 +120,7 @@ impl Riccati {
                 gemm_nn(
                     BlockMut::new(yt, 0, nvx, nvx, nn),
                     false,
-                    Block::new(&data.tt, s.t_off, nvx, nvx, nn),
+                    Block::new(&data.tt, s.t_read, nvx, nvx, nn),
                     ln,
                     1.0,
                     Shape::LowerRhs,
@@ -310,7 +310,7 @@ impl Riccati {
                 e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
                 trmv_lower(ln, wk, e, 1.0);
                 gemv(
-                    block(&data.tt, s.t_off, nvx, nvx, nn),
+                    block(&data.tt, s.t_read, nvx, nvx, nn),
                     e,
                     &mut mv[..nvx],
                     1.0,
@@ -369,7 +369,7 @@ impl Riccati {
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     xn[p] = c[i];
                 }
-                gemv(block(&data.t, s.t_off, nn, nn, nvx), v, xn, 1.0);
+                gemv(block(&data.t, s.t_read, nn, nn, nvx), v, xn, 1.0);
                 // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) on the state rows, with
                 // L_{k+1}ᵀ ξ_{k+1} = Y_k [v; x] + w_k.
                 let g = &mut self.work2[..nn];

@@ -57,6 +57,13 @@ pub(crate) struct StageDims {
     pub p_off: usize,
     /// Offset of T_k (`n_ξ(k+1) × (n_v + n_x)`, column-major).
     pub t_off: usize,
+    /// Where the kernels read T_k and T_kᵀ: `t_off`, or the offset of an
+    /// earlier stage whose blocks hold the same values (time-invariant
+    /// dynamics: every stage reads one copy, which stays in cache).
+    pub t_read: usize,
+    /// Where the kernels read the P block: `m_off`, or an earlier equal
+    /// block's offset.
+    pub h_read: usize,
     /// Offsets of the per-stage vectors of length n_v and of length n_ξ.
     pub v_off: usize,
     pub xi_off: usize,
@@ -230,6 +237,8 @@ impl StageData {
                 m_off: m_len,
                 p_off: p_len,
                 t_off: t_len,
+                t_read: t_len,
+                h_read: m_len,
                 v_off: v_len,
                 xi_off: xi_len,
             };
@@ -443,7 +452,7 @@ impl StageData {
             }
             // P z on the stage block.
             out.iter_mut().for_each(|v| *v = 0.0);
-            gemv(Block::new(&self.h0, s.m_off, d, nvx, nvx), zl, out, 1.0);
+            gemv(Block::new(&self.h0, s.h_read, d, nvx, nvx), zl, out, 1.0);
             for (p, &j) in s.inputs.iter().enumerate() {
                 pz[j] = out[p];
             }
@@ -457,7 +466,7 @@ impl StageData {
                 // x_{k+1}, −Tᵀy on stage k's variables.
                 let (tz, rest2) = rest.split_at_mut(nx1);
                 tz.iter_mut().for_each(|v| *v = 0.0);
-                gemv(Block::new(&self.t, s.t_off, nn, nx1, nvx), zl, tz, 1.0);
+                gemv(Block::new(&self.t, s.t_read, nn, nx1, nvx), zl, tz, 1.0);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     let j = next.states[p];
                     az[i] = z[j] - tz[p];
@@ -466,7 +475,7 @@ impl StageData {
                 }
                 let out = &mut rest2[..nvx];
                 out.iter_mut().for_each(|v| *v = 0.0);
-                gemv(Block::new(&self.tt, s.t_off, nvx, nvx, nx1), tz, out, -1.0);
+                gemv(Block::new(&self.tt, s.t_read, nvx, nvx, nx1), tz, out, -1.0);
                 for (p, &j) in s.inputs.iter().enumerate() {
                     aty[j] += out[p];
                 }
@@ -496,6 +505,19 @@ impl StageData {
             self.t[pos] = -values[idx];
             self.tt[pos_t] = -values[idx];
         }
+        let kk = self.stages.len();
+        for k in 0..kk.saturating_sub(1) {
+            let len = self.stages[k + 1].nxi() * self.stages[k].nvx();
+            let own = self.stages[k].t_off;
+            // The previous stage's read offset, when its blocks have the
+            // same shape (and so the same length) and the same values.
+            let shared = (k > 0
+                && self.stages[k - 1].nvx() == self.stages[k].nvx()
+                && self.stages[k].nxi() == self.stages[k + 1].nxi())
+            .then(|| self.stages[k - 1].t_read)
+            .filter(|&r| self.t[r..r + len] == self.t[own..own + len]);
+            self.stages[k].t_read = shared.unwrap_or(own);
+        }
     }
 
     /// Re-reads the values of P's upper triangle (pattern unchanged).
@@ -506,6 +528,15 @@ impl StageData {
             if b_pos != NONE {
                 self.h0[b_pos] += values[idx];
             }
+        }
+        for k in 0..self.stages.len() {
+            let (d, own) = (self.stages[k].d(), self.stages[k].m_off);
+            let shared = (k > 0
+                && self.stages[k - 1].d() == d
+                && self.stages[k - 1].nv == self.stages[k].nv)
+                .then(|| self.stages[k - 1].h_read)
+                .filter(|&r| self.h0[r..r + d * d] == self.h0[own..own + d * d]);
+            self.stages[k].h_read = shared.unwrap_or(own);
         }
     }
 
