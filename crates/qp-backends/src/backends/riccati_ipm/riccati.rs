@@ -33,18 +33,24 @@ fn block(data: &[f64], off: usize, ld: usize, rows: usize, cols: usize) -> Block
 
 /// The factorization and its workspace.
 pub(crate) struct Riccati {
-    /// Per stage, `d × d`: M, then in place L_k (lower `n_v × n_v`) and K_k (rows 0..n_v, columns n_v..d).
+    /// Scratch, `d × d`: M_k of the stage being factored, then in place
+    /// L_k (lower `n_v × n_v`) and K_k (rows 0..n_v, columns n_v..d).
     m: Vec<f64>,
+    /// Per stage, `n_v × d` (leading dimension n_v) at `lk_off[k]`: L_k in
+    /// the first n_v columns (lower triangle), K_k in the others: all the
+    /// solves read of M_k, stored compactly so that they stream little.
+    lk: Vec<f64>,
+    lk_off: Vec<usize>,
     /// Per stage, `n_ξ × n_ξ`: the factor L_k of the cost-to-go P_k = L_k L_kᵀ.
     pk: Vec<f64>,
     /// Per stage: k̃_k (n_v) and p_k (n_ξ) of the last solve.
     kv: Vec<f64>,
     pv: Vec<f64>,
-    /// Per stage (at T_k's offset): Y_k = P_{k+1} T_k.
+    /// Scratch: Y_k = L_{k+1}ᵀ T_k of the stage being factored.
     y: Vec<f64>,
     /// Scratch: Y_kᵀ.
     yt: Vec<f64>,
-    /// Per stage (at the next stage's ξ offset): w_k = L_{k+1}ᵀ c̃_k of the last solve.
+    /// Scratch: w_k = L_{k+1}ᵀ c̃_k.
     e: Vec<f64>,
     work3: Vec<f64>,
     /// Scratch: a stage vector, the next-stage vector, ξ and ξ⁺.
@@ -61,14 +67,22 @@ pub(crate) struct Riccati {
 impl Riccati {
     /// The workspace for `data`.
     pub fn new(data: &StageData) -> Self {
+        let mut lk_off = Vec::with_capacity(data.stages.len());
+        let mut lk_len = 0;
+        for s in &data.stages {
+            lk_off.push(lk_len);
+            lk_len += s.nv * s.d();
+        }
         Self {
-            m: vec![0.0; data.m_len],
+            m: vec![0.0; data.max_d * data.max_d],
+            lk: vec![0.0; lk_len],
+            lk_off,
             pk: vec![0.0; data.p_len],
             kv: vec![0.0; data.v_len],
             pv: vec![0.0; data.xi_len],
-            y: vec![0.0; data.t.len()],
+            y: vec![0.0; data.max_d * data.max_nxi],
             yt: vec![0.0; data.max_d * data.max_nxi],
-            e: vec![0.0; data.xi_len],
+            e: vec![0.0; data.max_nxi],
             work3: vec![0.0; data.max_nxi],
             work: vec![0.0; data.max_d],
             work2: vec![0.0; data.max_d.max(data.max_nxi)],
@@ -106,7 +120,7 @@ impl Riccati {
             let s = &data.stages[k];
             let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
             let (head, tail) = self.pk.split_at_mut(s.p_off + nxi * nxi);
-            let mblock = &mut self.m[s.m_off..s.m_off + d * d];
+            let mblock = &mut self.m[..d * d];
             let h0 = &data.h0[s.h_read..s.h_read + d * d];
             if k + 1 < kk {
                 // With Y_k = L_{k+1}ᵀ T_k: M = Y_kᵀ Y_k on the [v; x] block,
@@ -125,7 +139,7 @@ impl Riccati {
                     1.0,
                     Shape::LowerRhs,
                 );
-                let yk = &mut self.y[s.t_off..s.t_off + nn * nvx];
+                let yk = &mut self.y[..nn * nvx];
                 for j in 0..nvx {
                     for i in 0..nn {
                         yk[j * nn + i] = yt[i * nvx + j];
@@ -135,7 +149,7 @@ impl Riccati {
                     BlockMut::new(mblock, 0, d, nvx, nvx),
                     false,
                     Block::new(yt, 0, nvx, nvx, nn),
-                    Block::new(&self.y, s.t_off, nn, nn, nvx),
+                    Block::new(&self.y, 0, nn, nn, nvx),
                     1.0,
                     Shape::Symmetric,
                 );
@@ -196,6 +210,11 @@ impl Riccati {
                     Block::new(lu, 0, d, nv, nv),
                     BlockMut::new(kblk, 0, d, nv, nxi),
                 );
+            }
+            // L_k and K_k, compactly, for the solves.
+            let lk = &mut self.lk[self.lk_off[k]..self.lk_off[k] + nv * d];
+            for j in 0..d {
+                lk[j * nv..(j + 1) * nv].copy_from_slice(&mblock[j * d..j * d + nv]);
             }
             // P_k = M_ξξ − KᵀK, kept as its factor L_k (L_k L_kᵀ = P_k).
             if nxi > 0 && nv <= 4 {
@@ -298,7 +317,7 @@ impl Riccati {
                 let nn = next.nxi();
                 // w_k = L_{k+1}ᵀ c̃ (kept for the forward pass), e = L_{k+1} w_k + p_{k+1}.
                 let ln = block(&self.pk, next.p_off, nn, nn, nn);
-                let wk = &mut self.e[next.xi_off..next.xi_off + nn];
+                let wk = &mut self.e[..nn];
                 wk.iter_mut().for_each(|v| *v = 0.0);
                 let cs = &mut self.xi_next[..nn];
                 cs.iter_mut().for_each(|v| *v = 0.0);
@@ -318,11 +337,12 @@ impl Riccati {
             }
             let kvec = &mut self.kv[s.v_off..s.v_off + nv];
             kvec.copy_from_slice(&mv[..nv]);
-            trsv_lower(block(&self.m, s.m_off, d, nv, nv), kvec);
+            let lko = self.lk_off[k];
+            trsv_lower(block(&self.lk, lko, nv, nv, nv), kvec);
             let pvec = &mut self.pv[s.xi_off..s.xi_off + nxi];
             pvec.copy_from_slice(&mv[nv..d]);
             gemv_transpose(
-                block(&self.m, s.m_off + nv * d, d, nv, nxi),
+                block(&self.lk, lko + nv * nv, nv, nv, nxi),
                 kvec,
                 pvec,
                 -1.0,
@@ -342,17 +362,18 @@ impl Riccati {
         // Forward: v_k, ξ_{k+1}, π_k.
         for k in 0..kk {
             let s = &data.stages[k];
-            let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
+            let (nv, nvx, nxi) = (s.nv, s.nvx(), s.nxi());
             let v = &mut self.work[..nvx];
             v[..nv].copy_from_slice(&self.kv[s.v_off..s.v_off + nv]);
+            let lko = self.lk_off[k];
             gemv(
-                block(&self.m, s.m_off + nv * d, d, nv, nxi),
+                block(&self.lk, lko + nv * nv, nv, nv, nxi),
                 &self.xi[..nxi],
                 &mut v[..nv],
                 1.0,
             );
             v[..nv].iter_mut().for_each(|x| *x = -*x);
-            trsv_lower_transpose(block(&self.m, s.m_off, d, nv, nv), &mut v[..nv]);
+            trsv_lower_transpose(block(&self.lk, lko, nv, nv, nv), &mut v[..nv]);
             v[nv..nvx].copy_from_slice(&self.xi[..s.nx]);
             for (p, &j) in s.inputs.iter().enumerate() {
                 z[j] = v[p];
@@ -370,11 +391,12 @@ impl Riccati {
                     xn[p] = c[i];
                 }
                 gemv(block(&data.t, s.t_read, nn, nn, nvx), v, xn, 1.0);
-                // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) on the state rows, with
-                // L_{k+1}ᵀ ξ_{k+1} = Y_k [v; x] + w_k.
+                // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) on the state rows,
+                // P_{k+1} = L_{k+1} L_{k+1}ᵀ.
                 let g = &mut self.work2[..nn];
-                g.copy_from_slice(&self.e[next.xi_off..next.xi_off + nn]);
-                gemv(block(&self.y, s.t_off, nn, nn, nvx), v, g, 1.0);
+                g.iter_mut().for_each(|x| *x = 0.0);
+                let ln = block(&self.pk, next.p_off, nn, nn, nn);
+                trmv_lower_transpose(ln, xn, g, 1.0);
                 let q = &mut self.work3[..nx1];
                 q.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nx1]);
                 trmv_lower(block(&self.pk, next.p_off, nn, nx1, nx1), g, q, 1.0);

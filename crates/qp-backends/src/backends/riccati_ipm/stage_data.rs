@@ -116,7 +116,6 @@ pub(crate) struct StageData {
     /// Positions in A's values of the unit next-state coefficients.
     unit_src: Vec<usize>,
     /// Lengths of the flat buffers and the largest block sizes.
-    pub m_len: usize,
     pub p_len: usize,
     pub v_len: usize,
     pub xi_len: usize,
@@ -378,7 +377,6 @@ impl StageData {
             h0: vec![0.0; m_len],
             h0_src,
             unit_src,
-            m_len,
             p_len,
             v_len,
             xi_len,
