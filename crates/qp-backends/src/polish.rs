@@ -430,6 +430,81 @@ pub(crate) struct Thresholds {
     pub complementarity: f64,
 }
 
+/// The measures of the acceptance test at one point: its objective, its
+/// residuals ([`Qp::evaluate_with`]) and the scales of the relative tests.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Check {
+    f: f64,
+    res: crate::qp::Residuals,
+    pnorm: f64,
+    dnorm: f64,
+}
+
+impl Check {
+    /// Evaluates `(z, y)`. `work_n`, `work_m`: scratch of length n, m.
+    pub fn at(qp: &Qp, z: &[f64], y: &[f64], work_n: &mut [f64], work_m: &mut [f64]) -> Self {
+        let (f, res) = qp.evaluate_with(z, y, work_n, work_m);
+        // evaluate_with leaves Az in work_m; Pz and Aᵀy for the relative
+        // dual test are recomputed.
+        let pnorm = 1.0 + max_abs(work_m);
+        work_n.iter_mut().for_each(|v| *v = 0.0);
+        qp.p().sym_upper_mul_add(z, work_n);
+        let pz = max_abs(work_n);
+        work_n.iter_mut().for_each(|v| *v = 0.0);
+        qp.a().tr_mul_add(y, work_n);
+        let aty = max_abs(work_n);
+        let dnorm = 1.0 + pz.max(aty).max(max_abs(qp.q()));
+        Self {
+            f,
+            res,
+            pnorm,
+            dnorm,
+        }
+    }
+
+    /// How far the point is from the test's thresholds at tolerance `tol`:
+    /// the largest of violation, stationarity and complementarity over its
+    /// threshold (at most 1 when those three pass; +∞ when not finite).
+    pub fn excess(&self, tol: f64) -> f64 {
+        let (_, th) = self.outcome(tol, f64::INFINITY);
+        let r = &self.res;
+        let e = (r.primal / th.primal)
+            .max(r.dual / th.dual)
+            .max(r.complementarity / th.complementarity);
+        if e.is_nan() {
+            f64::INFINITY
+        } else {
+            e
+        }
+    }
+
+    /// The acceptance test of the module docs at tolerance `tol`, against
+    /// the objective `given` of the point the polished one would replace,
+    /// with its thresholds (for an active-set correction).
+    pub fn outcome(&self, tol: f64, given: f64) -> (PolishOutcome, Thresholds) {
+        let (f, res) = (self.f, &self.res);
+        let th = Thresholds {
+            primal: tol * self.pnorm,
+            dual: tol * self.dnorm,
+            complementarity: tol * f.abs().max(1.0),
+        };
+        let outcome = if !(f.is_finite() && res.primal.is_finite() && res.dual.is_finite()) {
+            PolishOutcome::SolveFailed
+        } else if res.primal > th.primal {
+            PolishOutcome::PrimalInfeasible
+        } else if res.dual > th.dual {
+            PolishOutcome::DualInfeasible
+        } else if res.complementarity > th.complementarity {
+            PolishOutcome::NotComplementary
+        } else if f > given + tol * given.abs().max(1.0) {
+            PolishOutcome::ObjectiveWorse
+        } else {
+            PolishOutcome::Accepted
+        };
+        (outcome, th)
+    }
+}
+
 /// The acceptance test of the module docs at a polished point `(z, y)`
 /// against the objective `given` of the point it would replace, with its
 /// thresholds (for an active-set correction). Shared by every polishing
@@ -444,36 +519,7 @@ pub(crate) fn acceptance(
     work_n: &mut [f64],
     work_m: &mut [f64],
 ) -> (PolishOutcome, Thresholds) {
-    let (f, res) = qp.evaluate_with(z, y, work_n, work_m);
-    // evaluate_with leaves Az in work_m; Pz and Aᵀy for the relative
-    // dual test are recomputed.
-    let pnorm = 1.0 + max_abs(work_m);
-    work_n.iter_mut().for_each(|v| *v = 0.0);
-    qp.p().sym_upper_mul_add(z, work_n);
-    let pz = max_abs(work_n);
-    work_n.iter_mut().for_each(|v| *v = 0.0);
-    qp.a().tr_mul_add(y, work_n);
-    let aty = max_abs(work_n);
-    let dnorm = 1.0 + pz.max(aty).max(max_abs(qp.q()));
-    let th = Thresholds {
-        primal: tol * pnorm,
-        dual: tol * dnorm,
-        complementarity: tol * f.abs().max(1.0),
-    };
-    let outcome = if !(f.is_finite() && res.primal.is_finite() && res.dual.is_finite()) {
-        PolishOutcome::SolveFailed
-    } else if res.primal > th.primal {
-        PolishOutcome::PrimalInfeasible
-    } else if res.dual > th.dual {
-        PolishOutcome::DualInfeasible
-    } else if res.complementarity > th.complementarity {
-        PolishOutcome::NotComplementary
-    } else if f > given + tol * given.abs().max(1.0) {
-        PolishOutcome::ObjectiveWorse
-    } else {
-        PolishOutcome::Accepted
-    };
-    (outcome, th)
+    Check::at(qp, z, y, work_n, work_m).outcome(tol, given)
 }
 
 fn max_abs(v: &[f64]) -> f64 {

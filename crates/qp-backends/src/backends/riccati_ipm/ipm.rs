@@ -102,6 +102,8 @@ pub(crate) struct Ipm {
     pol_y: Vec<f64>,
     pol_z0: Vec<f64>,
     pol_y0: Vec<f64>,
+    pol_best_z: Vec<f64>,
+    pol_best_y: Vec<f64>,
     /// Whether the last solve's point was polished.
     pub polished: bool,
     /// Guesses solved by the last polish.
@@ -179,6 +181,8 @@ impl Ipm {
             pol_y: zm(),
             pol_z0: zn(),
             pol_y0: zm(),
+            pol_best_z: zn(),
+            pol_best_y: zm(),
             polished: false,
             pol_rounds: 0,
         };
@@ -622,6 +626,7 @@ impl Ipm {
         let mut best = f64::INFINITY;
         let mut since_best = 0;
         let mut early_attempts = EARLY_ATTEMPTS;
+        let mut tried_at = f64::INFINITY;
         let early_tol = EARLY_TOL * tol;
         loop {
             let (meas, comp_max) = self.residuals();
@@ -653,9 +658,12 @@ impl Ipm {
             // changing, polish the iterate; an exact solution of that guess
             // (after its corrections) passing the optimality test at a
             // hundredth of tol ends the solve.
+            // A second try waits until the iterate is 100 times more
+            // accurate than at the first.
             let stable = settings.common.polish && self.guess_is_stable();
-            if stable && iter > 0 && early_attempts > 0 {
+            if stable && iter > 0 && early_attempts > 0 && achieved <= 0.01 * tried_at {
                 early_attempts -= 1;
+                tried_at = achieved;
                 let o = self.polish(early_tol, POLISH_ROUNDS, From::Iterate);
                 if verbose {
                     eprintln!(

@@ -43,7 +43,7 @@
 //! One Riccati factorization and a few solves per guess: about one
 //! interior-point iteration. Nothing is allocated.
 
-use crate::polish::{acceptance, PolishOutcome, Thresholds};
+use crate::polish::{Check, PolishOutcome, Thresholds};
 
 use super::Ipm;
 
@@ -53,6 +53,10 @@ const RHO_REL: f64 = 1e8;
 const MAX_REFINE: usize = 8;
 /// The refinement stops when the relative residual is below this.
 const REFINED: f64 = 1e-14;
+/// The exact test: a polished point passing the acceptance test at this
+/// tolerance (or at tol when tighter) is taken at once; one passing only at
+/// tol is kept while the corrections look for a better guess.
+const EXACT_TOL: f64 = 1e-11;
 /// A guess is stable when at most this fraction of its active sides
 /// changed since the previous iteration's.
 const STABLE_CHANGE: f64 = 0.1;
@@ -103,30 +107,53 @@ impl Ipm {
         };
         self.pol_z0.copy_from_slice(&self.pol_z);
         self.pol_y0.copy_from_slice(&self.pol_y);
+        // Each guess is first held to the exact test (near rounding, where a
+        // right active set lands); a point that passes only at `tol` (a
+        // side wrongly active with a multiplier of the wrong sign within
+        // tol, or a side missed by less than tol) is kept as the fallback
+        // while the corrections look for the exact set.
+        let exact = EXACT_TOL.min(tol);
         let mut outcome = PolishOutcome::SolveFailed;
+        let mut fallback = false;
+        let mut last_excess = f64::INFINITY;
         self.pol_rounds = 0;
         for _ in 0..rounds {
             self.pol_rounds += 1;
             if let Err(failed) = self.solve_active() {
-                return failed;
+                outcome = failed;
+                break;
             }
-            let th;
-            (outcome, th) = acceptance(
+            let check = Check::at(
                 &self.qp,
-                tol,
-                given,
                 &self.pol_z,
                 &self.pol_y,
                 &mut self.work_n,
                 &mut self.work_m,
             );
-            if outcome == PolishOutcome::Accepted {
+            let (strict, th) = check.outcome(exact, given);
+            if strict == PolishOutcome::Accepted {
                 self.z_out.copy_from_slice(&self.pol_z);
                 self.y_out.copy_from_slice(&self.pol_y);
+                return PolishOutcome::Accepted;
+            }
+            let (loose, _) = check.outcome(tol, given);
+            if loose == PolishOutcome::Accepted && !fallback {
+                self.pol_best_z.copy_from_slice(&self.pol_z);
+                self.pol_best_y.copy_from_slice(&self.pol_y);
+                fallback = true;
+            }
+            if !fallback {
+                outcome = loose;
+            }
+            // A correction that does not reduce the excess over the test is
+            // not converging (the guesses cycle): stop.
+            let excess = check.excess(tol);
+            if excess >= last_excess {
                 break;
             }
+            last_excess = excess;
             let correctable = matches!(
-                outcome,
+                strict,
                 PolishOutcome::PrimalInfeasible
                     | PolishOutcome::DualInfeasible
                     | PolishOutcome::NotComplementary
@@ -134,6 +161,11 @@ impl Ipm {
             if !(correctable && self.correct_active_sides(&th)) {
                 break;
             }
+        }
+        if fallback {
+            self.z_out.copy_from_slice(&self.pol_best_z);
+            self.y_out.copy_from_slice(&self.pol_best_y);
+            return PolishOutcome::Accepted;
         }
         outcome
     }
