@@ -141,24 +141,35 @@
 //! descriptor at all when `move_blocking` joins steps).
 //!
 //! # Performance
-//! Criterion medians, solve only, one cold solve of the same sparse QP
-//! (`cargo bench --bench riccati_ipm -- --warm-up-time 1 --measurement-time 3`,
+//! Criterion medians, solve only, one cold solve of the same sparse QP at
+//! the default settings (polishing on for both interior points;
+//! `cargo bench --bench riccati_ipm -- --warm-up-time 1 --measurement-time 3`,
 //! shared 2-core machine, one run):
 //!
 //! | problem | N | riccati-ipm | newton-pd | clarabel | vs newton-pd |
 //! | --- | ---: | ---: | ---: | ---: | ---: |
-//! | quadrotor (`uav_state_tracking`) | 30 | 168 µs | 514 µs | 544 µs | 3.1× |
-//! | quadrotor | 100 | 550 µs | 1.34 ms | 1.51 ms | 2.4× |
-//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 421 µs | 1.07 ms | 1.31 ms | 2.5× |
-//! | aircraft | 100 | 1.11 ms | 3.26 ms | 4.15 ms | 2.9× |
-//! | masses (`oscillating_masses_N15`) | 30 | 1.27 ms | 4.91 ms | 5.75 ms | 3.9× |
-//! | masses | 100 | 5.43 ms | 18.9 ms | 28.4 ms | 3.5× |
+//! | quadrotor (`uav_state_tracking`) | 30 | 104 µs | 384 µs | 407 µs | 3.7× |
+//! | quadrotor | 100 | 337 µs | 1.14 ms | 1.42 ms | 3.4× |
+//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 210 µs | 1.08 ms | 1.28 ms | 5.1× |
+//! | aircraft | 100 | 925 µs | 3.27 ms | 4.14 ms | 3.5× |
+//! | masses (`oscillating_masses_N15`) | 30 | 1.19 ms | 4.72 ms | 5.74 ms | 4.0× |
+//! | masses | 100 | 4.11 ms | 18.3 ms | 25.1 ms | 4.5× |
 //!
-//! Time against N on the masses (N = 10..1000): 0.33 ms at N = 10 to 64 ms
-//! at N = 1000, fitted `t ≈ 2.1e-5·N^1.16` (R² = 0.999). The exponent is
-//! above 1 for two measured reasons: the iterations grow from 10 (N = 10)
-//! to 13 (N ≥ 100), and the time per stage and iteration from 3.3 µs to
-//! 4.9 µs as the stage data outgrow the caches.
+//! Closed loop (`mpc-bench scenario`, warm-started, median per step): the
+//! quadrotor tracking 35.9 µs (newton-pd 215 µs, Clarabel 269 µs), the
+//! aircraft 72.6 µs (670 µs, 727 µs), one iteration per step at the median.
+//!
+//! Time against N on the masses (N = 10, 20, 50, 100, 200, 500, 1000, the
+//! horizons measured in turn so that drifts of the shared machine hit them
+//! alike): 0.31 ms at N = 10 to 47.6 ms at N = 1000, fitted exponent 1.11
+//! (newton-pd 1.12 on the same run). Two measured reasons keep it above 1:
+//! the work per solve grows from 8 iterations and one polishing guess
+//! (N = 10) to 9 and two (N ≥ 100), and the time per stage and unit of work
+//! from 3.4 to 4.2 µs as the iterates (some 50 passes over n + m entries per
+//! iteration) and the stage factors move from L1 to L2 to L3. Stages with
+//! equal blocks (time-invariant dynamics and weights) read one copy of
+//! them, and the solves read only the compact factors L_k, K_k and the
+//! cost-to-go factor, which keeps the matrix side of the recursion small.
 //!
 //! ```
 //! use qp_backends::backends::riccati_ipm::{RiccatiIpmBackend, RiccatiIpmSettings};
