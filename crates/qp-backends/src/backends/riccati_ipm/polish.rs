@@ -94,7 +94,7 @@ impl Ipm {
                 self.pol_y.copy_from_slice(&self.y_out);
                 self.az.iter_mut().for_each(|v| *v = 0.0);
                 self.qp.a().mul_add(&self.z_out, &mut self.az);
-                self.guess_active_sides();
+                self.guess_active_sides(From::Published);
                 self.pol_act.copy_from_slice(&self.pol_guess);
                 self.qp.objective_with(&self.z_out, &mut self.work_n)
             }
@@ -176,10 +176,8 @@ impl Ipm {
     /// (exactly equal when none is active), the sign that the iterate has
     /// about found its active set and the corrections can do the rest.
     pub(crate) fn guess_is_stable(&mut self) -> bool {
-        self.pol_z.copy_from_slice(&self.z);
-        self.pol_y.copy_from_slice(&self.y);
         self.pol_prev.copy_from_slice(&self.pol_guess);
-        self.guess_active_sides();
+        self.guess_active_sides(From::Iterate);
         let changed = self
             .pol_guess
             .iter()
@@ -199,15 +197,19 @@ impl Ipm {
             .sum()
     }
 
-    /// The guess of the module docs at `pol_z`, `pol_y` (with `az = A pol_z`)
-    /// into `pol_guess`: +1 (upper side active), −1 (lower side) or 0 for
-    /// each bound row.
-    fn guess_active_sides(&mut self) {
+    /// The guess of the module docs at the point `from` (its multipliers,
+    /// with `az` its Az) into `pol_guess`: +1 (upper side active), −1
+    /// (lower side) or 0 for each bound row.
+    fn guess_active_sides(&mut self, from: From) {
         let (l, u) = (self.qp.l(), self.qp.u());
+        let y = match from {
+            From::Published => &self.y_out,
+            From::Iterate => &self.y,
+        };
         for r in 0..self.data.rows.len() {
             let i = self.data.rows[r];
             let norm = self.row_norm2(r).sqrt();
-            let yi = self.pol_y[i] * norm;
+            let yi = y[i] * norm;
             let upper = self.data.has_u[i] && (u[i] - self.az[i]) / norm < yi;
             let lower = self.data.has_l[i] && (self.az[i] - l[i]) / norm < -yi;
             self.pol_guess[i] = if upper {
