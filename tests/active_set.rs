@@ -308,3 +308,64 @@ fn an_ill_conditioned_plant_is_solved_to_the_optimum() {
         );
     }
 }
+
+/// A singular P (L1-only soft bounds) with weights over seven decades: the
+/// proximal iterations stop at their test, 6e-8 from the optimum on u; the
+/// polished answer (the default) is exact: every input within 1e-10 of
+/// independent exact answers on the sparse form (riccati-ipm and newton-pd,
+/// both polished at 1e-12), and reported `polished`. Without polishing it
+/// is not (the check that this test measures something).
+#[test]
+fn a_proximal_answer_is_polished_to_the_exact_optimum() {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/ill_conditioned/random_7.json");
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let solve = |backend: Backend, formulation: Formulation, tol: f64, polish: bool| {
+        let opts = SolveOptions {
+            backend,
+            formulation,
+            settings: CommonSettings {
+                tol,
+                polish,
+                ..CommonSettings::default()
+            },
+            ..SolveOptions::default()
+        };
+        solve_value(&doc, &opts).expect("solve")
+    };
+    let inputs = |v: &Value| -> Vec<f64> {
+        v["u"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+            .collect()
+    };
+    let diff = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    let exact: Vec<Vec<f64>> = [Backend::RiccatiIpm, Backend::NewtonPd]
+        .iter()
+        .map(|&b| {
+            let r = solve(b, Formulation::Sparse, 1e-12, true);
+            assert_eq!(r["status"], "solved", "{b}");
+            inputs(&r)
+        })
+        .collect();
+    assert!(
+        diff(&exact[0], &exact[1]) <= 1e-10,
+        "the references disagree"
+    );
+    let sol = solve(Backend::ActiveSet, Formulation::Condensed, 1e-8, true);
+    assert_eq!(sol["status"], "solved");
+    assert_eq!(sol["polished"], true);
+    let d = diff(&inputs(&sol), &exact[0]);
+    assert!(d <= 1e-10, "polished active-set u differs by {d:.2e}");
+    let plain = solve(Backend::ActiveSet, Formulation::Condensed, 1e-8, false);
+    assert_eq!(plain["polished"], false);
+    let d0 = diff(&inputs(&plain), &exact[0]);
+    assert!(d0 > 1e-9, "unpolished u already within {d0:.2e}");
+}

@@ -22,7 +22,9 @@ pub struct CommonSettings {
     /// kept only when it passes the optimality checks at `tol`;
     /// `riccati-ipm` does the same through its Riccati recursion, and also
     /// ends a solve early when a polished iterate passes those checks at
-    /// `tol/100`; OSQP runs its own polishing. The other backends ignore it.
+    /// `tol/100`; `active-set` polishes the answers of its proximal
+    /// iterations (a singular P); OSQP runs its own polishing. The
+    /// subgradient methods ignore it.
     /// Whether a returned point is polished is
     /// [`crate::SolveSummary::polished`].
     pub polish: bool,

@@ -44,6 +44,15 @@
 //! the previous working set), until `ε‖z_{k+1} − z_k‖∞` (the stationarity
 //! error of the original problem) is below `prox_tol`. They run only in
 //! that case; on a positive definite P one solve is one iteration loop.
+//! Their last iterate is accurate only to that test (the outer iterations
+//! converge linearly, slowly on an ill-conditioned P), so with
+//! [`CommonSettings::polish`](crate::CommonSettings::polish) (the default)
+//! it is polished ([`crate::polish`]: the exact KKT solve of its active
+//! set, kept only when it passes the optimality checks at `tol`), which
+//! makes the answer exact where the active set is found: on a soft-output
+//! problem with weights over eight decades the inputs move from 1.4e-6 to
+//! 5e-12 of an independent exact solution. The polisher is made when P is
+//! first found singular (at setup or on an update) and reports `polished`.
 //!
 //! # Hot and warm start
 //! The working set, its factor and the dual iterate survive a solve. After
@@ -93,8 +102,9 @@ pub use settings::ActiveSetSettings;
 
 use crate::backend::{Backend, Capabilities, QpSolver};
 use crate::error::SolverError;
+use crate::polish::{PolishOutcome, Polisher};
 use crate::qp::Qp;
-use crate::rows::is_finite_bound;
+use crate::rows::{is_finite_bound, RowKind};
 use crate::solution::{SolutionView, SolveSummary, Status};
 
 use dual::{Engine, LdpEnd, Tolerances};
@@ -122,6 +132,10 @@ pub struct ActiveSetBackend {
     settings: ActiveSetSettings,
     engine: Engine,
     prox: bool,
+    /// The polisher of the proximal answers (made when P is singular and
+    /// polishing is on; dropped when an update changes a row's kind).
+    polisher: Option<Polisher>,
+    polished: bool,
     /// Linear term handed to the least-distance problem (q, or q − εz_k).
     f: Vec<f64>,
     /// v = R⁻ᵀf and the unconstrained minimizer z_u = −R⁻¹v.
@@ -170,6 +184,8 @@ impl ActiveSetBackend {
             settings,
             engine,
             prox: matches!(curvature, Curvature::Singular),
+            polisher: None,
+            polished: false,
             f: vec![0.0; n],
             v: vec![0.0; n],
             zu: vec![0.0; n],
@@ -189,8 +205,19 @@ impl ActiveSetBackend {
             cold_restarts: 0,
             setup_time_s: 0.0,
         };
+        out.ensure_polisher()?;
         out.setup_time_s = start.elapsed().as_secs_f64();
         Ok(out)
+    }
+
+    /// Makes the polisher when the proximal iterations will run and
+    /// polishing is on (this allocates: at setup or on an update). A QP the
+    /// polisher cannot be set up for is solved unpolished.
+    fn ensure_polisher(&mut self) -> Result<(), SolverError> {
+        if self.prox && self.settings.common.polish && self.polisher.is_none() {
+            self.polisher = Polisher::setup(&self.qp).ok();
+        }
+        Ok(())
     }
 
     /// How many solves restarted cold after a hot or warm start hit the
@@ -387,6 +414,25 @@ impl ActiveSetBackend {
             (objective, res) = self.refine_further(objective, res);
         }
         let mut status = status;
+        self.polished = false;
+        let polishable = matches!(
+            status,
+            Status::Solved | Status::SolvedInaccurate | Status::MaxIterations
+        );
+        if let Some(polisher) = self.polisher.as_mut().filter(|_| self.prox && polishable) {
+            let tol = self.settings.common.tol;
+            let outcome = polisher.polish(&self.qp, tol, &mut self.z, &mut self.y);
+            if self.settings.common.verbose {
+                eprintln!("active-set: polishing the proximal answer: {outcome:?}");
+            }
+            if outcome == PolishOutcome::Accepted {
+                self.polished = true;
+                status = Status::Solved;
+                (objective, res) =
+                    self.qp
+                        .evaluate_with(&self.z, &self.y, &mut self.work_n, &mut self.work_m);
+            }
+        }
         if status == Status::Solved {
             // work_m holds Az; at a KKT point ‖Aᵀy‖ = ‖Pz + q‖ ≤ ‖Pz‖ + ‖q‖.
             let tol = self.settings.common.tol;
@@ -408,7 +454,7 @@ impl ActiveSetBackend {
             primal_residual: res.primal,
             dual_residual: res.dual,
             gap_bound: None,
-            polished: false,
+            polished: self.polished,
         }
     }
 
@@ -526,6 +572,15 @@ impl QpSolver for ActiveSetBackend {
     }
 
     fn update_bounds(&mut self, l: &[f64], u: &[f64]) -> Result<(), SolverError> {
+        if self.polisher.is_some() {
+            let (l0, u0) = (self.qp.l(), self.qp.u());
+            let changed = (0..l.len().min(l0.len()))
+                .any(|i| RowKind::of(l[i], u[i]) != RowKind::of(l0[i], u0[i]));
+            if changed {
+                // The polisher is set up for the row kinds: made anew below.
+                self.polisher = None;
+            }
+        }
         self.qp.set_bounds(l, u)?;
         let e = &mut self.engine;
         let mut rebuild = false;
@@ -549,7 +604,7 @@ impl QpSolver for ActiveSetBackend {
             self.prox = matches!(curvature, Curvature::Singular);
             self.stale = true;
         }
-        Ok(())
+        self.ensure_polisher()
     }
 
     fn update_p_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
@@ -559,7 +614,7 @@ impl QpSolver for ActiveSetBackend {
         self.engine.ldp = ldp;
         self.prox = matches!(curvature, Curvature::Singular);
         self.stale = true;
-        Ok(())
+        self.ensure_polisher()
     }
 
     fn update_a_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
@@ -569,7 +624,7 @@ impl QpSolver for ActiveSetBackend {
         self.engine.ldp = ldp;
         self.prox = matches!(curvature, Curvature::Singular);
         self.stale = true;
-        Ok(())
+        self.ensure_polisher()
     }
 
     fn warm_start(&mut self, z: &[f64], y: &[f64]) -> Result<(), SolverError> {
