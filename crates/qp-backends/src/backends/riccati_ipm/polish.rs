@@ -34,10 +34,16 @@
 //! A side is active when its slack, per unit of the row's norm, is smaller
 //! than its multiplier times that norm (`s/‖aᵢ‖ < λ‖aᵢ‖`: at an
 //! interior-point optimum an active side has a slack of order μ and a
-//! multiplier of order one, an inactive side the reverse). When the
-//! acceptance test fails only because of the guess, a violated side
-//! becomes active and an active side with a multiplier of the wrong sign
-//! inactive, and the system is solved again (at most `rounds` solves).
+//! multiplier of order one, an inactive side the reverse). Each solved
+//! guess is first held to the acceptance test at 1e-11 (where a right
+//! active set lands, up to rounding); when it fails there because of the
+//! guess, a violated side becomes active and an active side with a
+//! multiplier of the wrong sign inactive, and the system is solved again
+//! (at most `rounds` solves, and only while each correction reduces the
+//! excess over the test: guesses that cycle are given up). A guess that
+//! passes only at `tol` (a side wrongly held active with a multiplier of
+//! the wrong sign within tol, a side missed by less than tol) is kept as
+//! the fallback, taken when no exact one is found.
 //!
 //! # Cost
 //! One Riccati factorization and a few solves per guess: about one
