@@ -507,9 +507,10 @@ impl Check {
 
 /// The acceptance test of the module docs at a polished point `(z, y)`
 /// against the objective `given` of the point it would replace, with its
-/// thresholds (for an active-set correction). Shared by every polishing
-/// method (this module's and the Riccati one of `riccati-ipm`), so that a
-/// point is accepted by one rule. `work_n`, `work_m`: scratch of length n, m.
+/// thresholds (for an active-set correction): [`Check`] at one tolerance.
+/// Every polishing method (this module's, the Riccati one of `riccati-ipm`
+/// through [`Check`]) accepts a point by this one rule. `work_n`, `work_m`:
+/// scratch of length n, m.
 pub(crate) fn acceptance(
     qp: &Qp,
     tol: f64,
