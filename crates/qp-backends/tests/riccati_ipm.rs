@@ -309,9 +309,11 @@ const BASE: Shape = Shape {
     growth: 1.2,
 };
 
-#[test]
-fn generated_chains_match_clarabel() {
-    let shapes = [
+/// The chains of the generated tests: the base chain, with rate rows, with
+/// general rows, with a free first state, with singular state weights, and
+/// a longer one with everything.
+fn generated_shapes() -> [Shape; 6] {
+    [
         BASE,
         Shape { rate: true, ..BASE },
         Shape {
@@ -337,7 +339,12 @@ fn generated_chains_match_clarabel() {
             equalities: false,
             growth: 1.05,
         },
-    ];
+    ]
+}
+
+#[test]
+fn generated_chains_match_clarabel() {
+    let shapes = generated_shapes();
     for (s, shape) in shapes.iter().enumerate() {
         for seed in 0..4u64 {
             let qp = chain(*shape, 100 * s as u64 + seed);
@@ -387,29 +394,7 @@ fn generated_chains_match_clarabel() {
 /// more iterations than the unpolished solve, fewer on most chains.
 #[test]
 fn polishing_gives_the_exact_point_and_ends_solves_early() {
-    let shapes = [
-        BASE,
-        Shape { rate: true, ..BASE },
-        Shape {
-            general: true,
-            ..BASE
-        },
-        Shape {
-            singular_weights: true,
-            ..BASE
-        },
-        Shape {
-            stages: 40,
-            nx: 5,
-            nv: 3,
-            first_state: true,
-            rate: true,
-            general: true,
-            singular_weights: true,
-            equalities: false,
-            growth: 1.05,
-        },
-    ];
+    let shapes = generated_shapes();
     let (mut fewer, mut total, mut worst) = (0, 0, 0.0f64);
     for (s, shape) in shapes.iter().enumerate() {
         for seed in 0..4u64 {
