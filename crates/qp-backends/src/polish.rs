@@ -405,15 +405,8 @@ impl Polisher {
 
     /// The acceptance test of the module docs at the polished point.
     fn check(&mut self, qp: &Qp, tol: f64, given: f64) -> PolishOutcome {
-        let (outcome, th) = acceptance(
-            qp,
-            tol,
-            given,
-            &self.z,
-            &self.y,
-            &mut self.work_n,
-            &mut self.work_m,
-        );
+        let (outcome, th) =
+            Check::at(qp, &self.z, &self.y, &mut self.work_n, &mut self.work_m).outcome(tol, given);
         (self.ptol, self.dtol, self.ctol) = (th.primal, th.dual, th.complementarity);
         outcome
     }
@@ -432,6 +425,8 @@ pub(crate) struct Thresholds {
 
 /// The measures of the acceptance test at one point: its objective, its
 /// residuals ([`Qp::evaluate_with`]) and the scales of the relative tests.
+/// Every polishing method (this module's, the Riccati one of `riccati-ipm`)
+/// accepts a point by this one rule.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Check {
     f: f64,
@@ -503,24 +498,6 @@ impl Check {
         };
         (outcome, th)
     }
-}
-
-/// The acceptance test of the module docs at a polished point `(z, y)`
-/// against the objective `given` of the point it would replace, with its
-/// thresholds (for an active-set correction): [`Check`] at one tolerance.
-/// Every polishing method (this module's, the Riccati one of `riccati-ipm`
-/// through [`Check`]) accepts a point by this one rule. `work_n`, `work_m`:
-/// scratch of length n, m.
-pub(crate) fn acceptance(
-    qp: &Qp,
-    tol: f64,
-    given: f64,
-    z: &[f64],
-    y: &[f64],
-    work_n: &mut [f64],
-    work_m: &mut [f64],
-) -> (PolishOutcome, Thresholds) {
-    Check::at(qp, z, y, work_n, work_m).outcome(tol, given)
 }
 
 fn max_abs(v: &[f64]) -> f64 {

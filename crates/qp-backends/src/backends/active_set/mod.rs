@@ -205,7 +205,7 @@ impl ActiveSetBackend {
             cold_restarts: 0,
             setup_time_s: 0.0,
         };
-        out.ensure_polisher()?;
+        out.ensure_polisher();
         out.setup_time_s = start.elapsed().as_secs_f64();
         Ok(out)
     }
@@ -213,11 +213,10 @@ impl ActiveSetBackend {
     /// Makes the polisher when the proximal iterations will run and
     /// polishing is on (this allocates: at setup or on an update). A QP the
     /// polisher cannot be set up for is solved unpolished.
-    fn ensure_polisher(&mut self) -> Result<(), SolverError> {
+    fn ensure_polisher(&mut self) {
         if self.prox && self.settings.common.polish && self.polisher.is_none() {
             self.polisher = Polisher::setup(&self.qp).ok();
         }
-        Ok(())
     }
 
     /// How many solves restarted cold after a hot or warm start hit the
@@ -604,7 +603,8 @@ impl QpSolver for ActiveSetBackend {
             self.prox = matches!(curvature, Curvature::Singular);
             self.stale = true;
         }
-        self.ensure_polisher()
+        self.ensure_polisher();
+        Ok(())
     }
 
     fn update_p_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
@@ -614,7 +614,8 @@ impl QpSolver for ActiveSetBackend {
         self.engine.ldp = ldp;
         self.prox = matches!(curvature, Curvature::Singular);
         self.stale = true;
-        self.ensure_polisher()
+        self.ensure_polisher();
+        Ok(())
     }
 
     fn update_a_values(&mut self, values: &[f64]) -> Result<(), SolverError> {
@@ -624,7 +625,8 @@ impl QpSolver for ActiveSetBackend {
         self.engine.ldp = ldp;
         self.prox = matches!(curvature, Curvature::Singular);
         self.stale = true;
-        self.ensure_polisher()
+        self.ensure_polisher();
+        Ok(())
     }
 
     fn warm_start(&mut self, z: &[f64], y: &[f64]) -> Result<(), SolverError> {

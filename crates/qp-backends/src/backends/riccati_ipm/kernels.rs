@@ -135,9 +135,6 @@ impl<'a> BlockMut<'a> {
 pub(crate) enum Shape {
     /// No structure.
     General,
-    /// `lhs` is lower triangular (its strict upper part zero): `Lᵀ T` in [`gemm_tn`].
-    #[cfg_attr(not(test), allow(dead_code))]
-    LowerLhs,
     /// `rhs` is lower triangular: `Tᵀ L` in [`gemm_nn`].
     LowerRhs,
     /// The result is symmetric (`Yᵀ Y`): the lower triangle is formed and mirrored.
@@ -166,14 +163,7 @@ pub(crate) fn gemm_tn(
             let d = dst.col_mut(j);
             let first = if shape == Shape::Symmetric { j } else { 0 };
             for (i, di) in d.iter_mut().enumerate().skip(first) {
-                let a = lhs.col(i);
-                // Lᵀ: column i of L is zero above row i.
-                let from = if shape == Shape::LowerLhs {
-                    i.min(k)
-                } else {
-                    0
-                };
-                let v = alpha * dot(&a[from..], &b[from..]);
+                let v = alpha * dot(lhs.col(i), b);
                 *di = if add { *di + v } else { v };
             }
         }
@@ -667,25 +657,13 @@ mod tests {
             for q in 0..m * n {
                 assert!((c[q] - want[q]).abs() < 1e-12, "{m}×{n}×{k} replace");
             }
-            // A lower-triangular lhs, and a symmetric result.
+            // A symmetric result, and triangular products with a lower L.
             if k == m {
                 let mut low = a.clone();
                 for j in 0..m {
                     for i in 0..j {
                         low[j * k + i] = 0.0;
                     }
-                }
-                let want = reference(&low, k, true, &b, m, n, k);
-                gemm_tn(
-                    BlockMut::new(&mut c, 0, m, m, n),
-                    false,
-                    Block::new(&low, 0, k, k, m),
-                    Block::new(&b, 0, k, k, n),
-                    1.0,
-                    Shape::LowerLhs,
-                );
-                for q in 0..m * n {
-                    assert!((c[q] - want[q]).abs() < 1e-12, "Lᵀ T");
                 }
                 let mut g = vec![0.0; m * m];
                 gemm_tn(

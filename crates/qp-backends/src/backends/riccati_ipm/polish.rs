@@ -96,8 +96,8 @@ impl Ipm {
                 {
                     return PolishOutcome::NoPoint;
                 }
-                self.pol_z.copy_from_slice(&self.z_out);
-                self.pol_y.copy_from_slice(&self.y_out);
+                self.pol_z0.copy_from_slice(&self.z_out);
+                self.pol_y0.copy_from_slice(&self.y_out);
                 self.az.iter_mut().for_each(|v| *v = 0.0);
                 self.qp.a().mul_add(&self.z_out, &mut self.az);
                 self.guess_active_sides(From::Published);
@@ -105,14 +105,12 @@ impl Ipm {
                 self.qp.objective_with(&self.z_out, &mut self.work_n)
             }
             From::Iterate => {
-                self.pol_z.copy_from_slice(&self.z);
-                self.pol_y.copy_from_slice(&self.y);
+                self.pol_z0.copy_from_slice(&self.z);
+                self.pol_y0.copy_from_slice(&self.y);
                 self.pol_act.copy_from_slice(&self.pol_guess);
                 f64::INFINITY
             }
         };
-        self.pol_z0.copy_from_slice(&self.pol_z);
-        self.pol_y0.copy_from_slice(&self.pol_y);
         // Each guess is first held to the exact test (near rounding, where a
         // right active set lands); a point that passes only at `tol` (a
         // side wrongly active with a multiplier of the wrong sign within
