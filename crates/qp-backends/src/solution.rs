@@ -104,6 +104,30 @@ pub struct SolveSummary {
 }
 
 impl SolveSummary {
+    /// The summary of a solve that ended with `status`, from the evaluation
+    /// `(objective, residuals)` of its point ([`crate::Qp::evaluate_if`]:
+    /// NaN without a point); no gap bound.
+    pub fn evaluated(
+        status: Status,
+        iterations: usize,
+        setup_time_s: f64,
+        solve_time_s: f64,
+        (objective, res): (f64, crate::qp::Residuals),
+        polished: bool,
+    ) -> Self {
+        Self {
+            status,
+            objective,
+            iterations,
+            setup_time_s,
+            solve_time_s,
+            primal_residual: res.primal,
+            dual_residual: res.dual,
+            gap_bound: None,
+            polished,
+        }
+    }
+
     /// The summary of a solve that produced no point: status
     /// `numerical_error`, NaN objective and residuals, no times (what a
     /// caller records when it could not set up or run a solver at all).

@@ -363,24 +363,21 @@ impl QpSolver for ClarabelBackend {
             }
         }
         let solve_time_s = start.elapsed().as_secs_f64();
-        let (objective, res) = self.qp.evaluate_if(
+        let evaluation = self.qp.evaluate_if(
             status.has_solution(),
             &self.z,
             &self.y,
             &mut self.work_n,
             &mut self.work_m,
         );
-        Ok(SolveSummary {
+        Ok(SolveSummary::evaluated(
             status,
-            objective,
             iterations,
-            setup_time_s: self.setup_time_s,
+            self.setup_time_s,
             solve_time_s,
-            primal_residual: res.primal,
-            dual_residual: res.dual,
-            gap_bound: None,
+            evaluation,
             polished,
-        })
+        ))
     }
 
     fn solution(&self) -> SolutionView<'_> {

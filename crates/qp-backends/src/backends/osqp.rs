@@ -749,24 +749,21 @@ impl QpSolver for OsqpBackend {
             has_point = false;
             status = Status::NumericalError;
         }
-        let (objective, res) = self.qp.evaluate_if(
+        let evaluation = self.qp.evaluate_if(
             has_point,
             &self.z,
             &self.y,
             &mut self.work_n,
             &mut self.work_m,
         );
-        Ok(SolveSummary {
+        Ok(SolveSummary::evaluated(
             status,
-            objective,
-            iterations: info.iterations,
-            setup_time_s: self.setup_time_s,
-            solve_time_s: info.solve_time_s + info.polish_time_s,
-            primal_residual: res.primal,
-            dual_residual: res.dual,
-            gap_bound: None,
-            polished: has_point && info.polish == PolishOutcome::Successful,
-        })
+            info.iterations,
+            self.setup_time_s,
+            info.solve_time_s + info.polish_time_s,
+            evaluation,
+            has_point && info.polish == PolishOutcome::Successful,
+        ))
     }
 
     fn solution(&self) -> SolutionView<'_> {

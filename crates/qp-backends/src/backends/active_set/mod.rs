@@ -444,17 +444,14 @@ impl ActiveSetBackend {
                 status = Status::SolvedInaccurate;
             }
         }
-        SolveSummary {
+        SolveSummary::evaluated(
             status,
-            objective,
             iterations,
-            setup_time_s: self.setup_time_s,
-            solve_time_s: start.elapsed().as_secs_f64(),
-            primal_residual: res.primal,
-            dual_residual: res.dual,
-            gap_bound: None,
-            polished: self.polished,
-        }
+            self.setup_time_s,
+            start.elapsed().as_secs_f64(),
+            (objective, res),
+            self.polished,
+        )
     }
 
     /// The KKT residuals of (z, y) relative to the data (work_m holds Az).

@@ -791,23 +791,20 @@ impl Ipm {
         setup_time_s: f64,
         solve_time_s: f64,
     ) -> SolveSummary {
-        let (objective, res) = self.qp.evaluate_if(
+        let evaluation = self.qp.evaluate_if(
             status.has_solution(),
             &self.z_out,
             &self.y_out,
             &mut self.work_n,
             &mut self.work_m,
         );
-        SolveSummary {
+        SolveSummary::evaluated(
             status,
-            objective,
             iterations,
             setup_time_s,
             solve_time_s,
-            primal_residual: res.primal,
-            dual_residual: res.dual,
-            gap_bound: None,
-            polished: self.polished && status.has_solution(),
-        }
+            evaluation,
+            self.polished && status.has_solution(),
+        )
     }
 }
