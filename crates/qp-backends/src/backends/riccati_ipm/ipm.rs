@@ -32,6 +32,16 @@ mod polish;
 
 use polish::From;
 
+/// Whether the zero-weight factorization `ric_free` is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FreeFactors {
+    /// Not made since setup or the last matrix update.
+    Unknown,
+    Ready,
+    /// Its recursion broke down: the polish factorizes every stage.
+    Unusable,
+}
+
 /// The interior-point state. Inequality *sides* are stored compactly: side
 /// j belongs to row `side_row[j]` with sign `σ_j` (+1 for `A_i z ≤ u_i`, −1
 /// for `−A_i z ≤ −l_i`) and bound `h_j` (u_i or −l_i).
@@ -45,6 +55,14 @@ pub(crate) struct Ipm {
     /// matrix update.
     ric_cold: Riccati,
     cold_factored: bool,
+    /// The factorization with every bound row's weight zero (P and the
+    /// dynamics alone; see `polish.rs`), made at the first polish and kept
+    /// until a matrix update.
+    ric_free: Riccati,
+    free: FreeFactors,
+    /// The first stage from which `ric` holds the factors of `ric_free`
+    /// (the number of stages when it holds none).
+    ric_free_from: usize,
     n: usize,
     side_row: Vec<usize>,
     side_sign: Vec<f64>,
@@ -129,6 +147,8 @@ impl Ipm {
         let ns = side_row.len();
         let ric = Riccati::new(&data);
         let ric_cold = Riccati::new(&data);
+        let ric_free = Riccati::new(&data);
+        let kk = data.stages.len();
         let zn = || vec![0.0; n];
         let zm = || vec![0.0; m];
         let zs = || vec![0.0; ns];
@@ -138,6 +158,9 @@ impl Ipm {
             ric,
             ric_cold,
             cold_factored: false,
+            ric_free,
+            free: FreeFactors::Unknown,
+            ric_free_from: kk,
             n,
             side_row,
             side_sign,
@@ -199,9 +222,12 @@ impl Ipm {
         }
     }
 
-    /// Forgets the cold-start factorization (after a change of P or A).
+    /// Forgets the factorizations that depend on P and A alone (after a
+    /// change of either).
     pub fn matrices_changed(&mut self) {
         self.cold_factored = false;
+        self.free = FreeFactors::Unknown;
+        self.ric_free_from = self.data.stages.len();
     }
 
     /// Stores `(z, y)` as the start of the next solve (lengths and
@@ -296,6 +322,7 @@ impl Ipm {
             ));
         }
         self.row_weights();
+        self.ric_free_from = self.data.stages.len();
         self.ric.factor(&self.data, &self.wrow)
     }
 

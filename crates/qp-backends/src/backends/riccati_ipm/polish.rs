@@ -51,7 +51,9 @@
 
 use crate::polish::{Check, PolishOutcome, Thresholds};
 
-use super::Ipm;
+use crate::error::SolverError;
+
+use super::{FreeFactors, Ipm};
 
 /// Penalty of an active row relative to the largest diagonal entry of P.
 const RHO_REL: f64 = 1e8;
@@ -256,10 +258,43 @@ impl Ipm {
         changed
     }
 
+    /// The factorization of the guess (its weights in `wrow`): the stages
+    /// after the last one with an active row have every weight zero, so
+    /// their factors are those of `ric_free`, copied (or still in place
+    /// from the previous guess) instead of recomputed; only the stages up
+    /// to the last active row are factored.
+    fn factor_guess(&mut self) -> Result<(), SolverError> {
+        let kk = self.data.stages.len();
+        if self.free == FreeFactors::Unknown {
+            self.work_m.iter_mut().for_each(|v| *v = 0.0);
+            self.free = match self.ric_free.factor(&self.data, &self.work_m) {
+                Ok(()) => FreeFactors::Ready,
+                Err(_) => FreeFactors::Unusable,
+            };
+        }
+        if self.free == FreeFactors::Unusable {
+            self.ric_free_from = kk;
+            return self.ric.factor(&self.data, &self.wrow);
+        }
+        let d = &self.data;
+        let top = (0..kk)
+            .rev()
+            .find(|&k| {
+                d.stages[k]
+                    .rows
+                    .clone()
+                    .any(|r| self.wrow[d.rows[r]] != 0.0)
+            })
+            .map_or(0, |k| k + 1);
+        self.ric
+            .copy_stages(&self.ric_free, &self.data, top, self.ric_free_from);
+        self.ric_free_from = top;
+        self.ric.factor_head(&self.data, &self.wrow, top)
+    }
+
     /// Solves the reduced system of the guess `pol_act` from the start
     /// point `pol_z0`, `pol_y0` (module docs) into `pol_z`, `pol_y`.
     fn solve_active(&mut self) -> Result<(), PolishOutcome> {
-        let (l, u) = (self.qp.l(), self.qp.u());
         let pmax = self.data.p_diag_max();
         let rho0 = RHO_REL * if pmax > 0.0 { pmax } else { 1.0 };
         for r in 0..self.data.rows.len() {
@@ -270,11 +305,16 @@ impl Ipm {
             } else {
                 0.0
             };
-            self.pol_b[i] = if act > 0 { u[i] } else { l[i] };
+            self.pol_b[i] = if act > 0 {
+                self.qp.u()[i]
+            } else {
+                self.qp.l()[i]
+            };
         }
-        if self.ric.factor(&self.data, &self.wrow).is_err() {
+        if self.factor_guess().is_err() {
             return Err(PolishOutcome::SolveFailed);
         }
+        let u = self.qp.u();
         self.pol_z.copy_from_slice(&self.pol_z0);
         self.pol_y.copy_from_slice(&self.pol_y0);
         for &i in &self.data.rows {

@@ -97,26 +97,66 @@ impl Riccati {
     /// The backward matrix recursion with the row weights `w` (one per row
     /// of A; only bound rows are read).
     pub fn factor(&mut self, data: &StageData, w: &[f64]) -> Result<(), SolverError> {
+        self.factor_head(data, w, data.stages.len())
+    }
+
+    /// The backward matrix recursion over the stages `0..top` only, the
+    /// factors of the stages from `top` on being already in place (from an
+    /// earlier factorization with the same weights there, or copied by
+    /// [`Riccati::copy_stages`]).
+    pub fn factor_head(
+        &mut self,
+        data: &StageData,
+        w: &[f64],
+        top: usize,
+    ) -> Result<(), SolverError> {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { self.factor_avx2(data, w) };
+            return unsafe { self.factor_avx2(data, w, top) };
         }
-        self.factor_impl(data, w)
+        self.factor_impl(data, w, top)
     }
 
-    /// [`Riccati::factor`] compiled with AVX2.
+    /// Copies the factors of the stages `from..to` from `other`, a
+    /// factorization of the same stage data.
+    pub fn copy_stages(&mut self, other: &Riccati, data: &StageData, from: usize, to: usize) {
+        if from >= to {
+            return;
+        }
+        let kk = data.stages.len();
+        let p_at = |k: usize| {
+            if k < kk {
+                data.stages[k].p_off
+            } else {
+                data.p_len
+            }
+        };
+        let l_at = |k: usize| {
+            if k < kk {
+                self.lk_off[k]
+            } else {
+                self.lk.len()
+            }
+        };
+        let (p0, p1) = (p_at(from), p_at(to));
+        let (l0, l1) = (l_at(from), l_at(to));
+        self.pk[p0..p1].copy_from_slice(&other.pk[p0..p1]);
+        self.lk[l0..l1].copy_from_slice(&other.lk[l0..l1]);
+    }
+
+    /// [`Riccati::factor_head`] compiled with AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn factor_avx2(&mut self, data: &StageData, w: &[f64]) -> Result<(), SolverError> {
-        self.factor_impl(data, w)
+    fn factor_avx2(&mut self, data: &StageData, w: &[f64], top: usize) -> Result<(), SolverError> {
+        self.factor_impl(data, w, top)
     }
 
     #[inline(always)]
-    fn factor_impl(&mut self, data: &StageData, w: &[f64]) -> Result<(), SolverError> {
+    fn factor_impl(&mut self, data: &StageData, w: &[f64], top: usize) -> Result<(), SolverError> {
         self.shifts = 0;
         let kk = data.stages.len();
-        for k in (0..kk).rev() {
+        for k in (0..top.min(kk)).rev() {
             let s = &data.stages[k];
             let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
             let (head, tail) = self.pk.split_at_mut(s.p_off + nxi * nxi);
@@ -406,5 +446,53 @@ impl Riccati {
                 std::mem::swap(&mut self.xi, &mut self.xi_next);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backends::riccati_ipm::stage_data::tests::staged_qp;
+
+    /// The factors and the solution of one right-hand side.
+    fn factors_and_solution(ric: &mut Riccati, data: &StageData) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let n = data.stages.iter().map(|s| s.nvx()).sum::<usize>();
+        let m = data.role.len();
+        let h: Vec<f64> = (0..n).map(|j| 0.4 * j as f64 - 1.0).collect();
+        let c: Vec<f64> = (0..m).map(|i| 0.1 * i as f64 - 0.3).collect();
+        let (mut z, mut pi) = (vec![0.0; n], vec![0.0; m]);
+        ric.solve(data, &h, &c, &mut z, &mut pi);
+        (ric.pk.clone(), ric.lk.clone(), z)
+    }
+
+    #[test]
+    fn a_head_factorization_on_copied_zero_weight_stages_equals_a_full_one() {
+        let qp = staged_qp();
+        let data = StageData::new(&qp, qp.stages().unwrap()).unwrap();
+        let m = qp.m();
+        let mut free = Riccati::new(&data);
+        free.factor(&data, &vec![0.0; m]).unwrap();
+        // Weights on the rows of stages 0 and 1 (rows 4 and 5..=8), none on stage 2's.
+        let mut w = vec![0.0; m];
+        w[4] = 3.0;
+        w[6] = 0.5;
+        let mut full = Riccati::new(&data);
+        full.factor(&data, &w).unwrap();
+        let want = factors_and_solution(&mut full, &data);
+
+        let mut head = Riccati::new(&data);
+        head.copy_stages(&free, &data, 2, 3);
+        head.factor_head(&data, &w, 2).unwrap();
+        assert_eq!(factors_and_solution(&mut head, &data), want);
+
+        // Held factors of other weights below the copied stages: only the
+        // stages from the new top on are copied, the others refactored.
+        let mut again = Riccati::new(&data);
+        again.copy_stages(&free, &data, 1, 3);
+        let mut w0 = vec![0.0; m];
+        w0[4] = 3.0;
+        again.factor_head(&data, &w0, 1).unwrap();
+        again.factor_head(&data, &w, 2).unwrap();
+        assert_eq!(factors_and_solution(&mut again, &data), want);
     }
 }
