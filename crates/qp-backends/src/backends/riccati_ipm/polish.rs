@@ -47,7 +47,11 @@
 //!
 //! # Cost
 //! One Riccati factorization and a few solves per guess: about one
-//! interior-point iteration. Nothing is allocated.
+//! interior-point iteration. The stages after the last one with an active
+//! row carry no weight, so their factors are those of P and the dynamics
+//! alone: made once (per update of P or A) and copied, only the stages up
+//! to the last active row are factored per guess (on long horizons whose
+//! constraints bind early, a few stages). Nothing is allocated.
 
 use crate::polish::{Check, PolishOutcome, Thresholds};
 
