@@ -66,6 +66,11 @@ pub(crate) struct Ipm {
     n: usize,
     side_row: Vec<usize>,
     side_sign: Vec<f64>,
+    /// The sides of bound row number r (position in the stage data's
+    /// rows): `row_side[r]..row_side[r + 1]`. Sides are stored row by row
+    /// and rows stage by stage, so that every per-side pass is one sweep
+    /// over the stages that reads each row's data once.
+    row_side: Vec<usize>,
     // Iterate.
     z: Vec<f64>,
     y: Vec<f64>,
@@ -83,9 +88,8 @@ pub(crate) struct Ipm {
     w: Vec<f64>,
     b: Vec<f64>,
     h_side: Vec<f64>,
-    // Row weights W = Σ w and biases β = Σ σ b (per row of A).
+    // Row weights W = Σ w (per row of A).
     wrow: Vec<f64>,
-    beta: Vec<f64>,
     // Residuals: r_d (n), r_p per side, r_eq per row (dynamics rows).
     rd: Vec<f64>,
     rp: Vec<f64>,
@@ -134,6 +138,7 @@ impl Ipm {
         let (n, m) = (qp.n(), qp.m());
         let mut side_row = Vec::new();
         let mut side_sign = Vec::new();
+        let mut row_side = vec![0];
         for &i in &data.rows {
             if data.has_u[i] {
                 side_row.push(i);
@@ -143,6 +148,7 @@ impl Ipm {
                 side_row.push(i);
                 side_sign.push(-1.0);
             }
+            row_side.push(side_row.len());
         }
         let ns = side_row.len();
         let ric = Riccati::new(&data);
@@ -164,6 +170,7 @@ impl Ipm {
             n,
             side_row,
             side_sign,
+            row_side,
             z: zn(),
             y: zm(),
             s: zs(),
@@ -178,7 +185,6 @@ impl Ipm {
             b: zs(),
             h_side: zs(),
             wrow: zm(),
-            beta: zm(),
             rd: zn(),
             rp: zs(),
             req: zm(),
@@ -276,20 +282,20 @@ impl Ipm {
             azn = azn.max(self.az[i].abs());
             hl += u[i] * self.y[i];
         }
-        for &i in &self.data.rows {
-            azn = azn.max(self.az[i].abs());
-        }
         let (mut comp, mut comp_max, mut min_lambda) = (0.0, 0.0f64, f64::INFINITY);
-        for j in 0..self.side_row.len() {
-            let i = self.side_row[j];
-            let r = self.side_sign[j] * self.az[i] + self.s[j] - self.h_side[j];
-            self.rp[j] = r;
-            pres = pres.max(r.abs());
-            let (sj, lj) = (self.s[j], self.lam[j]);
-            comp += sj * lj;
-            comp_max = comp_max.max(sj * lj);
-            hl += self.h_side[j] * lj;
-            min_lambda = min_lambda.min(lj);
+        for (r, &i) in self.data.rows.iter().enumerate() {
+            let azi = self.az[i];
+            azn = azn.max(azi.abs());
+            for j in self.row_side[r]..self.row_side[r + 1] {
+                let res = self.side_sign[j] * azi + self.s[j] - self.h_side[j];
+                self.rp[j] = res;
+                pres = pres.max(res.abs());
+                let (sj, lj) = (self.s[j], self.lam[j]);
+                comp += sj * lj;
+                comp_max = comp_max.max(sj * lj);
+                hl += self.h_side[j] * lj;
+                min_lambda = min_lambda.min(lj);
+            }
         }
         let meas = Measures {
             pres,
@@ -304,48 +310,61 @@ impl Ipm {
         (meas, comp_max)
     }
 
-    /// Row weights `W_i = Σ w` from the side weights.
-    fn row_weights(&mut self) {
-        for &i in &self.data.rows {
-            self.wrow[i] = 0.0;
+    /// The iteration's weights and factorization: side weights `w = λ/s`,
+    /// predictor biases `b = λ (r_p/s − 1)` (`r_c = sλ`), row weights
+    /// `W_i = Σ w` over the row's sides (one sweep), then the Riccati
+    /// factorization. Returns μ, the mean of `s λ`.
+    fn factor(&mut self) -> Result<f64, SolverError> {
+        let mut mu = 0.0;
+        let mut finite = true;
+        for (r, &i) in self.data.rows.iter().enumerate() {
+            let mut wsum = 0.0;
+            for j in self.row_side[r]..self.row_side[r + 1] {
+                let (sj, lj) = (self.s[j], self.lam[j]);
+                let inv = 1.0 / sj;
+                let wj = lj * inv;
+                self.w[j] = wj;
+                self.b[j] = lj * (self.rp[j] * inv - 1.0);
+                mu += sj * lj;
+                wsum += wj;
+            }
+            // The weights are positive: a non-finite one makes the sum so.
+            finite &= wsum.is_finite();
+            self.wrow[i] = wsum;
         }
-        for j in 0..self.side_row.len() {
-            self.wrow[self.side_row[j]] += self.w[j];
-        }
-    }
-
-    /// Row weights from the side weights, and the factorization.
-    fn factor(&mut self) -> Result<(), SolverError> {
-        if self.w.iter().any(|w| !w.is_finite()) {
+        if !finite {
             return Err(SolverError::Numerical(
                 "a barrier weight is not finite".into(),
             ));
         }
-        self.row_weights();
+        if self.ns() > 0 {
+            mu /= self.ns() as f64;
+        }
         self.ric_free_from = self.data.stages.len();
-        self.ric.factor(&self.data, &self.wrow)
+        self.ric.factor(&self.data, &self.wrow)?;
+        Ok(mu)
     }
 
-    /// Adds `Σ_i β_i A_iᵀ` over the bound rows to `h`.
-    fn add_row_biases(&mut self) {
+    /// Adds `Σ_i β_i A_iᵀ` over the bound rows to `h`, `β_i = Σ σ b` over
+    /// the row's sides. With `corrector = Some(σμ)` the side biases are
+    /// first set to the corrector's, `b = (−r_c + λ r_p)/s` with
+    /// `r_c = sλ + Δs_aff Δλ_aff − σμ`, in the same sweep.
+    fn add_side_biases(&mut self, corrector: Option<f64>) {
         let d = &self.data;
-        for (r, &i) in d.rows.iter().enumerate() {
-            let bi = self.beta[i];
+        for r in 0..d.rows.len() {
+            let mut bi = 0.0;
+            for j in self.row_side[r]..self.row_side[r + 1] {
+                if let Some(smu) = corrector {
+                    let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
+                    self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];
+                }
+                bi += self.side_sign[j] * self.b[j];
+            }
             if bi != 0.0 {
                 for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
                     self.h[d.entry_col[e]] += bi * d.entry_val[e];
                 }
             }
-        }
-    }
-
-    /// Row biases from the side biases.
-    fn row_biases(&mut self) {
-        for &i in &self.data.rows {
-            self.beta[i] = 0.0;
-        }
-        for j in 0..self.side_row.len() {
-            self.beta[self.side_row[j]] += self.side_sign[j] * self.b[j];
         }
     }
 
@@ -368,51 +387,50 @@ impl Ipm {
         Ok(())
     }
 
-    /// The direction for the side biases `b`: fills Δz, Δy, Δs, Δλ, and
+    /// The direction for the side biases `b` (the corrector's, set on the
+    /// way, with `corrector = Some(σμ)`): fills Δz, Δy, Δs, Δλ, and
     /// returns the largest steps keeping s ≥ 0 and λ ≥ 0 (+∞ when nothing
     /// limits them, NaN when a step is NaN).
-    fn direction(&mut self) -> Result<(f64, f64), SolverError> {
-        self.row_biases();
+    fn direction(&mut self, corrector: Option<f64>) -> Result<(f64, f64), SolverError> {
         for &i in &self.data.dyn_rows {
             self.c[i] = -self.req[i];
         }
         self.h.copy_from_slice(&self.rd);
-        self.add_row_biases();
+        self.add_side_biases(corrector);
         self.solve_lq(false)?;
-        // A_iΔz and Δy on the bound rows.
+        // A_iΔz, and from it Δs, Δλ of the row's sides and Δy, row by row.
+        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
+        let mut nan = false;
         let d = &self.data;
         for (r, &i) in d.rows.iter().enumerate() {
             let mut g = 0.0;
             for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
                 g += d.entry_val[e] * self.dz[d.entry_col[e]];
             }
-            self.adz[i] = g;
-            self.dy[i] = 0.0;
-        }
-        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
-        let mut nan = false;
-        for j in 0..self.side_row.len() {
-            let i = self.side_row[j];
-            let sg = self.side_sign[j] * self.adz[i];
-            let dl = self.b[j] + self.w[j] * sg;
-            let ds = -self.rp[j] - sg;
-            self.dlam[j] = dl;
-            self.ds[j] = ds;
-            self.dy[i] += self.side_sign[j] * dl;
-            nan |= dl.is_nan() || ds.is_nan();
-            // Branch-free ratio tests: +∞ where the step does not decrease.
-            let rs = if ds < 0.0 {
-                -self.s[j] / ds
-            } else {
-                f64::INFINITY
-            };
-            let rl = if dl < 0.0 {
-                -self.lam[j] / dl
-            } else {
-                f64::INFINITY
-            };
-            ap = if rs < ap { rs } else { ap };
-            ad = if rl < ad { rl } else { ad };
+            let mut dyi = 0.0;
+            for j in self.row_side[r]..self.row_side[r + 1] {
+                let sg = self.side_sign[j] * g;
+                let dl = self.b[j] + self.w[j] * sg;
+                let ds = -self.rp[j] - sg;
+                self.dlam[j] = dl;
+                self.ds[j] = ds;
+                dyi += self.side_sign[j] * dl;
+                nan |= dl.is_nan() || ds.is_nan();
+                // Branch-free ratio tests: +∞ where the step does not decrease.
+                let rs = if ds < 0.0 {
+                    -self.s[j] / ds
+                } else {
+                    f64::INFINITY
+                };
+                let rl = if dl < 0.0 {
+                    -self.lam[j] / dl
+                } else {
+                    f64::INFINITY
+                };
+                ap = if rs < ap { rs } else { ap };
+                ad = if rl < ad { rl } else { ad };
+            }
+            self.dy[i] = dyi;
         }
         if nan {
             return Ok((f64::NAN, f64::NAN));
@@ -427,24 +445,26 @@ impl Ipm {
         for &i in &self.data.dyn_rows {
             self.y[i] += alpha * self.dy[i];
         }
-        for &i in &self.data.rows {
-            self.y[i] = 0.0;
-        }
-        for j in 0..self.side_row.len() {
-            self.s[j] += alpha * self.ds[j];
-            let l = self.lam[j] + alpha * self.dlam[j];
-            self.lam[j] = l;
-            self.y[self.side_row[j]] += self.side_sign[j] * l;
+        for (r, &i) in self.data.rows.iter().enumerate() {
+            let mut yi = 0.0;
+            for j in self.row_side[r]..self.row_side[r + 1] {
+                self.s[j] += alpha * self.ds[j];
+                let l = self.lam[j] + alpha * self.dlam[j];
+                self.lam[j] = l;
+                yi += self.side_sign[j] * l;
+            }
+            self.y[i] = yi;
         }
     }
 
     /// Sets `y_i = Σ σ λ` on the bound rows.
     fn sync_y(&mut self) {
-        for &i in &self.data.rows {
-            self.y[i] = 0.0;
-        }
-        for j in 0..self.side_row.len() {
-            self.y[self.side_row[j]] += self.side_sign[j] * self.lam[j];
+        for (r, &i) in self.data.rows.iter().enumerate() {
+            let mut yi = 0.0;
+            for j in self.row_side[r]..self.row_side[r + 1] {
+                yi += self.side_sign[j] * self.lam[j];
+            }
+            self.y[i] = yi;
         }
     }
 
@@ -457,18 +477,18 @@ impl Ipm {
             self.b[j] = -self.h_side[j];
         }
         if !self.cold_factored {
-            self.w.iter_mut().for_each(|w| *w = 1.0);
-            self.row_weights();
+            for (r, &i) in self.data.rows.iter().enumerate() {
+                self.wrow[i] = (self.row_side[r + 1] - self.row_side[r]) as f64;
+            }
             self.ric_cold.factor(&self.data, &self.wrow)?;
             self.cold_factored = true;
         }
-        self.row_biases();
         let u = self.qp.u();
         for &i in &self.data.dyn_rows {
             self.c[i] = u[i];
         }
         self.h.copy_from_slice(self.qp.q());
-        self.add_row_biases();
+        self.add_side_biases(None);
         self.solve_lq(true)?;
         self.z.copy_from_slice(&self.dz);
         for &i in &self.data.dyn_rows {
@@ -723,34 +743,25 @@ impl Ipm {
                 return Ok((status, iter));
             }
             iter += 1;
-            // Weights w = λ/s, predictor biases b = λ (r_p/s − 1) (r_c = sλ), μ.
-            let mut mu = 0.0;
-            for j in 0..self.side_row.len() {
-                let (sj, lj) = (self.s[j], self.lam[j]);
-                let inv = 1.0 / sj;
-                self.w[j] = lj * inv;
-                self.b[j] = lj * (self.rp[j] * inv - 1.0);
-                mu += sj * lj;
-            }
-            if self.ns() > 0 {
-                mu /= self.ns() as f64;
-            }
-            if let Err(e) = self.factor() {
-                if verbose {
-                    eprintln!("riccati-ipm {iter:3} factorization failed: {e}");
+            let mu = match self.factor() {
+                Ok(mu) => mu,
+                Err(e) => {
+                    if verbose {
+                        eprintln!("riccati-ipm {iter:3} factorization failed: {e}");
+                    }
+                    if iter > 1 {
+                        let st = if best <= inacc_tol {
+                            Status::SolvedInaccurate
+                        } else {
+                            Status::NumericalError
+                        };
+                        return Ok((st, iter));
+                    }
+                    return Err(e);
                 }
-                if iter > 1 {
-                    let st = if best <= inacc_tol {
-                        Status::SolvedInaccurate
-                    } else {
-                        Status::NumericalError
-                    };
-                    return Ok((st, iter));
-                }
-                return Err(e);
-            }
+            };
             // Predictor (affine target).
-            let (mut ap_max, mut ad_max) = self.direction()?;
+            let (mut ap_max, mut ad_max) = self.direction(None)?;
             let ns = self.ns();
             if ns > 0 {
                 let ap = ap_max.min(1.0);
@@ -777,11 +788,7 @@ impl Ipm {
                 // inflates the barrier weights and the error of the solves.
                 let floor = 0.1 * tol * (1f64.max(meas.fp.abs()) / ns as f64).min(1.0);
                 let smu = (sigma * mu).max(floor);
-                for j in 0..ns {
-                    let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
-                    self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];
-                }
-                (ap_max, ad_max) = self.direction()?;
+                (ap_max, ad_max) = self.direction(Some(smu))?;
             }
             let amax = ap_max.min(ad_max);
             // Fraction to the boundary τ, raised towards 1 as μ → 0.
