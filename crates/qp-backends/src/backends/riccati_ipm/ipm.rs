@@ -593,13 +593,23 @@ impl Ipm {
     /// `z_out`.
     fn dual_certificate(&mut self, direction: bool, eps: f64) -> bool {
         let found = if direction {
-            certificates::dual_infeasible(
-                &self.qp,
-                &self.dz,
-                eps,
-                &mut self.work_n,
-                &mut self.work_m,
-            )
+            // Two necessary conditions first, cheap where the full test
+            // forms PΔz and AΔz: qᵀΔz < 0, and no entry of PΔz beyond
+            // twice the bound (slack for the rounding of the other order
+            // of summation), stage by stage (a descent direction of a
+            // bounded problem is usually refuted at the first stage).
+            let qx: f64 = self.qp.q().iter().zip(&self.dz).map(|(a, b)| a * b).sum();
+            qx < 0.0
+                && !self
+                    .data
+                    .p_exceeds(&self.dz, 2.0 * eps * -qx, &mut self.work_stage)
+                && certificates::dual_infeasible(
+                    &self.qp,
+                    &self.dz,
+                    eps,
+                    &mut self.work_n,
+                    &mut self.work_m,
+                )
         } else {
             certificates::dual_infeasible_with(&self.qp, &self.z, &self.pz, &self.az, eps)
         };

@@ -198,15 +198,6 @@ impl Ipm {
         changed as f64 <= STABLE_CHANGE * active as f64
     }
 
-    /// `‖aᵢ‖²` of bound row number `r` (position in the stage data's rows).
-    fn row_norm2(&self, r: usize) -> f64 {
-        let d = &self.data;
-        d.entry_val[d.entry_ptr[r]..d.entry_ptr[r + 1]]
-            .iter()
-            .map(|v| v * v)
-            .sum()
-    }
-
     /// The guess of the module docs at the point `from` (its multipliers,
     /// with `az` its Az) into `pol_guess`: +1 (upper side active), −1
     /// (lower side) or 0 for each bound row.
@@ -218,7 +209,7 @@ impl Ipm {
         };
         for r in 0..self.data.rows.len() {
             let i = self.data.rows[r];
-            let norm = self.row_norm2(r).sqrt();
+            let norm = self.data.row_norm2[r].sqrt();
             let yi = y[i] * norm;
             let upper = self.data.has_u[i] && (u[i] - self.az[i]) / norm < yi;
             let lower = self.data.has_l[i] && (self.az[i] - l[i]) / norm < -yi;
@@ -305,7 +296,7 @@ impl Ipm {
             let i = self.data.rows[r];
             let act = self.pol_act[i];
             self.wrow[i] = if act != 0 {
-                rho0 / self.row_norm2(r)
+                rho0 / self.data.row_norm2[r]
             } else {
                 0.0
             };

@@ -104,6 +104,8 @@ pub(crate) struct StageData {
     pub entry_col: Vec<usize>,
     pub entry_val: Vec<f64>,
     entry_src: Vec<usize>,
+    /// `‖aᵢ‖²` of each bound row (by position in `rows`).
+    pub row_norm2: Vec<f64>,
     /// The T blocks (`n_ξ(k+1) × (n_v + n_x)`) and their transposes
     /// (`(n_v + n_x) × n_ξ(k+1)`), both at `t_off`.
     pub t: Vec<f64>,
@@ -359,6 +361,7 @@ impl StageData {
             .iter()
             .flat_map(|s| s.dynamics.iter().copied())
             .collect();
+        let n_bound = rows.len();
         let mut data = Self {
             stages,
             dyn_rows,
@@ -371,6 +374,7 @@ impl StageData {
             entry_col,
             entry_val: vec![0.0; nnz_rows],
             entry_src,
+            row_norm2: vec![0.0; n_bound],
             t,
             tt,
             t_src,
@@ -494,10 +498,38 @@ impl StageData {
         }
     }
 
+    /// Whether some entry of `Px` exceeds `bound` in magnitude (or is NaN),
+    /// found stage by stage through the P blocks (P couples no two
+    /// stages), stopping at the first stage with one. `work` has length at
+    /// least `2·max_d`.
+    pub fn p_exceeds(&self, x: &[f64], bound: f64, work: &mut [f64]) -> bool {
+        for s in &self.stages {
+            let (d, nv, nvx) = (s.d(), s.nv, s.nvx());
+            let (xl, rest) = work.split_at_mut(nvx);
+            let out = &mut rest[..nvx];
+            for (p, &j) in s.inputs.iter().enumerate() {
+                xl[p] = x[j];
+            }
+            for (p, &j) in s.states.iter().enumerate() {
+                xl[nv + p] = x[j];
+            }
+            out.iter_mut().for_each(|v| *v = 0.0);
+            gemv(Block::new(&self.h0, s.h_read, d, nvx, nvx), xl, out, 1.0);
+            if out.iter().any(|v| !(v.abs() <= bound)) {
+                return true;
+            }
+        }
+        false
+    }
+
     /// Re-reads the values of A (pattern unchanged).
     pub fn reload_a(&mut self, values: &[f64]) {
         for (e, &idx) in self.entry_src.iter().enumerate() {
             self.entry_val[e] = values[idx];
+        }
+        for r in 0..self.rows.len() {
+            let vals = &self.entry_val[self.entry_ptr[r]..self.entry_ptr[r + 1]];
+            self.row_norm2[r] = vals.iter().map(|v| v * v).sum();
         }
         for &(pos, pos_t, idx) in &self.t_src {
             self.t[pos] = -values[idx];
@@ -672,6 +704,22 @@ pub(crate) mod tests {
         {
             assert!((a - b).abs() < 1e-14, "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn the_stage_test_of_px_agrees_with_the_product() {
+        let qp = staged_qp();
+        let d = StageData::new(&qp, qp.stages().unwrap()).unwrap();
+        let x: Vec<f64> = (0..7).map(|j| 0.5 * j as f64 - 1.2).collect();
+        let mut px = vec![0.0; 7];
+        qp.p().sym_upper_mul_add(&x, &mut px);
+        let max = px.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut work = vec![0.0; 2 * d.max_d + d.max_nxi];
+        assert!(d.p_exceeds(&x, 0.99 * max, &mut work));
+        assert!(!d.p_exceeds(&x, 1.01 * max, &mut work));
+        let mut nan = x.clone();
+        nan[6] = f64::NAN;
+        assert!(d.p_exceeds(&nan, 1e300, &mut work));
     }
 
     #[test]
