@@ -310,11 +310,13 @@ impl Ipm {
         (meas, comp_max)
     }
 
-    /// The iteration's weights and factorization: side weights `w = λ/s`,
-    /// predictor biases `b = λ (r_p/s − 1)` (`r_c = sλ`), row weights
-    /// `W_i = Σ w` over the row's sides (one sweep), then the Riccati
-    /// factorization. Returns μ, the mean of `s λ`.
-    fn factor(&mut self) -> Result<f64, SolverError> {
+    /// The iteration's weights, factorization and predictor solve: side
+    /// weights `w = λ/s`, predictor biases `b = λ (r_p/s − 1)` (`r_c = sλ`),
+    /// row weights `W_i = Σ w` over the row's sides (one sweep), then the
+    /// Riccati factorization fused with the predictor's solve into Δz, Δπ
+    /// ([`Riccati::factor_solve`]; [`Ipm::finish_direction`] completes the
+    /// direction). Returns μ, the mean of `s λ`.
+    fn factor_predict(&mut self) -> Result<f64, SolverError> {
         let mut mu = 0.0;
         let mut finite = true;
         for (r, &i) in self.data.rows.iter().enumerate() {
@@ -340,8 +342,15 @@ impl Ipm {
         if self.ns() > 0 {
             mu /= self.ns() as f64;
         }
+        self.prepare_rhs(None);
         self.ric_free_from = self.data.stages.len();
-        self.ric.factor(&self.data, &self.wrow)?;
+        self.ric.factor_solve(
+            &self.data,
+            &self.wrow,
+            (&self.h, &self.c),
+            &mut self.dz,
+            &mut self.dy,
+        )?;
         Ok(mu)
     }
 
@@ -378,6 +387,11 @@ impl Ipm {
             &mut self.ric
         };
         ric.solve(&self.data, &self.h, &self.c, &mut self.dz, &mut self.dy);
+        self.check_direction()
+    }
+
+    /// Whether Δz and Δπ are finite (an error otherwise).
+    fn check_direction(&self) -> Result<(), SolverError> {
         let dyn_finite = self.data.dyn_rows.iter().all(|&i| self.dy[i].is_finite());
         if !dyn_finite || self.dz.iter().any(|x| !x.is_finite()) {
             return Err(SolverError::Numerical(
@@ -387,17 +401,29 @@ impl Ipm {
         Ok(())
     }
 
-    /// The direction for the side biases `b` (the corrector's, set on the
-    /// way, with `corrector = Some(σμ)`): fills Δz, Δy, Δs, Δλ, and
-    /// returns the largest steps keeping s ≥ 0 and λ ≥ 0 (+∞ when nothing
-    /// limits them, NaN when a step is NaN).
-    fn direction(&mut self, corrector: Option<f64>) -> Result<(f64, f64), SolverError> {
+    /// The right-hand side of a direction: dynamics offsets `−r_eq` and
+    /// the gradient `r_d + Σ β_i A_iᵀ` of the side biases (the corrector's,
+    /// set on the way, with `corrector = Some(σμ)`).
+    fn prepare_rhs(&mut self, corrector: Option<f64>) {
         for &i in &self.data.dyn_rows {
             self.c[i] = -self.req[i];
         }
         self.h.copy_from_slice(&self.rd);
         self.add_side_biases(corrector);
+    }
+
+    /// The corrector's direction with target `σμ`: see
+    /// [`Ipm::finish_direction`].
+    fn correct(&mut self, smu: f64) -> Result<(f64, f64), SolverError> {
+        self.prepare_rhs(Some(smu));
         self.solve_lq(false)?;
+        self.finish_direction()
+    }
+
+    /// With Δz and Δπ solved for the side biases `b`: fills Δy, Δs, Δλ, and
+    /// returns the largest steps keeping s ≥ 0 and λ ≥ 0 (+∞ when nothing
+    /// limits them, NaN when a step is NaN).
+    fn finish_direction(&mut self) -> Result<(f64, f64), SolverError> {
         // A_iΔz, and from it Δs, Δλ of the row's sides and Δy, row by row.
         let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
         let mut nan = false;
@@ -753,7 +779,7 @@ impl Ipm {
                 return Ok((status, iter));
             }
             iter += 1;
-            let mu = match self.factor() {
+            let mu = match self.factor_predict() {
                 Ok(mu) => mu,
                 Err(e) => {
                     if verbose {
@@ -770,8 +796,9 @@ impl Ipm {
                     return Err(e);
                 }
             };
-            // Predictor (affine target).
-            let (mut ap_max, mut ad_max) = self.direction(None)?;
+            // Predictor (affine target), solved with the factorization.
+            self.check_direction()?;
+            let (mut ap_max, mut ad_max) = self.finish_direction()?;
             let ns = self.ns();
             if ns > 0 {
                 let ap = ap_max.min(1.0);
@@ -798,7 +825,7 @@ impl Ipm {
                 // inflates the barrier weights and the error of the solves.
                 let floor = 0.1 * tol * (1f64.max(meas.fp.abs()) / ns as f64).min(1.0);
                 let smu = (sigma * mu).max(floor);
-                (ap_max, ad_max) = self.direction(Some(smu))?;
+                (ap_max, ad_max) = self.correct(smu)?;
             }
             let amax = ap_max.min(ad_max);
             // Fraction to the boundary τ, raised towards 1 as μ → 0.

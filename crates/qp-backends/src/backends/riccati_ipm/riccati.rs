@@ -113,9 +113,46 @@ impl Riccati {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { self.factor_avx2(data, w, top) };
+            return unsafe { self.factor_avx2(data, w, top, None) };
         }
-        self.factor_impl(data, w, top)
+        self.factor_impl(data, w, top, None)
+    }
+
+    /// [`Riccati::factor`] and [`Riccati::solve`] in one backward sweep:
+    /// each stage's vector recursion runs right after its factorization,
+    /// while its factors are in cache, then the forward substitution.
+    pub fn factor_solve(
+        &mut self,
+        data: &StageData,
+        w: &[f64],
+        rhs: (&[f64], &[f64]),
+        z: &mut [f64],
+        pi: &mut [f64],
+    ) -> Result<(), SolverError> {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { self.factor_solve_avx2(data, w, rhs, z, pi) };
+        }
+        self.factor_impl(data, w, data.stages.len(), Some(rhs))?;
+        self.forward(data, rhs.1, z, pi);
+        Ok(())
+    }
+
+    /// [`Riccati::factor_solve`] compiled with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn factor_solve_avx2(
+        &mut self,
+        data: &StageData,
+        w: &[f64],
+        rhs: (&[f64], &[f64]),
+        z: &mut [f64],
+        pi: &mut [f64],
+    ) -> Result<(), SolverError> {
+        self.factor_impl(data, w, data.stages.len(), Some(rhs))?;
+        self.forward(data, rhs.1, z, pi);
+        Ok(())
     }
 
     /// Copies the factors of the stages `from..to` from `other`, a
@@ -148,12 +185,27 @@ impl Riccati {
     /// [`Riccati::factor_head`] compiled with AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn factor_avx2(&mut self, data: &StageData, w: &[f64], top: usize) -> Result<(), SolverError> {
-        self.factor_impl(data, w, top)
+    fn factor_avx2(
+        &mut self,
+        data: &StageData,
+        w: &[f64],
+        top: usize,
+        rhs: Option<(&[f64], &[f64])>,
+    ) -> Result<(), SolverError> {
+        self.factor_impl(data, w, top, rhs)
     }
 
+    /// The backward matrix recursion over the stages `0..top`; with `rhs =
+    /// Some((h, c))` each stage's backward vector step of a solve follows
+    /// its factorization.
     #[inline(always)]
-    fn factor_impl(&mut self, data: &StageData, w: &[f64], top: usize) -> Result<(), SolverError> {
+    fn factor_impl(
+        &mut self,
+        data: &StageData,
+        w: &[f64],
+        top: usize,
+        rhs: Option<(&[f64], &[f64])>,
+    ) -> Result<(), SolverError> {
         self.shifts = 0;
         let kk = data.stages.len();
         for k in (0..top.min(kk)).rev() {
@@ -298,6 +350,9 @@ impl Riccati {
                     ));
                 }
             }
+            if let Some((h, c)) = rhs {
+                self.backward_step(data, k, h, c);
+            }
         }
         Ok(())
     }
@@ -339,55 +394,69 @@ impl Riccati {
         z: &mut [f64],
         pi: &mut [f64],
     ) {
+        for k in (0..data.stages.len()).rev() {
+            self.backward_step(data, k, h, c);
+        }
+        self.forward(data, c, z, pi);
+    }
+
+    /// The backward vector recursion at stage k (the stages after it done):
+    /// k̃_k and p_k.
+    #[inline(always)]
+    fn backward_step(&mut self, data: &StageData, k: usize, h: &[f64], c: &[f64]) {
         let kk = data.stages.len();
-        // Backward: k̃_k and p_k.
-        for k in (0..kk).rev() {
-            let s = &data.stages[k];
-            let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
-            let mv = &mut self.work[..d];
-            for (p, &j) in s.inputs.iter().enumerate() {
-                mv[p] = h[j];
+        let s = &data.stages[k];
+        let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
+        let mv = &mut self.work[..d];
+        for (p, &j) in s.inputs.iter().enumerate() {
+            mv[p] = h[j];
+        }
+        for (p, &j) in s.states.iter().enumerate() {
+            mv[nv + p] = h[j];
+        }
+        mv[nvx..].iter_mut().for_each(|v| *v = 0.0);
+        if k + 1 < kk {
+            let next = &data.stages[k + 1];
+            let nn = next.nxi();
+            // w_k = L_{k+1}ᵀ c̃ (kept for the forward pass), e = L_{k+1} w_k + p_{k+1}.
+            let ln = block(&self.pk, next.p_off, nn, nn, nn);
+            let wk = &mut self.e[..nn];
+            wk.iter_mut().for_each(|v| *v = 0.0);
+            let cs = &mut self.xi_next[..nn];
+            cs.iter_mut().for_each(|v| *v = 0.0);
+            for (p, &i) in s.dynamics.iter().enumerate() {
+                cs[p] = c[i];
             }
-            for (p, &j) in s.states.iter().enumerate() {
-                mv[nv + p] = h[j];
-            }
-            mv[nvx..].iter_mut().for_each(|v| *v = 0.0);
-            if k + 1 < kk {
-                let next = &data.stages[k + 1];
-                let nn = next.nxi();
-                // w_k = L_{k+1}ᵀ c̃ (kept for the forward pass), e = L_{k+1} w_k + p_{k+1}.
-                let ln = block(&self.pk, next.p_off, nn, nn, nn);
-                let wk = &mut self.e[..nn];
-                wk.iter_mut().for_each(|v| *v = 0.0);
-                let cs = &mut self.xi_next[..nn];
-                cs.iter_mut().for_each(|v| *v = 0.0);
-                for (p, &i) in s.dynamics.iter().enumerate() {
-                    cs[p] = c[i];
-                }
-                trmv_lower_transpose(ln, cs, wk, 1.0);
-                let e = &mut self.work2[..nn];
-                e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
-                trmv_lower(ln, wk, e, 1.0);
-                gemv(
-                    block(&data.tt, s.t_read, nvx, nvx, nn),
-                    e,
-                    &mut mv[..nvx],
-                    1.0,
-                );
-            }
-            let kvec = &mut self.kv[s.v_off..s.v_off + nv];
-            kvec.copy_from_slice(&mv[..nv]);
-            let lko = self.lk_off[k];
-            trsv_lower(block(&self.lk, lko, nv, nv, nv), kvec);
-            let pvec = &mut self.pv[s.xi_off..s.xi_off + nxi];
-            pvec.copy_from_slice(&mv[nv..d]);
-            gemv_transpose(
-                block(&self.lk, lko + nv * nv, nv, nv, nxi),
-                kvec,
-                pvec,
-                -1.0,
+            trmv_lower_transpose(ln, cs, wk, 1.0);
+            let e = &mut self.work2[..nn];
+            e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
+            trmv_lower(ln, wk, e, 1.0);
+            gemv(
+                block(&data.tt, s.t_read, nvx, nvx, nn),
+                e,
+                &mut mv[..nvx],
+                1.0,
             );
         }
+        let kvec = &mut self.kv[s.v_off..s.v_off + nv];
+        kvec.copy_from_slice(&mv[..nv]);
+        let lko = self.lk_off[k];
+        trsv_lower(block(&self.lk, lko, nv, nv, nv), kvec);
+        let pvec = &mut self.pv[s.xi_off..s.xi_off + nxi];
+        pvec.copy_from_slice(&mv[nv..d]);
+        gemv_transpose(
+            block(&self.lk, lko + nv * nv, nv, nv, nxi),
+            kvec,
+            pvec,
+            -1.0,
+        );
+    }
+
+    /// The forward substitution after the backward recursion: ξ_0, then
+    /// v_k, ξ_{k+1}, π_k stage by stage.
+    #[inline(always)]
+    fn forward(&mut self, data: &StageData, c: &[f64], z: &mut [f64], pi: &mut [f64]) {
+        let kk = data.stages.len();
         // ξ_0 = −P_0⁻¹ p_0 (a first stage with a state; P_0 = L_0 L_0ᵀ nonsingular).
         let first = &data.stages[0];
         let n0 = first.nxi();
