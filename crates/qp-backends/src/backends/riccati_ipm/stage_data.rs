@@ -515,7 +515,7 @@ impl StageData {
             }
             out.iter_mut().for_each(|v| *v = 0.0);
             gemv(Block::new(&self.h0, s.h_read, d, nvx, nvx), xl, out, 1.0);
-            if out.iter().any(|v| !(v.abs() <= bound)) {
+            if out.iter().any(|v| v.is_nan() || v.abs() > bound) {
                 return true;
             }
         }
