@@ -228,6 +228,24 @@ impl CscMatrix {
         }
     }
 
+    /// [`CscMatrix::tr_mul_add`], returning `‖Aᵀx‖∞` (of the product
+    /// alone, before it is added to y).
+    pub(crate) fn tr_mul_add_max(&self, x: &[f64], y: &mut [f64]) -> f64 {
+        debug_assert_eq!(x.len(), self.nrows);
+        debug_assert_eq!(y.len(), self.ncols);
+        let mut max = 0.0f64;
+        for (j, yj) in y.iter_mut().enumerate().take(self.ncols) {
+            let (a, b) = (self.colptr[j], self.colptr[j + 1]);
+            let mut acc = 0.0;
+            for (&i, &v) in self.rowval[a..b].iter().zip(&self.nzval[a..b]) {
+                acc += v * x[i];
+            }
+            max = max.max(acc.abs());
+            *yj += acc;
+        }
+        max
+    }
+
     /// `y += S x` where `self` holds the upper triangle of a symmetric `S`.
     pub fn sym_upper_mul_add(&self, x: &[f64], y: &mut [f64]) {
         debug_assert_eq!(self.nrows, self.ncols);

@@ -438,16 +438,10 @@ pub(crate) struct Check {
 impl Check {
     /// Evaluates `(z, y)`. `work_n`, `work_m`: scratch of length n, m.
     pub fn at(qp: &Qp, z: &[f64], y: &[f64], work_n: &mut [f64], work_m: &mut [f64]) -> Self {
-        let (f, res) = qp.evaluate_with(z, y, work_n, work_m);
-        // evaluate_with leaves Az in work_m; Pz and Aᵀy for the relative
-        // dual test are recomputed.
+        // Az is left in work_m; the sizes of Pz and Aᵀy for the relative
+        // dual test come with the products.
+        let (f, res, [pz, aty]) = qp.evaluate_parts(z, y, work_n, work_m);
         let pnorm = 1.0 + max_abs(work_m);
-        work_n.iter_mut().for_each(|v| *v = 0.0);
-        qp.p().sym_upper_mul_add(z, work_n);
-        let pz = max_abs(work_n);
-        work_n.iter_mut().for_each(|v| *v = 0.0);
-        qp.a().tr_mul_add(y, work_n);
-        let aty = max_abs(work_n);
         let dnorm = 1.0 + pz.max(aty).max(max_abs(qp.q()));
         Self {
             f,

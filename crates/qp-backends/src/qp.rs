@@ -310,14 +310,31 @@ impl Qp {
         work_n: &mut [f64],
         work_m: &mut [f64],
     ) -> (f64, Residuals) {
+        let (f, res, _) = self.evaluate_parts(z, y, work_n, work_m);
+        (f, res)
+    }
+
+    /// [`Qp::evaluate_with`] and the sizes `‖Pz‖∞`, `‖Aᵀy‖∞` of the terms of
+    /// the gradient (`work_m` receives Az, `work_n` the gradient
+    /// `Pz + q + Aᵀy`), from one product with each of P, A and Aᵀ.
+    pub(crate) fn evaluate_parts(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        work_n: &mut [f64],
+        work_m: &mut [f64],
+    ) -> (f64, Residuals, [f64; 2]) {
         work_n.iter_mut().for_each(|w| *w = 0.0);
         self.p.sym_upper_mul_add(z, work_n);
         let mut f = self.c;
+        let mut pz = 0.0f64;
         for i in 0..self.n() {
+            pz = pz.max(work_n[i].abs());
             f += z[i] * (0.5 * work_n[i] + self.q[i]);
             work_n[i] += self.q[i];
         }
-        (f, self.residuals_from_gradient(z, y, work_n, work_m))
+        let (res, aty) = self.residuals_from_gradient(z, y, work_n, work_m);
+        (f, res, [pz, aty])
     }
 
     /// [`Qp::evaluate_with`] when `has_point` (the status of a solve came
@@ -349,7 +366,7 @@ impl Qp {
     ) -> Residuals {
         work_n.copy_from_slice(&self.q);
         self.p.sym_upper_mul_add(z, work_n);
-        self.residuals_from_gradient(z, y, work_n, work_m)
+        self.residuals_from_gradient(z, y, work_n, work_m).0
     }
 
     /// The bound part of the residuals: primal violation, the dual
@@ -388,24 +405,26 @@ impl Qp {
         (primal.max(0.0), dual, comp)
     }
 
-    /// The residuals given `grad = Pz + q` in `work_n` (overwritten).
+    /// The residuals given `grad = Pz + q` in `work_n` (overwritten with
+    /// `Pz + q + Aᵀy`), and `‖Aᵀy‖∞`.
     fn residuals_from_gradient(
         &self,
         z: &[f64],
         y: &[f64],
         work_n: &mut [f64],
         work_m: &mut [f64],
-    ) -> Residuals {
+    ) -> (Residuals, f64) {
         let (primal, mut dual, comp) = self.bound_residuals(z, y, work_m);
-        self.a.tr_mul_add(y, work_n);
+        let aty = self.a.tr_mul_add_max(y, work_n);
         for w in work_n.iter() {
             dual = dual.max(w.abs());
         }
-        Residuals {
+        let res = Residuals {
             primal,
             dual,
             complementarity: comp,
-        }
+        };
+        (res, aty)
     }
 }
 
