@@ -9,7 +9,11 @@
 //!   (`cargo test --release --test riccati_ipm -- --nocapture`; the table is
 //!   also written to `target/riccati_ipm_closed_loop.md`);
 //! * an update of one stage of time-invariant dynamics (whose stages share
-//!   one copy of their blocks) against a fresh setup and Clarabel.
+//!   one copy of their blocks) against a fresh setup and Clarabel;
+//! * the centrality correctors: on by default where the stage blocks make
+//!   the factorization dear (the masses), off where they do not (the soft
+//!   double integrator); fewer iterations on the masses at N = 100, the same
+//!   optimum as plain Mehrotra and Clarabel.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -225,4 +229,87 @@ fn an_update_of_one_stage_equals_a_fresh_setup() {
     let mut clarabel = Backend::Clarabel.setup(&moved, &settings).unwrap();
     let c = clarabel.solve().unwrap();
     assert!((c.objective - updated.objective).abs() <= 1e-9 * c.objective.abs().max(1.0));
+}
+
+/// The sample `name` with horizon `n`.
+fn sample_with_horizon(name: &str, n: usize) -> MpcProblem {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/problems")
+        .join(format!("{name}.json"));
+    let mut doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    doc["horizon"] = n.into();
+    MpcProblem::from_json(&doc).unwrap()
+}
+
+/// Solves `qp` with riccati-ipm at the default settings but for the
+/// correctors: (status, iterations, objective, z).
+fn solve_with_correctors(
+    qp: &mpc_engine::qp_backends::Qp,
+    correctors: Option<usize>,
+) -> (Status, usize, f64, Vec<f64>) {
+    use mpc_engine::qp_backends::backends::riccati_ipm::{RiccatiIpmBackend, RiccatiIpmSettings};
+    use mpc_engine::qp_backends::QpSolver;
+    let settings = RiccatiIpmSettings {
+        centrality_correctors: correctors,
+        ..RiccatiIpmSettings::default()
+    };
+    let mut solver = RiccatiIpmBackend::setup(qp, settings).unwrap();
+    let s = solver.solve().unwrap();
+    (
+        s.status,
+        s.iterations,
+        s.objective,
+        solver.solution().z.to_vec(),
+    )
+}
+
+#[test]
+fn centrality_correctors_save_iterations_where_the_factorization_is_dear() {
+    use mpc_engine::mpc_qp::build;
+    // The masses at N = 100: plain Mehrotra takes short steps (0.6–0.8)
+    // for six iterations; the correctors lengthen them.
+    let masses = sample_with_horizon("oscillating_masses_N15", 100);
+    let f = build(&masses, Formulation::Sparse).unwrap();
+    let plain = solve_with_correctors(f.qp(), Some(0));
+    let auto = solve_with_correctors(f.qp(), None);
+    assert_eq!(plain.0, Status::Solved);
+    assert_eq!(auto.0, Status::Solved);
+    assert!(
+        auto.1 < plain.1,
+        "iterations with correctors {} vs plain {}",
+        auto.1,
+        plain.1
+    );
+    // Both polished to the same optimum, which Clarabel confirms.
+    let scale = plain.3.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    let dz = plain
+        .3
+        .iter()
+        .zip(&auto.3)
+        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    assert!(dz <= 1e-10 * scale, "|z − z_plain| = {dz:e}");
+    let mut clarabel = Backend::Clarabel
+        .setup(
+            f.qp(),
+            &CommonSettings {
+                tol: 1e-10,
+                ..CommonSettings::default()
+            },
+        )
+        .unwrap();
+    let c = clarabel.solve().unwrap();
+    assert!((c.objective - auto.2).abs() <= 1e-9 * c.objective.abs().max(1.0));
+
+    // A double integrator: stage blocks of size 3, the factorization about
+    // a solve's cost: no corrector by default, so the very same iterates.
+    let small = build(&sample("soft_double_integrator"), Formulation::Sparse).unwrap();
+    let plain = solve_with_correctors(small.qp(), Some(0));
+    let auto = solve_with_correctors(small.qp(), None);
+    assert_eq!((auto.0, auto.1), (plain.0, plain.1));
+    assert_eq!(auto.3, plain.3);
+    // Forced on, it still reaches the same optimum.
+    let forced = solve_with_correctors(small.qp(), Some(2));
+    assert_eq!(forced.0, Status::Solved);
+    assert!((forced.2 - plain.2).abs() <= 1e-10 * plain.2.abs().max(1.0));
 }

@@ -26,11 +26,73 @@ const POLISH_ROUNDS: usize = 4;
 const EARLY_ATTEMPTS: usize = 2;
 /// An early polish must pass the optimality test at this fraction of tol.
 const EARLY_TOL: f64 = 1e-2;
+/// Centrality correctors are tried while the step is shorter than this.
+const CORRECTOR_BELOW: f64 = 0.9;
+/// A centrality corrector aims at a step this much longer (at most 1)...
+const CORRECTOR_REACH: f64 = 0.2;
+/// ...and is kept when the step gains at least this fraction of the aim.
+const CORRECTOR_GAIN: f64 = 0.1;
+/// The products `s_j λ_j` at the aimed step are moved into
+/// `[BETA_MIN, BETA_MAX]·σμ` (Gondzio's box).
+const BETA_MIN: f64 = 0.1;
+const BETA_MAX: f64 = 10.0;
+/// By default a centrality corrector is used when the factorization costs
+/// at least this many solves (see [`corrector_cost_ratio`]).
+const CORRECTOR_RATIO: f64 = 4.0;
+
+/// The cost of the factorization over that of a solve, counted in
+/// multiply–adds per stage of the kernels (the stage products, Cholesky
+/// factorizations and triangular solves of the recursion; for a solve
+/// also the passes over the bound rows and their sides): about
+/// `(n_v + n_ξ)/2.5`, the factorization being cubic in the stage size
+/// and a solve quadratic. A corrector costs about a solve; it pays when
+/// the factorization it reuses is dear.
+fn corrector_cost_ratio(data: &StageData, row_side: &[usize]) -> f64 {
+    let (mut fact, mut solve) = (0.0, 0.0);
+    for (k, s) in data.stages.iter().enumerate() {
+        let nn = data.stages.get(k + 1).map_or(0, |t| t.nxi()) as f64;
+        let (nv, nvx, nxi) = (s.nv as f64, s.nvx() as f64, s.nxi() as f64);
+        let rows = s.rows.clone();
+        let entries = (data.entry_ptr[rows.end] - data.entry_ptr[rows.start]) as f64;
+        let sides = (row_side[rows.end] - row_side[rows.start]) as f64;
+        let rank1: f64 = rows
+            .map(|r| ((data.entry_ptr[r + 1] - data.entry_ptr[r]) as f64).powi(2))
+            .sum();
+        fact += nvx * nn * nn
+            + nvx * nvx * nn
+            + nv * nv * nv / 3.0
+            + nv * nv * nxi
+            + nv * nxi * nxi
+            + nxi * nxi * nxi / 3.0
+            + rank1;
+        solve += 2.0 * (nn * nn + nvx * nn + nv * nv + nv * nxi) + 6.0 * sides + 4.0 * entries;
+    }
+    if solve > 0.0 {
+        fact / solve
+    } else {
+        0.0
+    }
+}
 
 #[path = "polish.rs"]
 mod polish;
 
 use polish::From;
+
+/// How [`Ipm::add_side_biases`] sets the side biases b before summing them.
+#[derive(Debug, Clone, Copy)]
+enum Biases {
+    /// As they are (the predictor's, the cold start's).
+    Set,
+    /// Mehrotra's corrector with target σμ: `b = (−r_c + λ r_p)/s`,
+    /// `r_c = sλ + Δs_aff Δλ_aff − σμ`.
+    Corrector(f64),
+    /// A centrality corrector aiming at step `aim` with target σμ: the
+    /// product `v = (s + aim Δs)(λ + aim Δλ)` moved into the box
+    /// `[BETA_MIN, BETA_MAX]·σμ` (the decrease capped at `BETA_MAX·σμ`),
+    /// `b = (t − v)/s`.
+    Centrality { aim: f64, smu: f64 },
+}
 
 /// Whether the zero-weight factorization `ric_free` is made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -84,6 +146,14 @@ pub(crate) struct Ipm {
     // Affine directions kept for the corrector.
     aff_s: Vec<f64>,
     aff_lam: Vec<f64>,
+    // A centrality corrector: its Δz and Δπ (Δy of the combined direction
+    // on the bound rows), the combined Δs and Δλ.
+    cz: Vec<f64>,
+    cy: Vec<f64>,
+    cand_ds: Vec<f64>,
+    cand_dlam: Vec<f64>,
+    /// Zeros (length m), never written: the corrector's dynamics offsets.
+    zero_m: Vec<f64>,
     // Side weights λ/s and biases b (`Δλ = b + w σ A_iΔz`); side bounds h.
     w: Vec<f64>,
     b: Vec<f64>,
@@ -130,6 +200,11 @@ pub(crate) struct Ipm {
     pub polished: bool,
     /// Guesses solved by the last polish.
     pol_rounds: usize,
+    /// Whether a centrality corrector pays by default (see
+    /// [`corrector_cost_ratio`]).
+    corrector_pays: bool,
+    /// Centrality correctors per iteration in the current solve.
+    correctors: usize,
 }
 
 impl Ipm {
@@ -181,6 +256,11 @@ impl Ipm {
             dlam: zs(),
             aff_s: zs(),
             aff_lam: zs(),
+            cz: zn(),
+            cy: zm(),
+            cand_ds: zs(),
+            cand_dlam: zs(),
+            zero_m: zm(),
             w: zs(),
             b: zs(),
             h_side: zs(),
@@ -214,7 +294,10 @@ impl Ipm {
             pol_best_y: zm(),
             polished: false,
             pol_rounds: 0,
+            corrector_pays: false,
+            correctors: 0,
         };
+        ipm.corrector_pays = corrector_cost_ratio(&ipm.data, &ipm.row_side) >= CORRECTOR_RATIO;
         ipm.work_stage = vec![0.0; 2 * ipm.data.max_d + ipm.data.max_nxi];
         ipm.refresh_bounds();
         ipm
@@ -355,17 +438,24 @@ impl Ipm {
     }
 
     /// Adds `Σ_i β_i A_iᵀ` over the bound rows to `h`, `β_i = Σ σ b` over
-    /// the row's sides. With `corrector = Some(σμ)` the side biases are
-    /// first set to the corrector's, `b = (−r_c + λ r_p)/s` with
-    /// `r_c = sλ + Δs_aff Δλ_aff − σμ`, in the same sweep.
-    fn add_side_biases(&mut self, corrector: Option<f64>) {
+    /// the row's sides, the side biases b being first set in the same
+    /// sweep as `biases` says.
+    fn add_side_biases(&mut self, biases: Biases) {
         let d = &self.data;
         for r in 0..d.rows.len() {
             let mut bi = 0.0;
             for j in self.row_side[r]..self.row_side[r + 1] {
-                if let Some(smu) = corrector {
-                    let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
-                    self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];
+                match biases {
+                    Biases::Set => {}
+                    Biases::Corrector(smu) => {
+                        let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
+                        self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];
+                    }
+                    Biases::Centrality { aim, smu } => {
+                        let v = (self.s[j] + aim * self.ds[j]) * (self.lam[j] + aim * self.dlam[j]);
+                        let t = v.clamp(BETA_MIN * smu, BETA_MAX * smu);
+                        self.b[j] = (t - v).max(-BETA_MAX * smu) / self.s[j];
+                    }
                 }
                 bi += self.side_sign[j] * self.b[j];
             }
@@ -409,7 +499,7 @@ impl Ipm {
             self.c[i] = -self.req[i];
         }
         self.h.copy_from_slice(&self.rd);
-        self.add_side_biases(corrector);
+        self.add_side_biases(corrector.map_or(Biases::Set, Biases::Corrector));
     }
 
     /// The corrector's direction with target `σμ`: see
@@ -464,6 +554,76 @@ impl Ipm {
         Ok((ap, ad))
     }
 
+    /// Gondzio's centrality corrector of the current direction, whose step
+    /// bound is `cur`: the complementarity products at the longer step
+    /// `α̃ = min(1, cur + CORRECTOR_REACH)` are moved into the box
+    /// `[BETA_MIN, BETA_MAX]·σμ`, and the direction solving the Newton
+    /// system for that change alone (zero residuals; the same
+    /// factorization) is added when the combined step bound gains at least
+    /// `CORRECTOR_GAIN` of the aim. Returns the new step bounds when the
+    /// corrector is kept; otherwise the direction is unchanged.
+    fn centrality_corrector(&mut self, smu: f64, cur: f64) -> Option<(f64, f64)> {
+        let aim = (cur + CORRECTOR_REACH).min(1.0);
+        self.h.iter_mut().for_each(|v| *v = 0.0);
+        self.add_side_biases(Biases::Centrality { aim, smu });
+        // Zero dynamics offsets: the corrector changes no residual.
+        self.ric.solve(
+            &self.data,
+            &self.h,
+            &self.zero_m,
+            &mut self.cz,
+            &mut self.cy,
+        );
+        let dyn_finite = self.data.dyn_rows.iter().all(|&i| self.cy[i].is_finite());
+        if !dyn_finite || self.cz.iter().any(|x| !x.is_finite()) {
+            return None;
+        }
+        // The combined Δs, Δλ (Δs_c = −σ A_iΔz_c, Δλ_c = b + w σ A_iΔz_c)
+        // and their step bounds.
+        let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
+        let mut nan = false;
+        let d = &self.data;
+        for (r, &i) in d.rows.iter().enumerate() {
+            let mut g = 0.0;
+            for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
+                g += d.entry_val[e] * self.cz[d.entry_col[e]];
+            }
+            let mut dyi = 0.0;
+            for j in self.row_side[r]..self.row_side[r + 1] {
+                let sg = self.side_sign[j] * g;
+                let dl = self.dlam[j] + self.b[j] + self.w[j] * sg;
+                let ds = self.ds[j] - sg;
+                self.cand_dlam[j] = dl;
+                self.cand_ds[j] = ds;
+                dyi += self.side_sign[j] * dl;
+                nan |= dl.is_nan() || ds.is_nan();
+                if ds < 0.0 {
+                    ap = ap.min(-self.s[j] / ds);
+                }
+                if dl < 0.0 {
+                    ad = ad.min(-self.lam[j] / dl);
+                }
+            }
+            self.cy[i] = dyi;
+        }
+        let new = ap.min(ad);
+        if nan || !(new >= cur + CORRECTOR_GAIN * (aim - cur)) {
+            return None;
+        }
+        std::mem::swap(&mut self.ds, &mut self.cand_ds);
+        std::mem::swap(&mut self.dlam, &mut self.cand_dlam);
+        for (a, b) in self.dz.iter_mut().zip(&self.cz) {
+            *a += b;
+        }
+        for &i in &self.data.dyn_rows {
+            self.dy[i] += self.cy[i];
+        }
+        for &i in &self.data.rows {
+            self.dy[i] = self.cy[i];
+        }
+        Some((ap, ad))
+    }
+
     fn take_step(&mut self, alpha: f64) {
         for (z, dz) in self.z.iter_mut().zip(&self.dz) {
             *z += alpha * dz;
@@ -514,7 +674,7 @@ impl Ipm {
             self.c[i] = u[i];
         }
         self.h.copy_from_slice(self.qp.q());
-        self.add_side_biases(None);
+        self.add_side_biases(Biases::Set);
         self.solve_lq(true)?;
         self.z.copy_from_slice(&self.dz);
         for &i in &self.data.dyn_rows {
@@ -695,6 +855,9 @@ impl Ipm {
         let max_iter = settings.common.max_iter_or(100);
         let time_limit = settings.common.time_limit;
         let verbose = settings.common.verbose;
+        self.correctors = settings
+            .centrality_correctors
+            .unwrap_or(usize::from(self.corrector_pays));
         if std::mem::take(&mut self.ws_pending) {
             self.warm_point(settings.warm_start_margin);
         } else {
@@ -796,6 +959,7 @@ impl Ipm {
                     return Err(e);
                 }
             };
+            let mut kept = 0;
             // Predictor (affine target), solved with the factorization.
             self.check_direction()?;
             let (mut ap_max, mut ad_max) = self.finish_direction()?;
@@ -826,6 +990,19 @@ impl Ipm {
                 let floor = 0.1 * tol * (1f64.max(meas.fp.abs()) / ns as f64).min(1.0);
                 let smu = (sigma * mu).max(floor);
                 (ap_max, ad_max) = self.correct(smu)?;
+                for _ in 0..self.correctors {
+                    let cur = ap_max.min(ad_max);
+                    if !(cur < CORRECTOR_BELOW) {
+                        break;
+                    }
+                    match self.centrality_corrector(smu, cur) {
+                        Some((ap, ad)) => {
+                            (ap_max, ad_max) = (ap, ad);
+                            kept += 1;
+                        }
+                        None => break,
+                    }
+                }
             }
             let amax = ap_max.min(ad_max);
             // Fraction to the boundary τ, raised towards 1 as μ → 0.
@@ -833,7 +1010,7 @@ impl Ipm {
             let alpha = (tau_k * amax).min(1.0);
             if verbose {
                 eprintln!(
-                    "riccati-ipm {iter:3} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} fp {:14.7e} fd {:14.7e} mu {:9.2e} alpha {:9.2e} shifts {}",
+                    "riccati-ipm {iter:3} pres {:9.2e}/{:9.2e} dres {:9.2e}/{:9.2e} comp {:9.2e} fp {:14.7e} fd {:14.7e} mu {:9.2e} alpha {:9.2e} correctors {kept} shifts {}",
                     meas.pres, meas.pnorm, meas.dres, meas.dnorm, meas.comp, meas.fp, meas.fd, mu, alpha, self.ric.shifts
                 );
             }

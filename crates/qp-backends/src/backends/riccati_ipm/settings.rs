@@ -20,6 +20,13 @@ pub struct RiccatiIpmSettings {
     /// point to at least this value, so that it starts inside s, λ > 0
     /// (positive, default 1e-3; see the module docs for the measurements).
     pub warm_start_margin: f64,
+    /// Gondzio centrality correctors per iteration at most, each one more
+    /// solve with the iteration's factorization, tried while the step is
+    /// short and kept only when it lengthens it. `None` (the default):
+    /// one when the stage blocks make the factorization at least four
+    /// times a solve's cost, none otherwise; `Some(0)` is plain Mehrotra.
+    /// See the module docs.
+    pub centrality_correctors: Option<usize>,
 }
 
 impl Default for RiccatiIpmSettings {
@@ -29,6 +36,7 @@ impl Default for RiccatiIpmSettings {
             infeasibility_tol: 1e-8,
             step_fraction: 0.99,
             warm_start_margin: 1e-3,
+            centrality_correctors: None,
         }
     }
 }
