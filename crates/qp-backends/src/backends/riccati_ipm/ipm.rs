@@ -607,7 +607,7 @@ impl Ipm {
             self.cy[i] = dyi;
         }
         let new = ap.min(ad);
-        if nan || !(new >= cur + CORRECTOR_GAIN * (aim - cur)) {
+        if nan || new.is_nan() || new < cur + CORRECTOR_GAIN * (aim - cur) {
             return None;
         }
         std::mem::swap(&mut self.ds, &mut self.cand_ds);
@@ -992,7 +992,7 @@ impl Ipm {
                 (ap_max, ad_max) = self.correct(smu)?;
                 for _ in 0..self.correctors {
                     let cur = ap_max.min(ad_max);
-                    if !(cur < CORRECTOR_BELOW) {
+                    if cur.is_nan() || cur >= CORRECTOR_BELOW {
                         break;
                     }
                     match self.centrality_corrector(smu, cur) {
