@@ -97,6 +97,27 @@
 //! break the unit next-state coefficients of the dynamics), and with
 //! `solved_inaccurate` for the same test at `√tol` at a limit.
 //!
+//! The factorization also solves the predictor: each stage's backward
+//! vector step runs right after its factors are made, in the same sweep.
+//!
+//! # Centrality correctors
+//! When the Mehrotra step is short (below 0.9), a **Gondzio centrality
+//! corrector** may follow: the products `s_j λ_j` at a step 0.2 longer are
+//! moved into the box `[0.1, 10]·σμ`, the Newton system is solved for that
+//! change alone (zero residuals, the iteration's factorization: one more
+//! solve), and the sum is kept when its step gains at least a tenth of the
+//! aim. By default ([`RiccatiIpmSettings::centrality_correctors`] `= None`)
+//! one corrector is allowed per iteration when the stage blocks make the
+//! factorization at least four times a solve's cost (counted in the
+//! kernels' multiply–adds: it grows with the stage size n_v + n_ξ), none
+//! otherwise: a corrector is worth its solve only when it saves some of a
+//! dearer factorization. Measured: on the oscillating masses (12 states,
+//! 3 inputs) the cold solve needs 7 iterations instead of 9 from N = 50 on;
+//! on 350 random and ill-conditioned problems with 1 to 6 states (blocks
+//! too small, so mostly no corrector) the instructions executed grow by
+//! 0.6 % and 1.7 % (Valgrind counts), against 6 % and 8 % with a corrector
+//! wherever a step is short.
+//!
 //! # Infeasibility
 //! Every iteration the multipliers and their step are tested as
 //! certificates of primal infeasibility, the iterate and its step as
@@ -148,28 +169,37 @@
 //!
 //! | problem | N | riccati-ipm | newton-pd | clarabel | vs newton-pd |
 //! | --- | ---: | ---: | ---: | ---: | ---: |
-//! | quadrotor (`uav_state_tracking`) | 30 | 104 µs | 384 µs | 407 µs | 3.7× |
-//! | quadrotor | 100 | 337 µs | 1.14 ms | 1.42 ms | 3.4× |
-//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 210 µs | 1.08 ms | 1.28 ms | 5.1× |
-//! | aircraft | 100 | 925 µs | 3.27 ms | 4.14 ms | 3.5× |
-//! | masses (`oscillating_masses_N15`) | 30 | 1.19 ms | 4.72 ms | 5.74 ms | 4.0× |
-//! | masses | 100 | 4.11 ms | 18.3 ms | 25.1 ms | 4.5× |
+//! | quadrotor (`uav_state_tracking`) | 30 | 90.9 µs | 364 µs | 428 µs | 4.0× |
+//! | quadrotor | 100 | 299 µs | 1.11 ms | 1.45 ms | 3.7× |
+//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 162 µs | 1.04 ms | 1.26 ms | 6.4× |
+//! | aircraft | 100 | 692 µs | 3.30 ms | 3.96 ms | 4.8× |
+//! | masses (`oscillating_masses_N15`) | 30 | 1.24 ms | 4.64 ms | 5.41 ms | 3.7× |
+//! | masses | 100 | 3.63 ms | 18.8 ms | 25.7 ms | 5.2× |
 //!
 //! Closed loop (`mpc-bench scenario`, warm-started, median per step): the
-//! quadrotor tracking 35.9 µs (newton-pd 215 µs, Clarabel 269 µs), the
-//! aircraft 72.6 µs (670 µs, 727 µs), one iteration per step at the median.
+//! quadrotor tracking 29.7 µs (Clarabel 258 µs), the aircraft 58.8 µs
+//! (Clarabel 670 µs), one iteration per step at the median
+//! (`docs/scenarios`).
 //!
-//! Time against N on the masses (N = 10, 20, 50, 100, 200, 500, 1000, the
-//! horizons measured in turn so that drifts of the shared machine hit them
-//! alike): 0.31 ms at N = 10 to 47.6 ms at N = 1000, fitted exponent 1.11
-//! (newton-pd 1.12 on the same run). Two measured reasons keep it above 1:
-//! the work per solve grows from 8 iterations and one polishing guess
-//! (N = 10) to 9 and two (N ≥ 100), and the time per stage and unit of work
-//! from 3.4 to 4.2 µs as the iterates (some 50 passes over n + m entries per
-//! iteration) and the stage factors move from L1 to L2 to L3. Stages with
+//! Time against N on the masses (N = 10, 20, 50, 100, 200, 500, 1000), the
+//! exponent p of t ≈ c·N^p fitted on the medians: the report of
+//! `mpc-bench bench --full --suite scaling` (a fresh setup and its solve
+//! per repeat) gave p = 1.03 and 1.04 in two runs (0.35 ms at N = 10,
+//! 41 ms at N = 1000; newton-pd 1.11, 1.12); the same fresh solves
+//! measured with the horizons in turn, so that the drifts of this shared
+//! machine hit them alike, 1.049 (plain Mehrotra, `centrality_correctors:
+//! Some(0)`, 1.079; newton-pd 1.108), and re-solves of a set-up solver
+//! (the criterion group `riccati_ipm_scaling`) 1.044. What keeps p above 1
+//! is measured: the masses' own problem changes with N (39 active sides at
+//! N = 20, 120 from N = 100 on), which costs one more polishing guess
+//! from N = 50 on, and the time per stage and iteration grows by up to a
+//! tenth as the iterates and factors leave L2 (2 MB here) past N ≈ 200.
+//! Where the work does not depend on N the method is linear: stages with
 //! equal blocks (time-invariant dynamics and weights) read one copy of
-//! them, and the solves read only the compact factors L_k, K_k and the
-//! cost-to-go factor, which keeps the matrix side of the recursion small.
+//! them, the solves read only the compact factors L_k, K_k and the
+//! cost-to-go factor, the predictor's solve shares the factorization's
+//! sweep, each per-side pass reads a row's data once, and a polishing
+//! guess refactors only the stages up to its last active row.
 //!
 //! ```
 //! use qp_backends::backends::riccati_ipm::{RiccatiIpmBackend, RiccatiIpmSettings};
