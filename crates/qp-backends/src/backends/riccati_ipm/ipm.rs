@@ -1,6 +1,7 @@
 //! The interior-point state and loop of `riccati-ipm`: the iterate, the
-//! residuals, the Newton direction through the Riccati recursion, the cold
-//! and warm starting points, the stopping measures and the Mehrotra loop.
+//! residuals, the Newton direction through the Riccati recursion, the
+//! centrality correctors, the cold and warm starting points, the stopping
+//! measures and the Mehrotra loop.
 //!
 //! Each finite side of a bound row is one inequality with a slack `s > 0`
 //! and a multiplier `λ > 0` (`A_i z + s_u = u_i`, `−A_i z + s_l = −l_i`);
