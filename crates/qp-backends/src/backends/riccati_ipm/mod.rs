@@ -184,8 +184,10 @@
 //! Time against N on the masses (N = 10, 20, 50, 100, 200, 500, 1000), the
 //! exponent p of t ≈ c·N^p fitted on the medians: the report of
 //! `mpc-bench bench --full --suite scaling` (a fresh setup and its solve
-//! per repeat) gave p = 1.03 and 1.04 in two runs (0.35 ms at N = 10,
-//! 41 ms at N = 1000; newton-pd 1.11, 1.12); the same fresh solves
+//! per repeat) gave p = 1.03 to 1.04 in five runs (0.34 ms at N = 10,
+//! 41–42 ms at N = 1000; newton-pd 1.10–1.12, Clarabel 1.17–1.18); the
+//! default run's three short horizons (N = 10, 20, 40) fit 1.13, the
+//! problem hardening over that range; the same fresh solves
 //! measured with the horizons in turn, so that the drifts of this shared
 //! machine hit them alike, 1.049 (plain Mehrotra, `centrality_correctors:
 //! Some(0)`, 1.079; newton-pd 1.108), and re-solves of a set-up solver
