@@ -13,7 +13,9 @@
 //! * the centrality correctors: on by default where the stage blocks make
 //!   the factorization dear (the masses), off where they do not (the soft
 //!   double integrator); fewer iterations on the masses at N = 100, the same
-//!   optimum as plain Mehrotra and Clarabel.
+//!   optimum as plain Mehrotra and Clarabel;
+//! * the early polish on box rows alone: the aircraft with input bounds
+//!   ends its cold solve after one or two iterations, at Clarabel's optimum.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -312,4 +314,33 @@ fn centrality_correctors_save_iterations_where_the_factorization_is_dear() {
     let forced = solve_with_correctors(small.qp(), Some(2));
     assert_eq!(forced.0, Status::Solved);
     assert!((forced.2 - plain.2).abs() <= 1e-10 * plain.2.abs().max(1.0));
+}
+
+#[test]
+fn on_box_rows_alone_the_early_polish_ends_a_cold_solve_from_afar() {
+    use mpc_engine::mpc_qp::build;
+    // The aircraft with input bounds only: every bound row a box, so the
+    // early polish is tried after the first iteration, far from the
+    // solution, and its corrections find the active set.
+    for n in [30, 100] {
+        let f = build(
+            &sample_with_horizon("aircraft_ts005_input_bounds", n),
+            Formulation::Sparse,
+        )
+        .unwrap();
+        let (status, iterations, objective, _) = solve_with_correctors(f.qp(), None);
+        assert_eq!(status, Status::Solved);
+        assert!(iterations <= 2, "N = {n}: {iterations} iterations");
+        let mut clarabel = Backend::Clarabel
+            .setup(
+                f.qp(),
+                &CommonSettings {
+                    tol: 1e-10,
+                    ..CommonSettings::default()
+                },
+            )
+            .unwrap();
+        let c = clarabel.solve().unwrap();
+        assert!((c.objective - objective).abs() <= 1e-9 * c.objective.abs().max(1.0));
+    }
 }

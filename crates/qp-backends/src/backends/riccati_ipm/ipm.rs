@@ -27,6 +27,10 @@ const POLISH_ROUNDS: usize = 4;
 const EARLY_ATTEMPTS: usize = 2;
 /// An early polish must pass the optimality test at this fraction of tol.
 const EARLY_TOL: f64 = 1e-2;
+/// An early polish is tried once the iterate passes the optimality test at
+/// this tolerance (relative residuals, complementarity and gap within
+/// 100 %), or at once when every bound row is a box (see `run_ipm`).
+const EARLY_NEAR: f64 = 1.0;
 /// Centrality correctors are tried while the step is shorter than this.
 const CORRECTOR_BELOW: f64 = 0.9;
 /// A centrality corrector aims at a step this much longer (at most 1)...
@@ -201,6 +205,8 @@ pub(crate) struct Ipm {
     pub polished: bool,
     /// Guesses solved by the last polish.
     pol_rounds: usize,
+    /// Whether every bound row has a single entry (a box on one variable).
+    boxes_only: bool,
     /// Whether a centrality corrector pays by default (see
     /// [`corrector_cost_ratio`]).
     corrector_pays: bool,
@@ -297,7 +303,9 @@ impl Ipm {
             pol_rounds: 0,
             corrector_pays: false,
             correctors: 0,
+            boxes_only: false,
         };
+        ipm.boxes_only = ipm.data.entry_ptr.windows(2).all(|w| w[1] - w[0] == 1);
         ipm.corrector_pays = corrector_cost_ratio(&ipm.data, &ipm.row_side) >= CORRECTOR_RATIO;
         ipm.work_stage = vec![0.0; 2 * ipm.data.max_d + ipm.data.max_nxi];
         ipm.refresh_bounds();
@@ -906,15 +914,23 @@ impl Ipm {
             // (after its corrections) passing the optimality test at a
             // hundredth of tol ends the solve.
             // A second try waits until the iterate is 100 times more
-            // accurate than at the first.
+            // accurate than at the first. Far from the solution (the
+            // optimality test failing even at 100 %) a try is made only
+            // when every bound row is a box: there the corrections are a
+            // primal–dual active-set method on bounds, which finds the
+            // active set from afar (the aircraft with input bounds ends
+            // after one iteration); with general rows (rates, outputs,
+            // soft rows) such tries failed on the measured problems and
+            // cost their guesses.
             let stable = settings.common.polish && self.guess_is_stable();
-            if stable && iter > 0 && early_attempts > 0 && achieved <= 0.01 * tried_at {
+            let near = achieved <= EARLY_NEAR || self.boxes_only;
+            if stable && near && iter > 0 && early_attempts > 0 && achieved <= 0.01 * tried_at {
                 early_attempts -= 1;
                 tried_at = achieved;
                 let o = self.polish(early_tol, POLISH_ROUNDS, From::Iterate);
                 if verbose {
                     eprintln!(
-                        "riccati-ipm {iter:3} early polish: {o:?} ({} guesses)",
+                        "riccati-ipm {iter:3} early polish at {achieved:.2e}: {o:?} ({} guesses)",
                         self.pol_rounds
                     );
                 }

@@ -135,9 +135,14 @@
 //! unregularized system; see `polish.rs`): one factorization and two or
 //! three solves, about one iteration. The same polish is tried on the
 //! iterates: once the guessed active set has about settled (at most a
-//! tenth of its sides changed since the previous iteration), a polished
-//! iterate that passes the acceptance test at `tol/100` ends the solve as
-//! `solved` (at most two such tries per solve). On the quadrotor this ends
+//! tenth of its sides changed since the previous iteration) and the
+//! iterate passes the optimality test at 100 % (at once when every bound
+//! row is a box: there the corrections are a primal–dual active-set
+//! method that finds the active set from afar; with general rows such far
+//! tries failed and cost their guesses, 8 % of the instructions on 350
+//! random problems and a quarter of the quadrotor altitude model's cold
+//! solve), a polished iterate that passes the acceptance test at `tol/100`
+//! ends the solve as `solved` (at most two such tries per solve). On the quadrotor this ends
 //! a cold solve after 3 iterations instead of 7, on the aircraft after 1
 //! instead of 8–10 (the corrections of the guess then act as a
 //! primal–dual active-set method), and warm-started closed-loop steps
