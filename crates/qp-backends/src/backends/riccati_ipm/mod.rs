@@ -181,6 +181,17 @@
 //! | masses (`oscillating_masses_N15`) | 30 | 1.24 ms | 4.64 ms | 5.41 ms | 3.7× |
 //! | masses | 100 | 3.63 ms | 18.8 ms | 25.7 ms | 5.2× |
 //!
+//! On the bench's own paper models, whose stage blocks are small, the
+//! margin is smaller (same kind of measurement, medians of 400 re-solves,
+//! one run): the §6.2 quadrotor altitude model (3 states, 1 input, rate
+//! and output rows) N = 30 186 µs against newton-pd's 498 µs (2.7×),
+//! N = 100 776 µs against 1.64 ms (2.1×); the §6.1 aircraft with rate
+//! limits N = 30 511 µs against 1.12 ms (2.2×), N = 100 1.33 ms against
+//! 3.97 ms (3.0×). There a stage's factorization is a few hundred
+//! multiply–adds, and the per-stage overhead of the recursion (gathers,
+//! kernel calls, the passes over the rows) weighs as much as the
+//! arithmetic.
+//!
 //! Closed loop (`mpc-bench scenario`, warm-started, median per step): the
 //! quadrotor tracking 29.7 µs (Clarabel 258 µs), the aircraft 58.8 µs
 //! (Clarabel 670 µs), one iteration per step at the median
