@@ -266,6 +266,22 @@ fn solve_with_correctors(
     )
 }
 
+/// Asserts that Clarabel at tol 1e-10 finds the objective `objective` of
+/// `qp` within 1e-9 relative.
+fn assert_clarabel_agrees(qp: &mpc_engine::qp_backends::Qp, objective: f64) {
+    let settings = CommonSettings {
+        tol: 1e-10,
+        ..CommonSettings::default()
+    };
+    let mut clarabel = Backend::Clarabel.setup(qp, &settings).unwrap();
+    let c = clarabel.solve().unwrap();
+    assert!(
+        (c.objective - objective).abs() <= 1e-9 * c.objective.abs().max(1.0),
+        "Clarabel {} vs {objective}",
+        c.objective
+    );
+}
+
 #[test]
 fn centrality_correctors_save_iterations_where_the_factorization_is_dear() {
     use mpc_engine::mpc_qp::build;
@@ -291,17 +307,7 @@ fn centrality_correctors_save_iterations_where_the_factorization_is_dear() {
         .zip(&auto.3)
         .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
     assert!(dz <= 1e-10 * scale, "|z − z_plain| = {dz:e}");
-    let mut clarabel = Backend::Clarabel
-        .setup(
-            f.qp(),
-            &CommonSettings {
-                tol: 1e-10,
-                ..CommonSettings::default()
-            },
-        )
-        .unwrap();
-    let c = clarabel.solve().unwrap();
-    assert!((c.objective - auto.2).abs() <= 1e-9 * c.objective.abs().max(1.0));
+    assert_clarabel_agrees(f.qp(), auto.2);
 
     // A double integrator: stage blocks of size 3, the factorization about
     // a solve's cost: no corrector by default, so the very same iterates.
@@ -331,16 +337,6 @@ fn on_box_rows_alone_the_early_polish_ends_a_cold_solve_from_afar() {
         let (status, iterations, objective, _) = solve_with_correctors(f.qp(), None);
         assert_eq!(status, Status::Solved);
         assert!(iterations <= 2, "N = {n}: {iterations} iterations");
-        let mut clarabel = Backend::Clarabel
-            .setup(
-                f.qp(),
-                &CommonSettings {
-                    tol: 1e-10,
-                    ..CommonSettings::default()
-                },
-            )
-            .unwrap();
-        let c = clarabel.solve().unwrap();
-        assert!((c.objective - objective).abs() <= 1e-9 * c.objective.abs().max(1.0));
+        assert_clarabel_agrees(f.qp(), objective);
     }
 }

@@ -84,6 +84,17 @@ mod polish;
 
 use polish::From;
 
+/// The largest step `α` keeping `v + α dv ≥ 0` for `v > 0` (+∞ when `dv`
+/// does not decrease it, NaN included).
+#[inline(always)]
+fn max_step(v: f64, dv: f64) -> f64 {
+    if dv < 0.0 {
+        -v / dv
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// How [`Ipm::add_side_biases`] sets the side biases b before summing them.
 #[derive(Debug, Clone, Copy)]
 enum Biases {
@@ -157,7 +168,8 @@ pub(crate) struct Ipm {
     cy: Vec<f64>,
     cand_ds: Vec<f64>,
     cand_dlam: Vec<f64>,
-    /// Zeros (length m), never written: the corrector's dynamics offsets.
+    /// Zeros (length m), never written: the corrector's dynamics offsets,
+    /// the weights of the zero-weight factorization.
     zero_m: Vec<f64>,
     // Side weights λ/s and biases b (`Δλ = b + w σ A_iΔz`); side bounds h.
     w: Vec<f64>,
@@ -210,8 +222,6 @@ pub(crate) struct Ipm {
     /// Whether a centrality corrector pays by default (see
     /// [`corrector_cost_ratio`]).
     corrector_pays: bool,
-    /// Centrality correctors per iteration in the current solve.
-    correctors: usize,
 }
 
 impl Ipm {
@@ -302,7 +312,6 @@ impl Ipm {
             polished: false,
             pol_rounds: 0,
             corrector_pays: false,
-            correctors: 0,
             boxes_only: false,
         };
         ipm.boxes_only = ipm.data.entry_ptr.windows(2).all(|w| w[1] - w[0] == 1);
@@ -489,10 +498,14 @@ impl Ipm {
         self.check_direction()
     }
 
+    /// Whether a direction's Δz and its Δπ on the dynamics rows are finite.
+    fn finite(&self, dz: &[f64], dy: &[f64]) -> bool {
+        self.data.dyn_rows.iter().all(|&i| dy[i].is_finite()) && dz.iter().all(|x| x.is_finite())
+    }
+
     /// Whether Δz and Δπ are finite (an error otherwise).
     fn check_direction(&self) -> Result<(), SolverError> {
-        let dyn_finite = self.data.dyn_rows.iter().all(|&i| self.dy[i].is_finite());
-        if !dyn_finite || self.dz.iter().any(|x| !x.is_finite()) {
+        if !self.finite(&self.dz, &self.dy) {
             return Err(SolverError::Numerical(
                 "the Newton direction is not finite".into(),
             ));
@@ -526,12 +539,8 @@ impl Ipm {
         // A_iΔz, and from it Δs, Δλ of the row's sides and Δy, row by row.
         let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
         let mut nan = false;
-        let d = &self.data;
-        for (r, &i) in d.rows.iter().enumerate() {
-            let mut g = 0.0;
-            for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
-                g += d.entry_val[e] * self.dz[d.entry_col[e]];
-            }
+        for (r, &i) in self.data.rows.iter().enumerate() {
+            let g = self.data.row_dot(r, &self.dz);
             let mut dyi = 0.0;
             for j in self.row_side[r]..self.row_side[r + 1] {
                 let sg = self.side_sign[j] * g;
@@ -541,19 +550,8 @@ impl Ipm {
                 self.ds[j] = ds;
                 dyi += self.side_sign[j] * dl;
                 nan |= dl.is_nan() || ds.is_nan();
-                // Branch-free ratio tests: +∞ where the step does not decrease.
-                let rs = if ds < 0.0 {
-                    -self.s[j] / ds
-                } else {
-                    f64::INFINITY
-                };
-                let rl = if dl < 0.0 {
-                    -self.lam[j] / dl
-                } else {
-                    f64::INFINITY
-                };
-                ap = if rs < ap { rs } else { ap };
-                ad = if rl < ad { rl } else { ad };
+                ap = ap.min(max_step(self.s[j], ds));
+                ad = ad.min(max_step(self.lam[j], dl));
             }
             self.dy[i] = dyi;
         }
@@ -583,20 +581,15 @@ impl Ipm {
             &mut self.cz,
             &mut self.cy,
         );
-        let dyn_finite = self.data.dyn_rows.iter().all(|&i| self.cy[i].is_finite());
-        if !dyn_finite || self.cz.iter().any(|x| !x.is_finite()) {
+        if !self.finite(&self.cz, &self.cy) {
             return None;
         }
         // The combined Δs, Δλ (Δs_c = −σ A_iΔz_c, Δλ_c = b + w σ A_iΔz_c)
         // and their step bounds.
         let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
         let mut nan = false;
-        let d = &self.data;
-        for (r, &i) in d.rows.iter().enumerate() {
-            let mut g = 0.0;
-            for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
-                g += d.entry_val[e] * self.cz[d.entry_col[e]];
-            }
+        for (r, &i) in self.data.rows.iter().enumerate() {
+            let g = self.data.row_dot(r, &self.cz);
             let mut dyi = 0.0;
             for j in self.row_side[r]..self.row_side[r + 1] {
                 let sg = self.side_sign[j] * g;
@@ -606,12 +599,8 @@ impl Ipm {
                 self.cand_ds[j] = ds;
                 dyi += self.side_sign[j] * dl;
                 nan |= dl.is_nan() || ds.is_nan();
-                if ds < 0.0 {
-                    ap = ap.min(-self.s[j] / ds);
-                }
-                if dl < 0.0 {
-                    ad = ad.min(-self.lam[j] / dl);
-                }
+                ap = ap.min(max_step(self.s[j], ds));
+                ad = ad.min(max_step(self.lam[j], dl));
             }
             self.cy[i] = dyi;
         }
@@ -864,7 +853,7 @@ impl Ipm {
         let max_iter = settings.common.max_iter_or(100);
         let time_limit = settings.common.time_limit;
         let verbose = settings.common.verbose;
-        self.correctors = settings
+        let correctors = settings
             .centrality_correctors
             .unwrap_or(usize::from(self.corrector_pays));
         if std::mem::take(&mut self.ws_pending) {
@@ -1007,7 +996,7 @@ impl Ipm {
                 let floor = 0.1 * tol * (1f64.max(meas.fp.abs()) / ns as f64).min(1.0);
                 let smu = (sigma * mu).max(floor);
                 (ap_max, ad_max) = self.correct(smu)?;
-                for _ in 0..self.correctors {
+                for _ in 0..correctors {
                     let cur = ap_max.min(ad_max);
                     if cur.is_nan() || cur >= CORRECTOR_BELOW {
                         break;

@@ -261,8 +261,7 @@ impl Ipm {
     fn factor_guess(&mut self) -> Result<(), SolverError> {
         let kk = self.data.stages.len();
         if self.free == FreeFactors::Unknown {
-            self.work_m.iter_mut().for_each(|v| *v = 0.0);
-            self.free = match self.ric_free.factor(&self.data, &self.work_m) {
+            self.free = match self.ric_free.factor(&self.data, &self.zero_m) {
                 Ok(()) => FreeFactors::Ready,
                 Err(_) => FreeFactors::Unusable,
             };
@@ -387,13 +386,9 @@ impl Ipm {
             for &i in &self.data.dyn_rows {
                 self.pol_y[i] += self.dy[i];
             }
-            let d = &self.data;
-            for (r, &i) in d.rows.iter().enumerate() {
+            for (r, &i) in self.data.rows.iter().enumerate() {
                 if self.pol_act[i] != 0 {
-                    let mut g = 0.0;
-                    for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
-                        g += d.entry_val[e] * self.dz[d.entry_col[e]];
-                    }
+                    let g = self.data.row_dot(r, &self.dz);
                     self.pol_y[i] += self.wrow[i] * (g + self.adz[i]);
                 }
             }

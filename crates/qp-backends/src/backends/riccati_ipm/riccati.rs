@@ -134,15 +134,25 @@ impl Riccati {
             // SAFETY: the CPU supports AVX2 (checked just above).
             return unsafe { self.factor_solve_avx2(data, w, rhs, z, pi) };
         }
-        self.factor_impl(data, w, data.stages.len(), Some(rhs))?;
-        self.forward(data, rhs.1, z, pi);
-        Ok(())
+        self.factor_solve_impl(data, w, rhs, z, pi)
     }
 
     /// [`Riccati::factor_solve`] compiled with AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn factor_solve_avx2(
+        &mut self,
+        data: &StageData,
+        w: &[f64],
+        rhs: (&[f64], &[f64]),
+        z: &mut [f64],
+        pi: &mut [f64],
+    ) -> Result<(), SolverError> {
+        self.factor_solve_impl(data, w, rhs, z, pi)
+    }
+
+    #[inline(always)]
+    fn factor_solve_impl(
         &mut self,
         data: &StageData,
         w: &[f64],
@@ -408,12 +418,7 @@ impl Riccati {
         let s = &data.stages[k];
         let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
         let mv = &mut self.work[..d];
-        for (p, &j) in s.inputs.iter().enumerate() {
-            mv[p] = h[j];
-        }
-        for (p, &j) in s.states.iter().enumerate() {
-            mv[nv + p] = h[j];
-        }
+        s.gather(h, mv);
         mv[nvx..].iter_mut().for_each(|v| *v = 0.0);
         if k + 1 < kk {
             let next = &data.stages[k + 1];

@@ -82,6 +82,17 @@ impl StageDims {
     pub fn nvx(&self) -> usize {
         self.nv + self.nx
     }
+    /// The stage's entries of `x` (a vector over z), inputs then states,
+    /// into `out[..n_v + n_x]`.
+    #[inline(always)]
+    pub fn gather(&self, x: &[f64], out: &mut [f64]) {
+        for (p, &j) in self.inputs.iter().enumerate() {
+            out[p] = x[j];
+        }
+        for (p, &j) in self.states.iter().enumerate() {
+            out[self.nv + p] = x[j];
+        }
+    }
 }
 
 /// Everything the Riccati recursion reads from the QP.
@@ -443,18 +454,11 @@ impl StageData {
         let kk = self.stages.len();
         for k in 0..kk {
             let s = &self.stages[k];
-            let (d, nv, nvx) = (s.d(), s.nv, s.nvx());
+            let (nv, nvx) = (s.nv, s.nvx());
             let (zl, rest) = work.split_at_mut(nvx);
             let out = &mut rest[..nvx];
-            for (p, &j) in s.inputs.iter().enumerate() {
-                zl[p] = z[j];
-            }
-            for (p, &j) in s.states.iter().enumerate() {
-                zl[nv + p] = z[j];
-            }
             // P z on the stage block.
-            out.iter_mut().for_each(|v| *v = 0.0);
-            gemv(Block::new(&self.h0, s.h_read, d, nvx, nvx), zl, out, 1.0);
+            self.stage_p_times(s, z, zl, out);
             for (p, &j) in s.inputs.iter().enumerate() {
                 pz[j] = out[p];
             }
@@ -504,22 +508,40 @@ impl StageData {
     /// least `2·max_d`.
     pub fn p_exceeds(&self, x: &[f64], bound: f64, work: &mut [f64]) -> bool {
         for s in &self.stages {
-            let (d, nv, nvx) = (s.d(), s.nv, s.nvx());
+            let nvx = s.nvx();
             let (xl, rest) = work.split_at_mut(nvx);
             let out = &mut rest[..nvx];
-            for (p, &j) in s.inputs.iter().enumerate() {
-                xl[p] = x[j];
-            }
-            for (p, &j) in s.states.iter().enumerate() {
-                xl[nv + p] = x[j];
-            }
-            out.iter_mut().for_each(|v| *v = 0.0);
-            gemv(Block::new(&self.h0, s.h_read, d, nvx, nvx), xl, out, 1.0);
+            self.stage_p_times(s, x, xl, out);
             if out.iter().any(|v| v.is_nan() || v.abs() > bound) {
                 return true;
             }
         }
         false
+    }
+
+    /// Stage `s`'s part of `Px` (P is block diagonal by stage) into
+    /// `out[..n_v + n_x]`, its entries of x gathered into `xl`.
+    #[inline(always)]
+    fn stage_p_times(&self, s: &StageDims, x: &[f64], xl: &mut [f64], out: &mut [f64]) {
+        let nvx = s.nvx();
+        s.gather(x, xl);
+        out[..nvx].iter_mut().for_each(|v| *v = 0.0);
+        gemv(
+            Block::new(&self.h0, s.h_read, s.d(), nvx, nvx),
+            &xl[..nvx],
+            &mut out[..nvx],
+            1.0,
+        );
+    }
+
+    /// `a_r·x` for bound row number r (position in `rows`).
+    #[inline(always)]
+    pub fn row_dot(&self, r: usize, x: &[f64]) -> f64 {
+        let mut g = 0.0;
+        for e in self.entry_ptr[r]..self.entry_ptr[r + 1] {
+            g += self.entry_val[e] * x[self.entry_col[e]];
+        }
+        g
     }
 
     /// Re-reads the values of A (pattern unchanged).
