@@ -81,8 +81,17 @@
 //! block's diagonal is shifted by 1e-12·max|diag| once and the breakdown
 //! counted (never seen on the test problems).
 //!
-//! The dense stage kernels — products, Cholesky, triangular solves — are
-//! faer's (see `kernels.rs` for how they are kept allocation-free); every
+//! Each stage's factorization is one left-looking Cholesky sweep over M_k:
+//! its input columns give L_k and, below it, K_kᵀ; its ξ columns continue
+//! into the factor of the Schur complement P_k (zero pivots for the
+//! directions P_k does not weigh). The stage blocks are stored padded to
+//! whole 4-lane columns (see `stage_data.rs`) and the kernels are direct
+//! loops four lanes wide, with the column sums of a product held in
+//! registers: at the stage sizes of MPC problems (d of 5 to 20) general
+//! kernels spend more on dispatch and remainders than on arithmetic
+//! (measured: faer's products and Cholesky factorization, which these
+//! loops replaced, left the aircraft's cold solve 17 % slower). Stages
+//! whose product passes 16³ multiply–adds use faer's product. Every
 //! buffer is made at setup, so `solve` allocates nothing.
 //!
 //! # Iteration and stopping test

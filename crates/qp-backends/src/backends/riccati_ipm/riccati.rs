@@ -2,9 +2,10 @@
 //! system (the math is in the [module docs](super)).
 //!
 //! * [`Riccati::factor`] runs the backward matrix recursion once per
-//!   iteration: `M_k = H_k + T_kᵀ P_{k+1} T_k`, the Cholesky factor
-//!   `L_k L_kᵀ = M_vv`, the gain `K_k = L_k⁻¹ M_vξ` and the cost-to-go
-//!   `P_k = M_ξξ − K_kᵀ K_k`.
+//!   iteration: `M_k = H_k + T_kᵀ P_{k+1} T_k` (as `Y_kᵀ Y_k`,
+//!   `Y_k = L_{k+1}ᵀ T_k`), then one Cholesky sweep of M_k: the factor
+//!   `L_k L_kᵀ = M_vv`, the gain `K_k = L_k⁻¹ M_vξ` under it, and the
+//!   factor of the cost-to-go `P_k = M_ξξ − K_kᵀ K_k` in the ξ block.
 //! * [`Riccati::solve`] runs the backward vector recursion and the forward
 //!   substitution for a right-hand side, as often as needed per factorization
 //!   (predictor and corrector).
@@ -14,11 +15,10 @@
 use crate::error::SolverError;
 
 use super::kernels::{
-    gemm_nn, gemm_tn, gemv, gemv_transpose, has_avx2, psd_cholesky, trmv_lower,
-    trmv_lower_transpose, trsm_lower, trsv_lower, trsv_lower_transpose, Block, BlockMut, Cholesky,
-    Shape,
+    axpy, dot, gemv_cols, has_avx2, product, stage_cholesky, trsv_lower, trsv_lower_transpose,
+    LARGE,
 };
-use super::stage_data::StageData;
+use super::stage_data::{pad4, StageData};
 
 /// Relative size of the diagonal shift added to a stage's input block when
 /// its Cholesky factorization breaks down.
@@ -27,39 +27,31 @@ const BREAKDOWN_SHIFT: f64 = 1e-12;
 /// largest diagonal entry is zero (a state the cost-to-go does not weigh).
 const ZERO_PIVOT: f64 = 1e-14;
 
-fn block(data: &[f64], off: usize, ld: usize, rows: usize, cols: usize) -> Block<'_> {
-    Block::new(data, off, ld, rows, cols)
-}
-
-/// The factorization and its workspace.
+/// The factorization and its workspace, on the padded stage coordinates
+/// (see [`stage_data`](super::stage_data)).
 pub(crate) struct Riccati {
-    /// Scratch, `d × d`: M_k of the stage being factored, then in place
-    /// L_k (lower `n_v × n_v`) and K_k (rows 0..n_v, columns n_v..d).
+    /// Scratch, `d̂ × d̂`: M_k of the stage being factored, then in place
+    /// its factor: L_v (rows 0..n_v) over Kᵀ (rows p_v..) in the input
+    /// columns, the cost-to-go factor in the ξ block.
     m: Vec<f64>,
-    /// Per stage, `n_v × d` (leading dimension n_v) at `lk_off[k]`: L_k in
-    /// the first n_v columns (lower triangle), K_k in the others: all the
-    /// solves read of M_k, stored compactly so that they stream little.
+    /// Per stage, `d̂ × n_v` at `lk_off[k]`: the input columns of the factor
+    /// (L_k over K_kᵀ), all the solves read of M_k.
     lk: Vec<f64>,
     lk_off: Vec<usize>,
-    /// Per stage, `n_ξ × n_ξ`: the factor L_k of the cost-to-go P_k = L_k L_kᵀ.
+    /// Per stage, `p_ξ × p_ξ`: the factor L of the cost-to-go P_k = L Lᵀ
+    /// (zero above the diagonal and in the padding).
     pk: Vec<f64>,
-    /// Per stage: k̃_k (n_v) and p_k (n_ξ) of the last solve.
+    /// Per stage: k̃_k (n_v) and p_k (p_ξ) of the last solve.
     kv: Vec<f64>,
     pv: Vec<f64>,
-    /// Scratch: Y_k = L_{k+1}ᵀ T_k of the stage being factored.
-    y: Vec<f64>,
-    /// Scratch: Y_kᵀ.
+    /// Scratch: Y_kᵀ = T_kᵀ L_{k+1} (`d̂ × p_ξ(k+1)`).
     yt: Vec<f64>,
-    /// Scratch: w_k = L_{k+1}ᵀ c̃_k.
-    e: Vec<f64>,
-    work3: Vec<f64>,
-    /// Scratch: a stage vector, the next-stage vector, ξ and ξ⁺.
+    /// Scratch vectors: a stage vector (d̂), the next stage's (p_ξ), ξ and ξ⁺.
     work: Vec<f64>,
     work2: Vec<f64>,
+    work3: Vec<f64>,
     xi: Vec<f64>,
     xi_next: Vec<f64>,
-    diag: Vec<f64>,
-    chol: Cholesky,
     /// Diagonal shifts the last factorization needed (breakdowns).
     pub shifts: usize,
 }
@@ -71,7 +63,7 @@ impl Riccati {
         let mut lk_len = 0;
         for s in &data.stages {
             lk_off.push(lk_len);
-            lk_len += s.nv * s.d();
+            lk_len += s.nv * s.dp();
         }
         Self {
             m: vec![0.0; data.max_d * data.max_d],
@@ -80,16 +72,12 @@ impl Riccati {
             pk: vec![0.0; data.p_len],
             kv: vec![0.0; data.v_len],
             pv: vec![0.0; data.xi_len],
-            y: vec![0.0; data.max_d * data.max_nxi],
             yt: vec![0.0; data.max_d * data.max_nxi],
-            e: vec![0.0; data.max_nxi],
-            work3: vec![0.0; data.max_nxi],
             work: vec![0.0; data.max_d],
-            work2: vec![0.0; data.max_d.max(data.max_nxi)],
+            work2: vec![0.0; data.max_d],
+            work3: vec![0.0; data.max_d],
             xi: vec![0.0; data.max_nxi],
             xi_next: vec![0.0; data.max_nxi],
-            diag: vec![0.0; data.max_d],
-            chol: Cholesky::new(data.max_d),
             shifts: 0,
         }
     }
@@ -220,144 +208,49 @@ impl Riccati {
         let kk = data.stages.len();
         for k in (0..top.min(kk)).rev() {
             let s = &data.stages[k];
-            let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
-            let (head, tail) = self.pk.split_at_mut(s.p_off + nxi * nxi);
-            let mblock = &mut self.m[..d * d];
-            let h0 = &data.h0[s.h_read..s.h_read + d * d];
-            if k + 1 < kk {
-                // With Y_k = L_{k+1}ᵀ T_k: M = Y_kᵀ Y_k on the [v; x] block,
-                // zero elsewhere, + H0. Formed as Y_kᵀ = T_kᵀ L_{k+1} (T_kᵀ is
-                // stored), then Y_k by transposition, so that both products
-                // take their operands as stored.
-                let next = &data.stages[k + 1];
-                let nn = next.nxi();
-                let ln = Block::new(tail, 0, nn, nn, nn);
-                let yt = &mut self.yt[..nvx * nn];
-                gemm_nn(
-                    BlockMut::new(yt, 0, nvx, nvx, nn),
-                    false,
-                    Block::new(&data.tt, s.t_read, nvx, nvx, nn),
-                    ln,
-                    1.0,
-                    Shape::LowerRhs,
-                );
-                let yk = &mut self.y[..nn * nvx];
-                for j in 0..nvx {
-                    for i in 0..nn {
-                        yk[j * nn + i] = yt[i * nvx + j];
+            let (nv, pv, nxi, pxi, dp) = (s.nv, s.pv(), s.nxi(), s.pxi(), s.dp());
+            let mut shift = 0.0;
+            let zeros = loop {
+                let scale = self.assemble(data, w, k, shift);
+                let m = &mut self.m[..dp * dp];
+                match stage_cholesky(m, &mut self.work2, dp, nv, pv, nxi, ZERO_PIVOT) {
+                    Ok(zeros) => break zeros,
+                    Err(_) if shift == 0.0 => {
+                        // Refactor with the input block's diagonal shifted.
+                        shift = BREAKDOWN_SHIFT * scale;
+                        self.shifts += 1;
                     }
-                }
-                gemm_nn(
-                    BlockMut::new(mblock, 0, d, nvx, nvx),
-                    false,
-                    Block::new(yt, 0, nvx, nvx, nn),
-                    Block::new(&self.y, 0, nn, nn, nvx),
-                    1.0,
-                    Shape::Symmetric,
-                );
-                for j in 0..d {
-                    let from = if j < nvx { nvx } else { 0 };
-                    for v in &mut mblock[j * d + from..(j + 1) * d] {
-                        *v = 0.0;
-                    }
-                }
-                for (a, b) in mblock.iter_mut().zip(h0) {
-                    *a += b;
-                }
-            } else {
-                mblock.copy_from_slice(h0);
-            }
-            // Bound rows: W aᵢᵀaᵢ (a diagonal entry for a single-entry row).
-            for r in s.rows.clone() {
-                let wi = w[data.rows[r]];
-                let (e0, e1) = (data.entry_ptr[r], data.entry_ptr[r + 1]);
-                for ea in e0..e1 {
-                    let (la, va) = (data.entry_local[ea], wi * data.entry_val[ea]);
-                    for eb in e0..e1 {
-                        mblock[la * d + data.entry_local[eb]] += va * data.entry_val[eb];
-                    }
-                }
-            }
-            // L_k, K_k.
-            if nv > 0 {
-                for i in 0..nv {
-                    self.diag[i] = mblock[i * d + i];
-                }
-                if self
-                    .chol
-                    .factor(BlockMut::new(mblock, 0, d, nv, nv))
-                    .is_err()
-                {
-                    // Restore the lower triangle from the upper one and shift.
-                    let scale = self.diag[..nv].iter().fold(1.0f64, |a, v| a.max(v.abs()));
-                    for j in 0..nv {
-                        for i in j + 1..nv {
-                            mblock[j * d + i] = mblock[i * d + j];
-                        }
-                        mblock[j * d + j] = self.diag[j] + BREAKDOWN_SHIFT * scale;
-                    }
-                    self.shifts += 1;
-                    if self
-                        .chol
-                        .factor(BlockMut::new(mblock, 0, d, nv, nv))
-                        .is_err()
-                    {
+                    Err(_) => {
                         return Err(SolverError::Numerical(format!(
                             "stage {k}: the input block of the Riccati recursion is not positive definite"
-                        )));
+                        )))
                     }
                 }
-                let (lu, kblk) = mblock.split_at_mut(nv * d);
-                trsm_lower(
-                    Block::new(lu, 0, d, nv, nv),
-                    BlockMut::new(kblk, 0, d, nv, nxi),
-                );
+            };
+            if k == 0 && zeros > 0 {
+                return Err(SolverError::Numerical(
+                    "the cost-to-go of the first stage's state is singular: that state is not determined".into(),
+                ));
             }
-            // L_k and K_k, compactly, for the solves.
-            let lk = &mut self.lk[self.lk_off[k]..self.lk_off[k] + nv * d];
-            for j in 0..d {
-                lk[j * nv..(j + 1) * nv].copy_from_slice(&mblock[j * d..j * d + nv]);
+            // The input columns (L_k over K_kᵀ) for the solves, zero above
+            // the diagonal (the solves take whole columns).
+            let lko = self.lk_off[k];
+            let lk = &mut self.lk[lko..lko + dp * nv];
+            lk.copy_from_slice(&self.m[..dp * nv]);
+            for i in 0..nv {
+                lk[i * dp..i * dp + i].iter_mut().for_each(|v| *v = 0.0);
             }
-            // P_k = M_ξξ − KᵀK, kept as its factor L_k (L_k L_kᵀ = P_k).
-            if nxi > 0 && nv <= 4 {
-                // Small input block: one pass, K's columns read in place.
-                let pblock = &mut head[s.p_off..s.p_off + nxi * nxi];
-                for j in 0..nxi {
-                    let kj = &mblock[(nv + j) * d..(nv + j) * d + nv];
-                    for i in j..nxi {
-                        let ki = &mblock[(nv + i) * d..(nv + i) * d + nv];
-                        let mut acc = mblock[(nv + j) * d + nv + i];
-                        for p in 0..nv {
-                            acc -= ki[p] * kj[p];
-                        }
-                        pblock[j * nxi + i] = acc;
-                    }
-                }
-            } else if nxi > 0 {
-                let pblock = &mut head[s.p_off..];
-                for j in 0..nxi {
-                    let src = (nv + j) * d + nv;
-                    pblock[j * nxi..(j + 1) * nxi].copy_from_slice(&mblock[src..src + nxi]);
-                }
-                let kmat = Block::new(mblock, nv * d, d, nv, nxi);
-                gemm_tn(
-                    BlockMut::new(pblock, 0, nxi, nxi, nxi),
-                    true,
-                    kmat,
-                    kmat,
-                    -1.0,
-                    Shape::Symmetric,
-                );
-            }
-            if nxi > 0 {
-                let zeros = psd_cholesky(
-                    BlockMut::new(&mut head[s.p_off..], 0, nxi, nxi, nxi),
-                    ZERO_PIVOT,
-                );
-                if k == 0 && zeros > 0 {
-                    return Err(SolverError::Numerical(
-                        "the cost-to-go of the first stage's state is singular: that state is not determined".into(),
-                    ));
+            // The cost-to-go factor, zero above its diagonal and in the padding.
+            let pblock = &mut self.pk[s.p_off..s.p_off + pxi * pxi];
+            for t in 0..pxi {
+                let col = &mut pblock[t * pxi..(t + 1) * pxi];
+                if t < nxi {
+                    let src = (pv + t) * dp + pv;
+                    col[..t].iter_mut().for_each(|v| *v = 0.0);
+                    col[t..nxi].copy_from_slice(&self.m[src + t..src + nxi]);
+                    col[nxi..].iter_mut().for_each(|v| *v = 0.0);
+                } else {
+                    col.iter_mut().for_each(|v| *v = 0.0);
                 }
             }
             if let Some((h, c)) = rhs {
@@ -365,6 +258,95 @@ impl Riccati {
             }
         }
         Ok(())
+    }
+
+    /// Forms M_k = H_k + T_kᵀ P_{k+1} T_k (+ the row terms W aᵢᵀaᵢ, + `shift`
+    /// on the input block's diagonal) in the scratch `m`, its lower triangle
+    /// from each column's 4-lane chunk down; returns the largest diagonal
+    /// entry of the input block (before the shift).
+    #[inline(always)]
+    fn assemble(&mut self, data: &StageData, w: &[f64], k: usize, shift: f64) -> f64 {
+        let kk = data.stages.len();
+        let s = &data.stages[k];
+        let (nv, pv, nx, dp) = (s.nv, s.pv(), s.nx, s.dp());
+        let m = &mut self.m[..dp * dp];
+        let h0 = &data.h0[s.h_read..s.h_read + dp * dp];
+        // The real columns: inputs, then ξ = [x; c].
+        let real = (0..nv).chain(pv..pv + s.nxi());
+        if k + 1 < kk {
+            let next = &data.stages[k + 1];
+            let (nn, pn) = (next.nxi(), next.pxi());
+            let l = &self.pk[next.p_off..next.p_off + pn * pn];
+            let tt = &data.tt[s.t_read..s.t_read + dp * pn];
+            let yt = &mut self.yt[..dp * pn];
+            if dp * nn * nn > LARGE {
+                // Y_kᵀ = T_kᵀ L and M = Y_kᵀ Y_k + H by faer's product (L's
+                // zero upper triangle multiplied out), whole columns.
+                product(
+                    (&mut *yt, dp, dp, nn),
+                    (tt, dp, dp, nn),
+                    (l, pn, nn, nn),
+                    false,
+                );
+                let yt = &*yt;
+                product(
+                    (&mut *m, dp, dp, dp),
+                    (yt, dp, dp, nn),
+                    (yt, dp, dp, nn),
+                    true,
+                );
+                for j in real {
+                    let r0 = j & !3;
+                    let mc = &mut m[j * dp + r0..(j + 1) * dp];
+                    for (a, b) in mc.iter_mut().zip(&h0[j * dp + r0..(j + 1) * dp]) {
+                        *a += b;
+                    }
+                }
+            } else {
+                // Y_kᵀ column j: Σ_{p ≥ j} T_kᵀ[:, p] L[p, j].
+                for j in 0..nn {
+                    let col = &mut yt[j * dp..(j + 1) * dp];
+                    col.iter_mut().for_each(|v| *v = 0.0);
+                    gemv_cols(col, tt, 0, dp, j..nn, &l[j * pn..(j + 1) * pn]);
+                }
+                let yt = &self.yt[..dp * pn];
+                let row = &mut self.work2[..nn];
+                for j in real {
+                    let r0 = j & !3;
+                    let mc = &mut m[j * dp + r0..(j + 1) * dp];
+                    mc.copy_from_slice(&h0[j * dp + r0..(j + 1) * dp]);
+                    if j < pv + nx {
+                        // Y_kᵀ Y_k on the inputs and states (zero on the carried inputs).
+                        for p in 0..nn {
+                            row[p] = yt[p * dp + j];
+                        }
+                        gemv_cols(mc, yt, r0, dp, 0..nn, row);
+                    }
+                }
+            }
+        } else {
+            for j in real {
+                let r0 = j & !3;
+                m[j * dp + r0..(j + 1) * dp].copy_from_slice(&h0[j * dp + r0..(j + 1) * dp]);
+            }
+        }
+        // Bound rows: W aᵢᵀaᵢ (a diagonal entry for a single-entry row).
+        for r in s.rows.clone() {
+            let wi = w[data.rows[r]];
+            let (e0, e1) = (data.entry_ptr[r], data.entry_ptr[r + 1]);
+            for ea in e0..e1 {
+                let (la, va) = (data.entry_local[ea], wi * data.entry_val[ea]);
+                for eb in e0..e1 {
+                    m[la * dp + data.entry_local[eb]] += va * data.entry_val[eb];
+                }
+            }
+        }
+        let mut scale = 1.0f64;
+        for j in 0..nv {
+            scale = scale.max(m[j * dp + j].abs());
+            m[j * dp + j] += shift;
+        }
+        scale
     }
 
     /// Solves the stage LQ problem `min ½ zᵀHz + hᵀz` subject to the
@@ -416,45 +398,46 @@ impl Riccati {
     fn backward_step(&mut self, data: &StageData, k: usize, h: &[f64], c: &[f64]) {
         let kk = data.stages.len();
         let s = &data.stages[k];
-        let (d, nv, nvx, nxi) = (s.d(), s.nv, s.nvx(), s.nxi());
-        let mv = &mut self.work[..d];
+        let (nv, pv, pxi, dp) = (s.nv, s.pv(), s.pxi(), s.dp());
+        let mv = &mut self.work[..dp];
+        mv.iter_mut().for_each(|v| *v = 0.0);
         s.gather(h, mv);
-        mv[nvx..].iter_mut().for_each(|v| *v = 0.0);
         if k + 1 < kk {
             let next = &data.stages[k + 1];
-            let nn = next.nxi();
-            // w_k = L_{k+1}ᵀ c̃ (kept for the forward pass), e = L_{k+1} w_k + p_{k+1}.
-            let ln = block(&self.pk, next.p_off, nn, nn, nn);
-            let wk = &mut self.e[..nn];
-            wk.iter_mut().for_each(|v| *v = 0.0);
-            let cs = &mut self.xi_next[..nn];
+            let (nn, pn) = (next.nxi(), next.pxi());
+            // e = P_{k+1} c̃ + p_{k+1} = L (Lᵀ c̃) + p_{k+1}; m += T_kᵀ e.
+            let l = &self.pk[next.p_off..next.p_off + pn * pn];
+            let cs = &mut self.xi_next[..pn];
             cs.iter_mut().for_each(|v| *v = 0.0);
             for (p, &i) in s.dynamics.iter().enumerate() {
                 cs[p] = c[i];
             }
-            trmv_lower_transpose(ln, cs, wk, 1.0);
-            let e = &mut self.work2[..nn];
-            e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nn]);
-            trmv_lower(ln, wk, e, 1.0);
-            gemv(
-                block(&data.tt, s.t_read, nvx, nvx, nn),
-                e,
-                &mut mv[..nvx],
-                1.0,
-            );
+            // c̃ is zero past the states (rows 0..n_x(k+1)), and so is Lᵀc̃
+            // past them (L is lower triangular).
+            let nx1 = next.nx.min(nn);
+            let wk = &mut self.work3[..nx1];
+            for j in 0..nx1 {
+                wk[j] = dot(&l[j * pn..(j + 1) * pn], cs);
+            }
+            let e = &mut self.work2[..pn];
+            e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + pn]);
+            gemv_cols(e, l, 0, pn, 0..nx1, wk);
+            let tt = &data.tt[s.t_read..s.t_read + dp * pn];
+            gemv_cols(mv, tt, 0, dp, 0..nn, e);
         }
+        let lko = self.lk_off[k];
+        let lk = &self.lk[lko..lko + dp * nv];
         let kvec = &mut self.kv[s.v_off..s.v_off + nv];
         kvec.copy_from_slice(&mv[..nv]);
-        let lko = self.lk_off[k];
-        trsv_lower(block(&self.lk, lko, nv, nv, nv), kvec);
-        let pvec = &mut self.pv[s.xi_off..s.xi_off + nxi];
-        pvec.copy_from_slice(&mv[nv..d]);
-        gemv_transpose(
-            block(&self.lk, lko + nv * nv, nv, nv, nxi),
-            kvec,
-            pvec,
-            -1.0,
-        );
+        trsv_lower(lk, dp, nv, kvec);
+        // p_k = m_ξ − K_kᵀ k̃_k, on whole columns (their input rows unused).
+        for i in 0..nv {
+            axpy(mv, &lk[i * dp..(i + 1) * dp], -kvec[i]);
+        }
+        let nxi = s.nxi();
+        let pvec = &mut self.pv[s.xi_off..s.xi_off + pxi];
+        pvec[..nxi].copy_from_slice(&mv[pv..pv + nxi]);
+        pvec[nxi..].iter_mut().for_each(|v| *v = 0.0);
     }
 
     /// The forward substitution after the backward recursion: ξ_0, then
@@ -464,56 +447,55 @@ impl Riccati {
         let kk = data.stages.len();
         // ξ_0 = −P_0⁻¹ p_0 (a first stage with a state; P_0 = L_0 L_0ᵀ nonsingular).
         let first = &data.stages[0];
-        let n0 = first.nxi();
-        for r in 0..n0 {
+        let (n0, p0) = (first.nxi(), first.pxi());
+        for r in 0..p0 {
             self.xi[r] = -self.pv[first.xi_off + r];
         }
         if n0 > 0 {
-            let l0 = block(&self.pk, first.p_off, n0, n0, n0);
-            trsv_lower(l0, &mut self.xi[..n0]);
-            trsv_lower_transpose(l0, &mut self.xi[..n0]);
+            let l0 = &self.pk[first.p_off..first.p_off + p0 * p0];
+            trsv_lower(l0, p0, n0, &mut self.xi[..n0]);
+            trsv_lower_transpose(l0, p0, n0, &mut self.xi[..n0]);
         }
         // Forward: v_k, ξ_{k+1}, π_k.
         for k in 0..kk {
             let s = &data.stages[k];
-            let (nv, nvx, nxi) = (s.nv, s.nvx(), s.nxi());
-            let v = &mut self.work[..nvx];
-            v[..nv].copy_from_slice(&self.kv[s.v_off..s.v_off + nv]);
+            let (nv, pv, dp) = (s.nv, s.pv(), s.dp());
             let lko = self.lk_off[k];
-            gemv(
-                block(&self.lk, lko + nv * nv, nv, nv, nxi),
-                &self.xi[..nxi],
-                &mut v[..nv],
-                1.0,
-            );
-            v[..nv].iter_mut().for_each(|x| *x = -*x);
-            trsv_lower_transpose(block(&self.lk, lko, nv, nv, nv), &mut v[..nv]);
-            v[nv..nvx].copy_from_slice(&self.xi[..s.nx]);
-            for (p, &j) in s.inputs.iter().enumerate() {
-                z[j] = v[p];
+            let lk = &self.lk[lko..lko + dp * nv];
+            // The padded stage vector [v; ξ]: first [0; ξ], then
+            // v = −L⁻ᵀ(K ξ + k̃) with K ξ from whole columns.
+            let nxi = s.nxi();
+            let vx = &mut self.work[..dp];
+            vx.iter_mut().for_each(|v| *v = 0.0);
+            vx[pv..pv + nxi].copy_from_slice(&self.xi[..nxi]);
+            let v = &mut self.work3[..nv];
+            for i in 0..nv {
+                v[i] = -(self.kv[s.v_off + i] + dot(&lk[i * dp..(i + 1) * dp], vx));
             }
-            for (p, &j) in s.states.iter().enumerate() {
-                z[j] = v[nv + p];
-            }
+            trsv_lower_transpose(lk, dp, nv, v);
+            vx[..nv].copy_from_slice(v);
+            s.scatter(vx, z);
             if k + 1 < kk {
                 let next = &data.stages[k + 1];
-                let nn = next.nxi();
-                let nx1 = next.nx;
-                let xn = &mut self.xi_next[..nn];
-                xn.iter_mut().for_each(|x| *x = 0.0);
+                let (nn, pn, nx1) = (next.nxi(), next.pxi(), next.nx);
+                let xn = &mut self.xi_next[..pn];
+                data.t_times(s, pn, vx, xn);
                 for (p, &i) in s.dynamics.iter().enumerate() {
-                    xn[p] = c[i];
+                    xn[p] += c[i];
                 }
-                gemv(block(&data.t, s.t_read, nn, nn, nvx), v, xn, 1.0);
                 // π_k = −(P_{k+1} ξ_{k+1} + p_{k+1}) on the state rows,
-                // P_{k+1} = L_{k+1} L_{k+1}ᵀ.
-                let g = &mut self.work2[..nn];
-                g.iter_mut().for_each(|x| *x = 0.0);
-                let ln = block(&self.pk, next.p_off, nn, nn, nn);
-                trmv_lower_transpose(ln, xn, g, 1.0);
-                let q = &mut self.work3[..nx1];
-                q.copy_from_slice(&self.pv[next.xi_off..next.xi_off + nx1]);
-                trmv_lower(block(&self.pk, next.p_off, nn, nx1, nx1), g, q, 1.0);
+                // P_{k+1} = L L ᵀ: q = L (Lᵀ ξ⁺) + p over the rows 0..n_x(k+1).
+                let l = &self.pk[next.p_off..next.p_off + pn * pn];
+                let rows = pad4(nx1);
+                // Rows below n_x(k+1) only: the columns past it are zero there.
+                let ncol = nx1.min(nn);
+                let g = &mut self.work2[..ncol];
+                for j in 0..ncol {
+                    g[j] = dot(&l[j * pn..(j + 1) * pn], xn);
+                }
+                let q = &mut self.work3[..rows];
+                q.copy_from_slice(&self.pv[next.xi_off..next.xi_off + rows]);
+                gemv_cols(q, l, 0, pn, 0..ncol, g);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     pi[i] = -q[p];
                 }

@@ -12,6 +12,17 @@
 //! (`x_{k+1} = −(row's terms) + b`) over the selection of the carried
 //! inputs of stage k+1 (rows of the identity).
 //!
+//! # Padded storage
+//! The kernels work on **padded** stage blocks: the coordinates
+//! `[v; x; c]` followed by zeros up to `d̂ = ⌈d⌉₄` (the next multiple of
+//! 4), every stage matrix stored column-major with leading dimension d̂ (T_k
+//! with `p_ξ(k+1) = ⌈n_ξ(k+1)⌉₄`) and zeros in the padding, so that each
+//! column starts on a 4-lane boundary and spans whole lanes: the kernels'
+//! loops run four lanes wide with no remainder and no per-size branch,
+//! which on the stages of MPC problems (`d` of 5 to 20) costs less than
+//! the arithmetic it adds. The per-stage ξ vectors and cost-to-go factors
+//! are stored with length p_ξ.
+//!
 //! Values are re-read from the QP on matrix updates (P, A); the pattern,
 //! the carried sets and the row roles are frozen.
 
@@ -21,7 +32,7 @@ use crate::stages::{RowSlot, StageStructure, VarSlot};
 
 use crate::rows::INFINITE_BOUND as BIG;
 
-use super::kernels::{gemv, has_avx2, Block};
+use super::kernels::{gemv_cols, has_avx2};
 
 /// Sentinel for "no position".
 const NONE: usize = usize::MAX;
@@ -51,11 +62,13 @@ pub(crate) struct StageDims {
     pub dynamics: Vec<usize>,
     /// Range of this stage's bound rows in [`StageData::rows`].
     pub rows: std::ops::Range<usize>,
-    /// Offset of the `d × d` blocks (M, the P block).
+    /// Offset of the `d̂ × d̂` P block (padded coordinates, leading dimension d̂).
     pub m_off: usize,
-    /// Offset of the `n_ξ × n_ξ` blocks (cost-to-go P_k).
+    /// Offset of the `p_ξ × p_ξ` blocks (the factor of the cost-to-go P_k).
     pub p_off: usize,
-    /// Offset of T_k (`n_ξ(k+1) × (n_v + n_x)`, column-major).
+    /// Offset of T_k (`p_ξ(k+1) × d̂`, leading dimension `p_ξ(k+1)`) and of
+    /// T_kᵀ (`d̂ × p_ξ(k+1)`, leading dimension d̂), both in padded
+    /// coordinates.
     pub t_off: usize,
     /// Where the kernels read T_k and T_kᵀ: `t_off`, or the offset of an
     /// earlier stage whose blocks hold the same values (time-invariant
@@ -64,9 +77,17 @@ pub(crate) struct StageDims {
     /// Where the kernels read the P block: `m_off`, or an earlier equal
     /// block's offset.
     pub h_read: usize,
-    /// Offsets of the per-stage vectors of length n_v and of length n_ξ.
+    /// Offsets of the per-stage vectors of length n_v and of length p_ξ.
     pub v_off: usize,
     pub xi_off: usize,
+    /// d̂ and p_ξ (see [`StageDims::dp`], [`StageDims::pxi`]).
+    dpad: usize,
+    xipad: usize,
+}
+
+/// `n` rounded up to a multiple of 4 (the lanes of the kernels).
+pub(crate) fn pad4(n: usize) -> usize {
+    n.div_ceil(4) * 4
 }
 
 impl StageDims {
@@ -82,15 +103,52 @@ impl StageDims {
     pub fn nvx(&self) -> usize {
         self.nv + self.nx
     }
-    /// The stage's entries of `x` (a vector over z), inputs then states,
-    /// into `out[..n_v + n_x]`.
+    /// Where ξ starts in the stage coordinates (`n_v`).
+    #[inline(always)]
+    pub fn pv(&self) -> usize {
+        self.nv
+    }
+    /// `p_ξ = ⌈n_ξ⌉₄`: the stored length of the stage's ξ vectors.
+    #[inline(always)]
+    pub fn pxi(&self) -> usize {
+        self.xipad
+    }
+    /// `d̂ = ⌈d⌉₄`: the padded stage dimension.
+    #[inline(always)]
+    pub fn dp(&self) -> usize {
+        self.dpad
+    }
+    /// The padded position of stage-local coordinate `l` (`0..d`).
+    #[inline(always)]
+    pub fn pos(&self, l: usize) -> usize {
+        if l < self.nv {
+            l
+        } else {
+            self.pv() + l - self.nv
+        }
+    }
+    /// The stage's entries of `x` (a vector over z) at their padded
+    /// positions in `out` (inputs at `0..n_v`, states at `p_v..p_v + n_x`;
+    /// the other entries untouched).
     #[inline(always)]
     pub fn gather(&self, x: &[f64], out: &mut [f64]) {
+        let pv = self.pv();
         for (p, &j) in self.inputs.iter().enumerate() {
             out[p] = x[j];
         }
         for (p, &j) in self.states.iter().enumerate() {
-            out[self.nv + p] = x[j];
+            out[pv + p] = x[j];
+        }
+    }
+    /// The inverse of [`StageDims::gather`]: `x[j]` from its padded position in `v`.
+    #[inline(always)]
+    pub fn scatter(&self, v: &[f64], x: &mut [f64]) {
+        let pv = self.pv();
+        for (p, &j) in self.inputs.iter().enumerate() {
+            x[j] = v[p];
+        }
+        for (p, &j) in self.states.iter().enumerate() {
+            x[j] = v[pv + p];
         }
     }
 }
@@ -117,18 +175,19 @@ pub(crate) struct StageData {
     entry_src: Vec<usize>,
     /// `‖aᵢ‖²` of each bound row (by position in `rows`).
     pub row_norm2: Vec<f64>,
-    /// The T blocks (`n_ξ(k+1) × (n_v + n_x)`) and their transposes
-    /// (`(n_v + n_x) × n_ξ(k+1)`), both at `t_off`.
+    /// The T blocks (`p_ξ(k+1) × d̂`) and their transposes
+    /// (`d̂ × p_ξ(k+1)`), both at `t_off`, in padded coordinates.
     pub t: Vec<f64>,
     pub tt: Vec<f64>,
     /// (index into t, index into tt, position in A's values) of each dynamics entry.
     t_src: Vec<(usize, usize, usize)>,
-    /// The P blocks, `d × d` each, full symmetric, at `m_off`.
+    /// The P blocks, `d̂ × d̂` each in padded coordinates, full symmetric, at `m_off`.
     pub h0: Vec<f64>,
     h0_src: Vec<(usize, usize, usize)>,
     /// Positions in A's values of the unit next-state coefficients.
     unit_src: Vec<usize>,
-    /// Lengths of the flat buffers and the largest block sizes.
+    /// Lengths of the flat buffers and the largest padded block sizes
+    /// (`max_d` the largest d̂, `max_nxi` the largest p_ξ).
     pub p_len: usize,
     pub v_len: usize,
     pub xi_len: usize,
@@ -253,28 +312,30 @@ impl StageData {
                 h_read: m_len,
                 v_off: v_len,
                 xi_off: xi_len,
+                dpad: pad4(spec.inputs.len() + spec.state.len() + carried[k].len()),
+                xipad: pad4(spec.state.len() + carried[k].len()),
             };
-            let (d, nxi) = (dims.d(), dims.nxi());
-            m_len += d * d;
-            p_len += nxi * nxi;
+            let (dp, pxi) = (dims.dp(), dims.pxi());
+            m_len += dp * dp;
+            p_len += pxi * pxi;
             v_len += dims.nv;
-            xi_len += nxi;
-            max_d = max_d.max(d);
-            max_nxi = max_nxi.max(nxi);
+            xi_len += pxi;
+            max_d = max_d.max(dp);
+            max_nxi = max_nxi.max(pxi);
             if k + 1 < kk {
-                let next_nxi = specs[k + 1].state.len() + carried[k + 1].len();
-                t_len += next_nxi * dims.nvx();
+                let next_pxi = pad4(specs[k + 1].state.len() + carried[k + 1].len());
+                t_len += next_pxi * dp;
             }
             stages.push(dims);
         }
 
-        // Local index of variable j in stage k's coordinates.
+        // Padded position of variable j in stage k's coordinates.
         let local = |k: usize, j: usize| -> usize {
             let s = &stages[k];
             match own.var[j] {
                 VarSlot::Input(sk, p) if sk == k => p,
-                VarSlot::State(sk, p) if sk == k => s.nv + p,
-                VarSlot::Input(sk, p) if sk + 1 == k => s.nvx() + carried_index[k][p],
+                VarSlot::State(sk, p) if sk == k => s.pv() + p,
+                VarSlot::Input(sk, p) if sk + 1 == k => s.pv() + s.nx + carried_index[k][p],
                 _ => NONE,
             }
         };
@@ -322,11 +383,11 @@ impl StageData {
                     RowRole::Dynamics { stage: k, pos } => {
                         if own.var[j].stage() == k {
                             let s = &stages[k];
-                            let next_nxi = stages[k + 1].nxi();
+                            let next_pxi = stages[k + 1].pxi();
                             let col = local(k, j);
                             t_src.push((
-                                s.t_off + col * next_nxi + pos,
-                                s.t_off + pos * s.nvx() + col,
+                                s.t_off + col * next_pxi + pos,
+                                s.t_off + pos * s.dp() + col,
                                 idx,
                             ));
                         } else {
@@ -341,10 +402,10 @@ impl StageData {
         let mut tt = vec![0.0; t_len];
         for k in 0..kk.saturating_sub(1) {
             let next = &stages[k + 1];
-            let next_nxi = next.nxi();
+            let next_pxi = next.pxi();
             for (ci, &p) in carried[k + 1].iter().enumerate() {
-                t[stages[k].t_off + p * next_nxi + next.nx + ci] = 1.0;
-                tt[stages[k].t_off + (next.nx + ci) * stages[k].nvx() + p] = 1.0;
+                t[stages[k].t_off + p * next_pxi + next.nx + ci] = 1.0;
+                tt[stages[k].t_off + (next.nx + ci) * stages[k].dp() + p] = 1.0;
             }
         }
 
@@ -357,7 +418,7 @@ impl StageData {
                 let k = own.var[j].stage();
                 let s = &stages[k];
                 let (li, lj) = (local(k, i), local(k, j));
-                let d = s.d();
+                let d = s.dp();
                 let a_pos = s.m_off + lj * d + li;
                 let b_pos = if li == lj {
                     NONE
@@ -454,39 +515,37 @@ impl StageData {
         let kk = self.stages.len();
         for k in 0..kk {
             let s = &self.stages[k];
-            let (nv, nvx) = (s.nv, s.nvx());
-            let (zl, rest) = work.split_at_mut(nvx);
-            let out = &mut rest[..nvx];
+            let dp = s.dp();
+            let (zl, rest) = work.split_at_mut(dp);
+            let (out, rest) = rest.split_at_mut(dp);
+            zl.iter_mut().for_each(|v| *v = 0.0);
+            s.gather(z, zl);
             // P z on the stage block.
-            self.stage_p_times(s, z, zl, out);
-            for (p, &j) in s.inputs.iter().enumerate() {
-                pz[j] = out[p];
-            }
-            for (p, &j) in s.states.iter().enumerate() {
-                pz[j] = out[nv + p];
-            }
+            self.stage_p_times(s, zl, out);
+            s.scatter(out, pz);
             if k + 1 < kk {
                 let next = &self.stages[k + 1];
-                let (nn, nx1) = (next.nxi(), next.nx);
+                let (pn, nx1) = (next.pxi(), next.nx);
                 // Dynamics rows: x_{k+1} − T z_k; their multipliers: +y on
                 // x_{k+1}, −Tᵀy on stage k's variables.
-                let (tz, rest2) = rest.split_at_mut(nx1);
-                tz.iter_mut().for_each(|v| *v = 0.0);
-                gemv(Block::new(&self.t, s.t_read, nn, nx1, nvx), zl, tz, 1.0);
+                let tz = &mut rest[..pn];
+                self.t_times(s, pn, zl, tz);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     let j = next.states[p];
                     az[i] = z[j] - tz[p];
                     aty[j] += y[i];
                     tz[p] = y[i];
                 }
-                let out = &mut rest2[..nvx];
                 out.iter_mut().for_each(|v| *v = 0.0);
-                gemv(Block::new(&self.tt, s.t_read, nvx, nvx, nx1), tz, out, -1.0);
+                tz[..nx1].iter_mut().for_each(|v| *v = -*v);
+                let tt = &self.tt[s.t_read..s.t_read + dp * pn];
+                gemv_cols(out, tt, 0, dp, 0..nx1, tz);
+                let pv = s.pv();
                 for (p, &j) in s.inputs.iter().enumerate() {
                     aty[j] += out[p];
                 }
                 for (p, &j) in s.states.iter().enumerate() {
-                    aty[j] += out[nv + p];
+                    aty[j] += out[pv + p];
                 }
             }
         }
@@ -502,16 +561,29 @@ impl StageData {
         }
     }
 
+    /// `T_k x` into `out[..p_ξ(k+1)]` for the padded stage vector `x`
+    /// (stage `s`, the next stage's padded size `pn`): the columns of the
+    /// inputs and states only (the others are zero).
+    #[inline(always)]
+    pub fn t_times(&self, s: &StageDims, pn: usize, x: &[f64], out: &mut [f64]) {
+        let t = &self.t[s.t_read..s.t_read + pn * s.dp()];
+        let out = &mut out[..pn];
+        out.iter_mut().for_each(|v| *v = 0.0);
+        gemv_cols(out, t, 0, pn, 0..s.nvx(), x);
+    }
+
     /// Whether some entry of `Px` exceeds `bound` in magnitude (or is NaN),
     /// found stage by stage through the P blocks (P couples no two
     /// stages), stopping at the first stage with one. `work` has length at
     /// least `2·max_d`.
     pub fn p_exceeds(&self, x: &[f64], bound: f64, work: &mut [f64]) -> bool {
         for s in &self.stages {
-            let nvx = s.nvx();
-            let (xl, rest) = work.split_at_mut(nvx);
-            let out = &mut rest[..nvx];
-            self.stage_p_times(s, x, xl, out);
+            let dp = s.dp();
+            let (xl, rest) = work.split_at_mut(dp);
+            let out = &mut rest[..dp];
+            xl.iter_mut().for_each(|v| *v = 0.0);
+            s.gather(x, xl);
+            self.stage_p_times(s, xl, out);
             if out.iter().any(|v| v.is_nan() || v.abs() > bound) {
                 return true;
             }
@@ -520,18 +592,15 @@ impl StageData {
     }
 
     /// Stage `s`'s part of `Px` (P is block diagonal by stage) into
-    /// `out[..n_v + n_x]`, its entries of x gathered into `xl`.
+    /// `out[..d̂]`, from the padded stage vector `xl` of x's entries
+    /// (zeros in the padding; the padding of `out` comes out zero).
     #[inline(always)]
-    fn stage_p_times(&self, s: &StageDims, x: &[f64], xl: &mut [f64], out: &mut [f64]) {
-        let nvx = s.nvx();
-        s.gather(x, xl);
-        out[..nvx].iter_mut().for_each(|v| *v = 0.0);
-        gemv(
-            Block::new(&self.h0, s.h_read, s.d(), nvx, nvx),
-            &xl[..nvx],
-            &mut out[..nvx],
-            1.0,
-        );
+    fn stage_p_times(&self, s: &StageDims, xl: &[f64], out: &mut [f64]) {
+        let dp = s.dp();
+        let h0 = &self.h0[s.h_read..s.h_read + dp * dp];
+        let out = &mut out[..dp];
+        out.iter_mut().for_each(|v| *v = 0.0);
+        gemv_cols(out, h0, 0, dp, 0..s.nvx(), xl);
     }
 
     /// `a_r·x` for bound row number r (position in `rows`).
@@ -558,14 +627,15 @@ impl StageData {
             self.tt[pos_t] = -values[idx];
         }
         let kk = self.stages.len();
+        let same = |a: &StageDims, b: &StageDims| a.nv == b.nv && a.nx == b.nx && a.nc == b.nc;
         for k in 0..kk.saturating_sub(1) {
-            let len = self.stages[k + 1].nxi() * self.stages[k].nvx();
+            let len = self.stages[k + 1].pxi() * self.stages[k].dp();
             let own = self.stages[k].t_off;
             // The previous stage's read offset, when its blocks have the
             // same shape (and so the same length) and the same values.
             let shared = (k > 0
-                && self.stages[k - 1].nvx() == self.stages[k].nvx()
-                && self.stages[k].nxi() == self.stages[k + 1].nxi())
+                && same(&self.stages[k - 1], &self.stages[k])
+                && same(&self.stages[k], &self.stages[k + 1]))
             .then(|| self.stages[k - 1].t_read)
             .filter(|&r| self.t[r..r + len] == self.t[own..own + len]);
             self.stages[k].t_read = shared.unwrap_or(own);
@@ -582,10 +652,10 @@ impl StageData {
             }
         }
         for k in 0..self.stages.len() {
-            let (d, own) = (self.stages[k].d(), self.stages[k].m_off);
-            let shared = (k > 0
-                && self.stages[k - 1].d() == d
-                && self.stages[k - 1].nv == self.stages[k].nv)
+            let (d, own) = (self.stages[k].dp(), self.stages[k].m_off);
+            let (a, b) = (&self.stages[k], self.stages.get(k.wrapping_sub(1)));
+            let shared = b
+                .is_some_and(|b| b.nv == a.nv && b.nx == a.nx && b.nc == a.nc)
                 .then(|| self.stages[k - 1].h_read)
                 .filter(|&r| self.h0[r..r + d * d] == self.h0[own..own + d * d]);
             self.stages[k].h_read = shared.unwrap_or(own);
@@ -596,9 +666,10 @@ impl StageData {
     pub fn p_diag_max(&self) -> f64 {
         let mut max = 0.0f64;
         for s in &self.stages {
-            let d = s.d();
-            for j in 0..d {
-                max = max.max(self.h0[s.m_off + j * d + j]);
+            let dp = s.dp();
+            for l in 0..s.d() {
+                let j = s.pos(l);
+                max = max.max(self.h0[s.m_off + j * dp + j]);
             }
         }
         max
