@@ -38,7 +38,10 @@ impl RiccatiIpmBackend {
             });
         };
         let data = StageData::new(qp, stages)?;
-        let ipm = Ipm::setup(qp, data);
+        let mut ipm = Ipm::setup(qp, data);
+        if settings.common.polish {
+            ipm.make_free_factors();
+        }
         Ok(Self {
             ipm,
             settings,

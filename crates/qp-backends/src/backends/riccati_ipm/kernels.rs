@@ -76,13 +76,25 @@ pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
-/// `out ← out + Σ_{p ∈ cols} a[off + p·ld ..][..n]·x[p]` (`n = out.len()`,
+/// Where the sums of [`gemv_cols`] start.
+#[derive(Clone, Copy)]
+pub(crate) enum Init<'a> {
+    /// At zero (`out` only written).
+    Zero,
+    /// At `out` (accumulate).
+    Out,
+    /// At the given slice (at least as long as `out`).
+    From(&'a [f64]),
+}
+
+/// `out ← init + Σ_{p ∈ cols} a[off + p·ld ..][..n]·x[p]` (`n = out.len()`,
 /// a multiple of 4): a product of whole columns of a padded block with a
 /// vector, the sums held in registers for n ≤ 24 (one load of each
 /// column chunk, one store of the result).
 #[inline(always)]
 pub(crate) fn gemv_cols(
     out: &mut [f64],
+    init: Init<'_>,
     a: &[f64],
     off: usize,
     ld: usize,
@@ -91,13 +103,18 @@ pub(crate) fn gemv_cols(
 ) {
     match out.len() / 4 {
         0 => {}
-        1 => gemv_lanes::<1>(out, a, off, ld, cols, x),
-        2 => gemv_lanes::<2>(out, a, off, ld, cols, x),
-        3 => gemv_lanes::<3>(out, a, off, ld, cols, x),
-        4 => gemv_lanes::<4>(out, a, off, ld, cols, x),
-        5 => gemv_lanes::<5>(out, a, off, ld, cols, x),
-        6 => gemv_lanes::<6>(out, a, off, ld, cols, x),
+        1 => gemv_lanes::<1>(out, init, a, off, ld, cols, x),
+        2 => gemv_lanes::<2>(out, init, a, off, ld, cols, x),
+        3 => gemv_lanes::<3>(out, init, a, off, ld, cols, x),
+        4 => gemv_lanes::<4>(out, init, a, off, ld, cols, x),
+        5 => gemv_lanes::<5>(out, init, a, off, ld, cols, x),
+        6 => gemv_lanes::<6>(out, init, a, off, ld, cols, x),
         _ => {
+            match init {
+                Init::Zero => out.iter_mut().for_each(|v| *v = 0.0),
+                Init::Out => {}
+                Init::From(src) => out.copy_from_slice(&src[..out.len()]),
+            }
             for p in cols {
                 axpy(out, &a[off + p * ld..], x[p]);
             }
@@ -109,6 +126,7 @@ pub(crate) fn gemv_cols(
 #[inline(always)]
 fn gemv_lanes<const C: usize>(
     out: &mut [f64],
+    init: Init<'_>,
     a: &[f64],
     off: usize,
     ld: usize,
@@ -116,30 +134,39 @@ fn gemv_lanes<const C: usize>(
     x: &[f64],
 ) {
     assert!(out.len() == 4 * C, "gemv: whole lanes");
-    if cols.is_empty() {
-        return;
-    }
-    assert!(
-        cols.end <= x.len() && off + (cols.end - 1) * ld + 4 * C <= a.len(),
-        "gemv: columns inside the block"
-    );
     let mut acc = [[0.0f64; 4]; C];
-    for (c, ac) in acc.iter_mut().enumerate() {
-        ac.copy_from_slice(&out[4 * c..4 * c + 4]);
+    match init {
+        Init::Zero => {}
+        Init::Out => {
+            for (c, ac) in acc.iter_mut().enumerate() {
+                ac.copy_from_slice(&out[4 * c..4 * c + 4]);
+            }
+        }
+        Init::From(src) => {
+            for (c, ac) in acc.iter_mut().enumerate() {
+                ac.copy_from_slice(&src[4 * c..4 * c + 4]);
+            }
+        }
     }
-    let ap = a.as_ptr();
-    for p in cols {
-        // SAFETY: p < cols.end ≤ x.len(), and off + p·ld + 4C ≤ a.len()
-        // (asserted above), so every chunk read lies inside its slice.
-        let xp = unsafe { *x.get_unchecked(p) };
-        for (c, ac) in acc.iter_mut().enumerate() {
-            let col = unsafe { &*(ap.add(off + p * ld + 4 * c) as *const [f64; 4]) };
-            *ac = [
-                ac[0] + col[0] * xp,
-                ac[1] + col[1] * xp,
-                ac[2] + col[2] * xp,
-                ac[3] + col[3] * xp,
-            ];
+    if !cols.is_empty() {
+        assert!(
+            cols.end <= x.len() && off + (cols.end - 1) * ld + 4 * C <= a.len(),
+            "gemv: columns inside the block"
+        );
+        let ap = a.as_ptr();
+        for p in cols {
+            // SAFETY: p < cols.end ≤ x.len(), and off + p·ld + 4C ≤ a.len()
+            // (asserted above), so every chunk read lies inside its slice.
+            let xp = unsafe { *x.get_unchecked(p) };
+            for (c, ac) in acc.iter_mut().enumerate() {
+                let col = unsafe { &*(ap.add(off + p * ld + 4 * c) as *const [f64; 4]) };
+                *ac = [
+                    ac[0] + col[0] * xp,
+                    ac[1] + col[1] * xp,
+                    ac[2] + col[2] * xp,
+                    ac[3] + col[3] * xp,
+                ];
+            }
         }
     }
     for (c, ac) in acc.iter().enumerate() {
@@ -205,7 +232,7 @@ pub(crate) fn stage_cholesky(
         }
         let (left, right) = m.split_at_mut(j * dp);
         let cj = &mut right[r0..dp];
-        gemv_cols(cj, left, r0, dp, 0..j, row);
+        gemv_cols(cj, Init::Out, left, r0, dp, 0..j, row);
         let djj = cj[j - r0];
         if !(djj > 0.0 && djj.is_finite()) {
             return Err(NotPositiveDefinite);
@@ -236,7 +263,7 @@ pub(crate) fn stage_cholesky(
         }
         let (left, right) = m.split_at_mut(j * dp);
         let cj = &mut right[r0..dp];
-        gemv_cols(cj, left, r0, dp, 0..j, row);
+        gemv_cols(cj, Init::Out, left, r0, dp, 0..j, row);
         let djj = cj[j - r0];
         if djj.is_nan() || djj <= floor {
             // A numerically zero (or, by rounding, negative) pivot: no

@@ -51,7 +51,10 @@
 //! row carry no weight, so their factors are those of P and the dynamics
 //! alone: made once (per update of P or A) and copied, only the stages up
 //! to the last active row are factored per guess (on long horizons whose
-//! constraints bind early, a few stages). Nothing is allocated.
+//! constraints bind early, a few stages). That zero-weight factorization
+//! is made at setup when polishing is on (with the rest of the work that
+//! depends on P and A alone), and again at the first polish after an
+//! update of P or A. Nothing is allocated.
 
 use crate::polish::{Check, PolishOutcome, Thresholds};
 
@@ -253,6 +256,19 @@ impl Ipm {
         changed
     }
 
+    /// Makes the zero-weight factorization `ric_free` (the factors of P
+    /// and the dynamics alone) unless it is made since the last update of
+    /// P or A: at setup when polishing is on (like the rest of the work
+    /// that depends on P and A alone), otherwise at the first polish.
+    pub(crate) fn make_free_factors(&mut self) {
+        if self.free == FreeFactors::Unknown {
+            self.free = match self.ric_free.factor(&self.data, &self.zero_m) {
+                Ok(()) => FreeFactors::Ready,
+                Err(_) => FreeFactors::Unusable,
+            };
+        }
+    }
+
     /// The factorization of the guess (its weights in `wrow`): the stages
     /// after the last one with an active row have every weight zero, so
     /// their factors are those of `ric_free`, copied (or still in place
@@ -260,12 +276,7 @@ impl Ipm {
     /// to the last active row are factored.
     fn factor_guess(&mut self) -> Result<(), SolverError> {
         let kk = self.data.stages.len();
-        if self.free == FreeFactors::Unknown {
-            self.free = match self.ric_free.factor(&self.data, &self.zero_m) {
-                Ok(()) => FreeFactors::Ready,
-                Err(_) => FreeFactors::Unusable,
-            };
-        }
+        self.make_free_factors();
         if self.free == FreeFactors::Unusable {
             self.ric_free_from = kk;
             return self.ric.factor(&self.data, &self.wrow);

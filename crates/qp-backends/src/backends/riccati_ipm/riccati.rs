@@ -16,7 +16,7 @@ use crate::error::SolverError;
 
 use super::kernels::{
     axpy, dot, gemv_cols, has_avx2, product, stage_cholesky, trsv_lower, trsv_lower_transpose,
-    LARGE,
+    Init, LARGE,
 };
 use super::stage_data::{pad4, StageData};
 
@@ -306,21 +306,22 @@ impl Riccati {
                 // Y_kᵀ column j: Σ_{p ≥ j} T_kᵀ[:, p] L[p, j].
                 for j in 0..nn {
                     let col = &mut yt[j * dp..(j + 1) * dp];
-                    col.iter_mut().for_each(|v| *v = 0.0);
-                    gemv_cols(col, tt, 0, dp, j..nn, &l[j * pn..(j + 1) * pn]);
+                    gemv_cols(col, Init::Zero, tt, 0, dp, j..nn, &l[j * pn..(j + 1) * pn]);
                 }
                 let yt = &self.yt[..dp * pn];
                 let row = &mut self.work2[..nn];
                 for j in real {
                     let r0 = j & !3;
                     let mc = &mut m[j * dp + r0..(j + 1) * dp];
-                    mc.copy_from_slice(&h0[j * dp + r0..(j + 1) * dp]);
+                    let hc = &h0[j * dp + r0..(j + 1) * dp];
                     if j < pv + nx {
                         // Y_kᵀ Y_k on the inputs and states (zero on the carried inputs).
                         for p in 0..nn {
                             row[p] = yt[p * dp + j];
                         }
-                        gemv_cols(mc, yt, r0, dp, 0..nn, row);
+                        gemv_cols(mc, Init::From(hc), yt, r0, dp, 0..nn, row);
+                    } else {
+                        mc.copy_from_slice(hc);
                     }
                 }
             }
@@ -400,8 +401,6 @@ impl Riccati {
         let s = &data.stages[k];
         let (nv, pv, pxi, dp) = (s.nv, s.pv(), s.pxi(), s.dp());
         let mv = &mut self.work[..dp];
-        mv.iter_mut().for_each(|v| *v = 0.0);
-        s.gather(h, mv);
         if k + 1 < kk {
             let next = &data.stages[k + 1];
             let (nn, pn) = (next.nxi(), next.pxi());
@@ -420,10 +419,15 @@ impl Riccati {
                 wk[j] = dot(&l[j * pn..(j + 1) * pn], cs);
             }
             let e = &mut self.work2[..pn];
-            e.copy_from_slice(&self.pv[next.xi_off..next.xi_off + pn]);
-            gemv_cols(e, l, 0, pn, 0..nx1, wk);
+            let p_next = &self.pv[next.xi_off..next.xi_off + pn];
+            gemv_cols(e, Init::From(p_next), l, 0, pn, 0..nx1, wk);
+            // m = [h_v; h_x; 0] + T_kᵀ e (T_kᵀ is zero on the carried inputs).
             let tt = &data.tt[s.t_read..s.t_read + dp * pn];
-            gemv_cols(mv, tt, 0, dp, 0..nn, e);
+            gemv_cols(mv, Init::Zero, tt, 0, dp, 0..nn, e);
+            s.gather_add(h, mv);
+        } else {
+            mv.iter_mut().for_each(|v| *v = 0.0);
+            s.gather(h, mv);
         }
         let lko = self.lk_off[k];
         let lk = &self.lk[lko..lko + dp * nv];
@@ -494,8 +498,8 @@ impl Riccati {
                     g[j] = dot(&l[j * pn..(j + 1) * pn], xn);
                 }
                 let q = &mut self.work3[..rows];
-                q.copy_from_slice(&self.pv[next.xi_off..next.xi_off + rows]);
-                gemv_cols(q, l, 0, pn, 0..ncol, g);
+                let p_next = &self.pv[next.xi_off..next.xi_off + rows];
+                gemv_cols(q, Init::From(p_next), l, 0, pn, 0..ncol, g);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     pi[i] = -q[p];
                 }

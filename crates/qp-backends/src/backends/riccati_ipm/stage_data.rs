@@ -32,7 +32,7 @@ use crate::stages::{RowSlot, StageStructure, VarSlot};
 
 use crate::rows::INFINITE_BOUND as BIG;
 
-use super::kernels::{gemv_cols, has_avx2};
+use super::kernels::{gemv_cols, has_avx2, Init};
 
 /// Sentinel for "no position".
 const NONE: usize = usize::MAX;
@@ -138,6 +138,17 @@ impl StageDims {
         }
         for (p, &j) in self.states.iter().enumerate() {
             out[pv + p] = x[j];
+        }
+    }
+    /// [`StageDims::gather`] added to the entries of `out`.
+    #[inline(always)]
+    pub fn gather_add(&self, x: &[f64], out: &mut [f64]) {
+        let pv = self.pv();
+        for (p, &j) in self.inputs.iter().enumerate() {
+            out[p] += x[j];
+        }
+        for (p, &j) in self.states.iter().enumerate() {
+            out[pv + p] += x[j];
         }
     }
     /// The inverse of [`StageDims::gather`]: `x[j]` from its padded position in `v`.
@@ -536,10 +547,9 @@ impl StageData {
                     aty[j] += y[i];
                     tz[p] = y[i];
                 }
-                out.iter_mut().for_each(|v| *v = 0.0);
                 tz[..nx1].iter_mut().for_each(|v| *v = -*v);
                 let tt = &self.tt[s.t_read..s.t_read + dp * pn];
-                gemv_cols(out, tt, 0, dp, 0..nx1, tz);
+                gemv_cols(out, Init::Zero, tt, 0, dp, 0..nx1, tz);
                 let pv = s.pv();
                 for (p, &j) in s.inputs.iter().enumerate() {
                     aty[j] += out[p];
@@ -567,9 +577,7 @@ impl StageData {
     #[inline(always)]
     pub fn t_times(&self, s: &StageDims, pn: usize, x: &[f64], out: &mut [f64]) {
         let t = &self.t[s.t_read..s.t_read + pn * s.dp()];
-        let out = &mut out[..pn];
-        out.iter_mut().for_each(|v| *v = 0.0);
-        gemv_cols(out, t, 0, pn, 0..s.nvx(), x);
+        gemv_cols(&mut out[..pn], Init::Zero, t, 0, pn, 0..s.nvx(), x);
     }
 
     /// Whether some entry of `Px` exceeds `bound` in magnitude (or is NaN),
@@ -598,9 +606,7 @@ impl StageData {
     fn stage_p_times(&self, s: &StageDims, xl: &[f64], out: &mut [f64]) {
         let dp = s.dp();
         let h0 = &self.h0[s.h_read..s.h_read + dp * dp];
-        let out = &mut out[..dp];
-        out.iter_mut().for_each(|v| *v = 0.0);
-        gemv_cols(out, h0, 0, dp, 0..s.nvx(), xl);
+        gemv_cols(&mut out[..dp], Init::Zero, h0, 0, dp, 0..s.nvx(), xl);
     }
 
     /// `a_r·x` for bound row number r (position in `rows`).
