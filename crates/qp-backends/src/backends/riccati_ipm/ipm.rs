@@ -31,6 +31,10 @@ const EARLY_TOL: f64 = 1e-2;
 /// this tolerance (relative residuals, complementarity and gap within
 /// 100 %), or at once when every bound row is a box (see `run_ipm`).
 const EARLY_NEAR: f64 = 1.0;
+/// With general bound rows, an early polish from an iterate that passes
+/// the optimality test only above this tolerance solves its first guess
+/// alone (no corrections): see `run_ipm`.
+const EARLY_CORRECTED: f64 = 1e-2;
 /// Centrality correctors are tried while the step is shorter than this.
 const CORRECTOR_BELOW: f64 = 0.9;
 /// A centrality corrector aims at a step this much longer (at most 1)...
@@ -913,10 +917,22 @@ impl Ipm {
             // cost their guesses.
             let stable = settings.common.polish && self.guess_is_stable();
             let near = achieved <= EARLY_NEAR || self.boxes_only;
+            // With general rows and the iterate still far (the test
+            // passing only above EARLY_CORRECTED), the first guess is solved
+            // alone: there a guess that is right needs no correction (the
+            // quadrotor tracking sample, ended after 3 iterations), and the
+            // corrections of a wrong one did not settle on the measured
+            // problems (the rate-limited aircraft and quadrotor altitude
+            // models, the formats example), costing a guess each.
             if stable && near && iter > 0 && early_attempts > 0 && achieved <= 0.01 * tried_at {
                 early_attempts -= 1;
                 tried_at = achieved;
-                let o = self.polish(early_tol, POLISH_ROUNDS, From::Iterate);
+                let rounds = if self.boxes_only || achieved <= EARLY_CORRECTED {
+                    POLISH_ROUNDS
+                } else {
+                    1
+                };
+                let o = self.polish(early_tol, rounds, From::Iterate);
                 if verbose {
                     eprintln!(
                         "riccati-ipm {iter:3} early polish at {achieved:.2e}: {o:?} ({} guesses)",
