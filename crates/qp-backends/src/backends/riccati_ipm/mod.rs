@@ -151,7 +151,14 @@
 //! tries failed and cost their guesses, 8 % of the instructions on 350
 //! random problems and a quarter of the quadrotor altitude model's cold
 //! solve), a polished iterate that passes the acceptance test at `tol/100`
-//! ends the solve as `solved` (at most two such tries per solve). On the quadrotor this ends
+//! ends the solve as `solved` (at most two such tries per solve). With
+//! general rows a try from an iterate that passes the test only above
+//! 1e-2 solves its first guess alone: a right far guess needs no
+//! correction (the quadrotor tracking sample ends after 3 iterations), and
+//! the corrections of a wrong one did not settle on the measured problems
+//! (−8.5 % instructions on the rate-limited aircraft and on the quadrotor
+//! altitude model N = 100, −12 % on the formats example; the random sets
+//! within 0.2 %). On the quadrotor this ends
 //! a cold solve after 3 iterations instead of 7, on the aircraft after 1
 //! instead of 8–10 (the corrections of the guess then act as a
 //! primal–dual active-set method), and warm-started closed-loop steps
@@ -183,23 +190,29 @@
 //!
 //! | problem | N | riccati-ipm | newton-pd | clarabel | vs newton-pd |
 //! | --- | ---: | ---: | ---: | ---: | ---: |
-//! | quadrotor (`uav_state_tracking`) | 30 | 90.9 µs | 364 µs | 428 µs | 4.0× |
-//! | quadrotor | 100 | 299 µs | 1.11 ms | 1.45 ms | 3.7× |
-//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 162 µs | 1.04 ms | 1.26 ms | 6.4× |
-//! | aircraft | 100 | 692 µs | 3.30 ms | 3.96 ms | 4.8× |
-//! | masses (`oscillating_masses_N15`) | 30 | 1.24 ms | 4.64 ms | 5.41 ms | 3.7× |
-//! | masses | 100 | 3.63 ms | 18.8 ms | 25.7 ms | 5.2× |
+//! | quadrotor (`uav_state_tracking`) | 30 | 108 µs | 487 µs | 546 µs | 4.5× |
+//! | quadrotor | 100 | 356 µs | 1.55 ms | 2.01 ms | 4.3× |
+//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 181 µs | 1.38 ms | 1.77 ms | 7.6× |
+//! | aircraft | 100 | 858 µs | 5.24 ms | 5.78 ms | 6.1× |
+//! | masses (`oscillating_masses_N15`) | 30 | 1.32 ms | 7.03 ms | 7.80 ms | 5.3× |
+//! | masses | 100 | 4.14 ms | 25.1 ms | 37.2 ms | 6.1× |
 //!
-//! On the bench's own paper models, whose stage blocks are small, the
-//! margin is smaller (same kind of measurement, medians of 400 re-solves,
-//! one run): the §6.2 quadrotor altitude model (3 states, 1 input, rate
-//! and output rows) N = 30 186 µs against newton-pd's 498 µs (2.7×),
-//! N = 100 776 µs against 1.64 ms (2.1×); the §6.1 aircraft with rate
-//! limits N = 30 511 µs against 1.12 ms (2.2×), N = 100 1.33 ms against
-//! 3.97 ms (3.0×). There a stage's factorization is a few hundred
-//! multiply–adds, and the per-stage overhead of the recursion (gathers,
-//! kernel calls, the passes over the rows) weighs as much as the
-//! arithmetic.
+//! On the bench's own paper models, whose stage blocks are small (d = 5
+//! and 11), the margin is smaller. The bench report (`mpc-bench bench
+//! --suite paper`, a fresh setup and its cold solve per repeat, 20
+//! repeats, three runs): the §6.1 aircraft with rate limits N = 30
+//! 514–520 µs against newton-pd's 1.45–1.50 ms (2.8–2.9×), the §6.2
+//! quadrotor altitude model (3 states, 1 input, rate and output rows)
+//! N = 40 298–309 µs against 877–963 µs (2.8–3.2×). Re-solves (one run,
+//! medians of 200): aircraft N = 30 510 µs against 1.46 ms (2.9×), N = 100
+//! 1.42 ms against 5.18 ms (3.6×); quadrotor altitude N = 30 365 µs
+//! against 1.09 ms (3.0×), N = 100 822 µs against 2.16 ms (2.6×). The
+//! padded lane kernels (see the Riccati recursion above) took 15–20 % off
+//! these solves and the masses' (instructions executed, Valgrind: the
+//! aircraft's cold solve from 8.3 to 6.7 million), one guess per far early
+//! polish another 8.5 % (to 6.2 million); what remains is spread over the
+//! recursion's per-stage steps and the per-side passes of an iteration,
+//! none above a few percent.
 //!
 //! Closed loop (`mpc-bench scenario`, warm-started, median per step): the
 //! quadrotor tracking 29.7 µs (Clarabel 258 µs), the aircraft 58.8 µs
