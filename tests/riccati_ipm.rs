@@ -15,7 +15,12 @@
 //!   double integrator); fewer iterations on the masses at N = 100, the same
 //!   optimum as plain Mehrotra and Clarabel;
 //! * the early polish on box rows alone: the aircraft with input bounds
-//!   ends its cold solve after one or two iterations, at Clarabel's optimum.
+//!   ends its cold solve after one or two iterations, at Clarabel's optimum;
+//! * stages larger than the MPC samples' (12 to 20 states, 4 to 8 inputs,
+//!   padded stage sizes 20 to 32: the widest register blocks of the lane
+//!   kernels, faer's products, the column-by-column fallback): newton-pd's
+//!   first input within 1e-7 and Clarabel's optimum, and infeasibility
+//!   reported with Clarabel when the state bounds are tight.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -338,5 +343,78 @@ fn on_box_rows_alone_the_early_polish_ends_a_cold_solve_from_afar() {
         assert_eq!(status, Status::Solved);
         assert!(iterations <= 2, "N = {n}: {iterations} iterations");
         assert_clarabel_agrees(f.qp(), objective);
+    }
+}
+
+/// A deterministic MPC problem with `n` states and `m` inputs (entries
+/// from a fixed linear congruential sequence), input, rate and state
+/// bounds when `rates` is set, input and state bounds otherwise; the
+/// states within ±`x_bound`.
+fn large_problem(n: usize, m: usize, rates: bool, x_bound: f64) -> MpcProblem {
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    };
+    let a: Vec<Vec<f64>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| 0.1 * next() + if i == j { 0.95 } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    let b: Vec<Vec<f64>> = (0..n).map(|_| (0..m).map(|_| next()).collect()).collect();
+    let x0: Vec<f64> = (0..n).map(|_| 4.0 * next()).collect();
+    let mut constraints = serde_json::json!({
+        "u_min": vec![-0.5; m], "u_max": vec![0.5; m],
+        "x_min": vec![-x_bound; n], "x_max": vec![x_bound; n],
+    });
+    let mut doc = serde_json::json!({
+        "format": "mpc-problem/1",
+        "name": format!("large_n{n}_m{m}"),
+        "model": { "A": a, "B": b },
+        "horizon": 10,
+        "cost": { "Q": { "diag": vec![1.0; n] }, "R": { "diag": vec![0.1; m] } },
+        "x0": x0,
+    });
+    if rates {
+        constraints["du_min"] = vec![-0.2; m].into();
+        constraints["du_max"] = vec![0.2; m].into();
+        doc["u_prev"] = vec![0.0; m].into();
+    }
+    doc["constraints"] = constraints;
+    MpcProblem::from_json(&doc).unwrap()
+}
+
+#[test]
+fn large_stage_blocks_agree_with_independent_solvers() {
+    use mpc_engine::mpc_qp::build;
+    // Padded stage sizes d̂ of 20 (the lane kernels' widest register
+    // blocks), 20 with faer's products (d̂·n_ξ² past 16³), and 32 with
+    // both faer's products and the kernels' column-by-column fallback.
+    // The inputs saturate (|u| ≤ 0.5) while the states stay inside ±20.
+    for (n, m, rates) in [(12, 8, false), (16, 4, false), (20, 6, true)] {
+        let pb = large_problem(n, m, rates, 20.0);
+        let f = build(&pb, Formulation::Sparse).unwrap();
+        let (status, _, objective, z) = solve_with_correctors(f.qp(), None);
+        assert_eq!(status, Status::Solved, "n = {n}, m = {m}");
+        assert_clarabel_agrees(f.qp(), objective);
+        let u0 = reference_u0(f.qp(), m);
+        let du = u0
+            .iter()
+            .zip(&z)
+            .fold(0.0f64, |a, (r, x)| a.max((r - x).abs()));
+        assert!(du <= 1e-7, "n = {n}, m = {m}: |u0 − newton-pd's| = {du:e}");
+        // States within ±0.5 from x₀ up to ±2 with |u| ≤ 0.5: infeasible,
+        // as Clarabel finds too.
+        let f = build(&large_problem(n, m, rates, 0.5), Formulation::Sparse).unwrap();
+        let (status, ..) = solve_with_correctors(f.qp(), None);
+        assert_eq!(status, Status::PrimalInfeasible, "n = {n}, m = {m}, tight");
+        let mut clarabel = Backend::Clarabel
+            .setup(f.qp(), &CommonSettings::default())
+            .unwrap();
+        assert_eq!(clarabel.solve().unwrap().status, Status::PrimalInfeasible);
     }
 }
