@@ -62,13 +62,12 @@ pub(crate) struct StageDims {
     pub dynamics: Vec<usize>,
     /// Range of this stage's bound rows in [`StageData::rows`].
     pub rows: std::ops::Range<usize>,
-    /// Offset of the `d̂ × d̂` P block (padded coordinates, leading dimension d̂).
+    /// Offset of the `d̂ × d̂` P block (leading dimension d̂).
     pub m_off: usize,
     /// Offset of the `p_ξ × p_ξ` blocks (the factor of the cost-to-go P_k).
     pub p_off: usize,
     /// Offset of T_k (`p_ξ(k+1) × d̂`, leading dimension `p_ξ(k+1)`) and of
-    /// T_kᵀ (`d̂ × p_ξ(k+1)`, leading dimension d̂), both in padded
-    /// coordinates.
+    /// T_kᵀ (`d̂ × p_ξ(k+1)`, leading dimension d̂), both padded.
     pub t_off: usize,
     /// Where the kernels read T_k and T_kᵀ: `t_off`, or the offset of an
     /// earlier stage whose blocks hold the same values (time-invariant
@@ -118,48 +117,35 @@ impl StageDims {
     pub fn dp(&self) -> usize {
         self.dpad
     }
-    /// The padded position of stage-local coordinate `l` (`0..d`).
-    #[inline(always)]
-    pub fn pos(&self, l: usize) -> usize {
-        if l < self.nv {
-            l
-        } else {
-            self.pv() + l - self.nv
-        }
-    }
-    /// The stage's entries of `x` (a vector over z) at their padded
-    /// positions in `out` (inputs at `0..n_v`, states at `p_v..p_v + n_x`;
-    /// the other entries untouched).
+    /// The stage's entries of `x` (a vector over z) into `out`: inputs at
+    /// `0..n_v`, states at `n_v..n_v + n_x` (the other entries untouched).
     #[inline(always)]
     pub fn gather(&self, x: &[f64], out: &mut [f64]) {
-        let pv = self.pv();
         for (p, &j) in self.inputs.iter().enumerate() {
             out[p] = x[j];
         }
         for (p, &j) in self.states.iter().enumerate() {
-            out[pv + p] = x[j];
+            out[self.nv + p] = x[j];
         }
     }
     /// [`StageDims::gather`] added to the entries of `out`.
     #[inline(always)]
     pub fn gather_add(&self, x: &[f64], out: &mut [f64]) {
-        let pv = self.pv();
         for (p, &j) in self.inputs.iter().enumerate() {
             out[p] += x[j];
         }
         for (p, &j) in self.states.iter().enumerate() {
-            out[pv + p] += x[j];
+            out[self.nv + p] += x[j];
         }
     }
-    /// The inverse of [`StageDims::gather`]: `x[j]` from its padded position in `v`.
+    /// The inverse of [`StageDims::gather`]: the stage's entries of `x` from `v`.
     #[inline(always)]
     pub fn scatter(&self, v: &[f64], x: &mut [f64]) {
-        let pv = self.pv();
         for (p, &j) in self.inputs.iter().enumerate() {
             x[j] = v[p];
         }
         for (p, &j) in self.states.iter().enumerate() {
-            x[j] = v[pv + p];
+            x[j] = v[self.nv + p];
         }
     }
 }
@@ -187,12 +173,12 @@ pub(crate) struct StageData {
     /// `‖aᵢ‖²` of each bound row (by position in `rows`).
     pub row_norm2: Vec<f64>,
     /// The T blocks (`p_ξ(k+1) × d̂`) and their transposes
-    /// (`d̂ × p_ξ(k+1)`), both at `t_off`, in padded coordinates.
+    /// (`d̂ × p_ξ(k+1)`), both at `t_off`, padded.
     pub t: Vec<f64>,
     pub tt: Vec<f64>,
     /// (index into t, index into tt, position in A's values) of each dynamics entry.
     t_src: Vec<(usize, usize, usize)>,
-    /// The P blocks, `d̂ × d̂` each in padded coordinates, full symmetric, at `m_off`.
+    /// The P blocks, `d̂ × d̂` each (padded), full symmetric, at `m_off`.
     pub h0: Vec<f64>,
     h0_src: Vec<(usize, usize, usize)>,
     /// Positions in A's values of the unit next-state coefficients.
@@ -340,7 +326,7 @@ impl StageData {
             stages.push(dims);
         }
 
-        // Padded position of variable j in stage k's coordinates.
+        // Local index of variable j in stage k's coordinates.
         let local = |k: usize, j: usize| -> usize {
             let s = &stages[k];
             match own.var[j] {
@@ -673,8 +659,7 @@ impl StageData {
         let mut max = 0.0f64;
         for s in &self.stages {
             let dp = s.dp();
-            for l in 0..s.d() {
-                let j = s.pos(l);
+            for j in 0..s.d() {
                 max = max.max(self.h0[s.m_off + j * dp + j]);
             }
         }
