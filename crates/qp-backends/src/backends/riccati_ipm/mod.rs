@@ -214,26 +214,31 @@
 //! recursion's per-stage steps and the per-side passes of an iteration,
 //! none above a few percent.
 //!
-//! Closed loop (`mpc-bench scenario`, warm-started, median per step): the
-//! quadrotor tracking 29.7 µs (Clarabel 258 µs), the aircraft 58.8 µs
-//! (Clarabel 670 µs), one iteration per step at the median
-//! (`docs/scenarios`).
+//! Closed loop (`mpc-bench scenario`, warm-started, median per step, one
+//! run): the quadrotor tracking 34.0 µs (Clarabel 357 µs, 10.5×), the
+//! aircraft 65.2 µs (Clarabel 914 µs, 14×), one iteration per step at the
+//! median (`docs/scenarios`).
 //!
 //! Time against N on the masses (N = 10, 20, 50, 100, 200, 500, 1000), the
-//! exponent p of t ≈ c·N^p fitted on the medians: the report of
+//! exponent p of t ≈ c·N^p fitted on the medians of the report of
 //! `mpc-bench bench --full --suite scaling` (a fresh setup and its solve
-//! per repeat) gave p = 1.03 to 1.04 in five runs (0.34 ms at N = 10,
-//! 41–42 ms at N = 1000; newton-pd 1.10–1.12, Clarabel 1.17–1.18); the
-//! default run's three short horizons (N = 10, 20, 40) fit 1.13, the
-//! problem hardening over that range; the same fresh solves
-//! measured with the horizons in turn, so that the drifts of this shared
-//! machine hit them alike, 1.049 (plain Mehrotra, `centrality_correctors:
-//! Some(0)`, 1.079; newton-pd 1.108), and re-solves of a set-up solver
-//! (the criterion group `riccati_ipm_scaling`) 1.044. What keeps p above 1
-//! is measured: the masses' own problem changes with N (39 active sides at
-//! N = 20, 120 from N = 100 on), which costs one more polishing guess
-//! from N = 50 on, and the time per stage and iteration grows by up to a
-//! tenth as the iterates and factors leave L2 (2 MB here) past N ≈ 200.
+//! per repeat): p = 0.98 to 1.09 in nine runs of this build on a day the
+//! machine was loaded by other work, 1.05–1.06 in the six whose first
+//! case (N = 10) ran at its usual 0.35–0.38 ms (N = 1000: 46–49 ms;
+//! newton-pd 1.03–1.17, Clarabel 1.13–1.21 in the same runs). The previous
+//! build (faer's kernels, unpadded), run in turn with this one, fit
+//! 0.87–0.98 there with its N = 10 case at 0.55–0.88 ms, and 1.03–1.04 in
+//! five runs on a quiet day. Measured with the horizons in turn (fresh
+//! setup and solve, medians), this build is faster at every N: N = 10
+//! −16 to −20 %, N = 100 −18 to −21 %, N = 1000 −15 to −18 %, the last
+//! a little less, its iterates and factors (about 10 MB) streaming from
+//! L3; the spread of the report's p comes from its first case. The
+//! criterion group `riccati_ipm_scaling` (re-solves of a set-up solver)
+//! fit 1.07. What keeps p above 1 is measured: the masses' own problem
+//! changes with N (39 active sides at N = 20, 120 from N = 100 on), which
+//! costs one more polishing guess from N = 50 on, and the time per stage
+//! and iteration grows by a sixth as the iterates and factors leave L2
+//! (2 MB here) past N ≈ 500.
 //! Where the work does not depend on N the method is linear: stages with
 //! equal blocks (time-invariant dynamics and weights) read one copy of
 //! them, the solves read only the compact factors L_k, K_k and the
