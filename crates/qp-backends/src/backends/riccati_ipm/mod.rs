@@ -72,12 +72,15 @@
 //! x_0 being data; otherwise `P_0 ξ_0 = −p_0`):
 //! `v_k = −L_k⁻ᵀ(K_k ξ_k + k̃_k)`, `ξ_{k+1} = T_k [v_k; x_k] + c̃_k`, and the
 //! dynamics multipliers `π_k = −(P_{k+1} ξ_{k+1} + p_{k+1})` on the state
-//! rows. Only the input block is factored: P_k itself may be singular (a
-//! state without weight or bound, e.g. the aircraft's actuator states at
-//! the terminal stage), which the square-root form (a Cholesky factor of
-//! P_k) would have to resolve by a rank decision. M_vv is positive
-//! definite whenever the input weights are (R ≻ 0; a slack has its s ≥ 0
-//! row); should a Cholesky factorization still break down, the input
+//! rows. The cost-to-go is kept as a factor, `P_{k+1} = L Lᵀ`, so that
+//! `T_kᵀ P_{k+1} T_k = Y_kᵀ Y_k` with `Y_k = Lᵀ T_k` is positive
+//! semidefinite by construction. P_k itself may be singular (a state
+//! without weight or bound, e.g. the aircraft's actuator states at the
+//! terminal stage): its factorization gives a zero column for a pivot at
+//! most 1e-14 of its largest diagonal entry (zero in exact arithmetic),
+//! and only a singular P_0 with a first-stage state is an error. M_vv is
+//! positive definite whenever the input weights are (R ≻ 0; a slack has
+//! its s ≥ 0 row); should its factorization still break down, the input
 //! block's diagonal is shifted by 1e-12·max|diag| once and the breakdown
 //! counted (never seen on the test problems).
 //!
