@@ -226,21 +226,11 @@ pub(crate) fn stage_cholesky(
     rel: f64,
 ) -> Result<usize, NotPositiveDefinite> {
     for j in 0..nv {
-        let r0 = j & !3;
-        for p in 0..j {
-            row[p] = -m[p * dp + j];
-        }
-        let (left, right) = m.split_at_mut(j * dp);
-        let cj = &mut right[r0..dp];
-        gemv_cols(cj, Init::Out, left, r0, dp, 0..j, row);
-        let djj = cj[j - r0];
+        let djj = update_column(m, row, dp, j);
         if !(djj > 0.0 && djj.is_finite()) {
             return Err(NotPositiveDefinite);
         }
-        let ljj = djj.sqrt();
-        let inv = 1.0 / ljj;
-        cj.iter_mut().for_each(|v| *v *= inv);
-        cj[j - r0] = ljj;
+        scale_column(m, dp, j, djj);
     }
     // The largest diagonal entry of P, for the zero-pivot rule.
     let mut scale = 0.0f64;
@@ -255,29 +245,49 @@ pub(crate) fn stage_cholesky(
     let floor = rel * scale;
     let mut zeros = 0;
     for t in 0..nxi {
-        let j = pv + t;
-        let r0 = j & !3;
         // Columns nv..pv are padding (zero): the row's entries there are 0.
-        for p in 0..j {
-            row[p] = -m[p * dp + j];
-        }
-        let (left, right) = m.split_at_mut(j * dp);
-        let cj = &mut right[r0..dp];
-        gemv_cols(cj, Init::Out, left, r0, dp, 0..j, row);
-        let djj = cj[j - r0];
+        let j = pv + t;
+        let djj = update_column(m, row, dp, j);
         if djj.is_nan() || djj <= floor {
             // A numerically zero (or, by rounding, negative) pivot: no
             // contribution to L_P L_Pᵀ from this column.
-            cj.iter_mut().for_each(|v| *v = 0.0);
+            m[j * dp + (j & !3)..(j + 1) * dp]
+                .iter_mut()
+                .for_each(|v| *v = 0.0);
             zeros += 1;
             continue;
         }
-        let ljj = djj.sqrt();
-        let inv = 1.0 / ljj;
-        cj.iter_mut().for_each(|v| *v *= inv);
-        cj[j - r0] = ljj;
+        scale_column(m, dp, j, djj);
     }
     Ok(zeros)
+}
+
+/// Column j of the left-looking sweep of [`stage_cholesky`], from the
+/// 4-lane chunk holding its diagonal down: `M[r.., j] −= Σ_{p<j} M[r.., p]
+/// M[j, p]` (row j of the factor gathered, negated, into `row`). Returns
+/// the pivot `M[j, j]`.
+#[inline(always)]
+fn update_column(m: &mut [f64], row: &mut [f64], dp: usize, j: usize) -> f64 {
+    let r0 = j & !3;
+    for p in 0..j {
+        row[p] = -m[p * dp + j];
+    }
+    let (left, right) = m.split_at_mut(j * dp);
+    let cj = &mut right[r0..dp];
+    gemv_cols(cj, Init::Out, left, r0, dp, 0..j, row);
+    cj[j - r0]
+}
+
+/// Ends column j of the sweep with the positive pivot `djj`: the column
+/// (from its diagonal's chunk down) over √djj, the diagonal √djj.
+#[inline(always)]
+fn scale_column(m: &mut [f64], dp: usize, j: usize, djj: f64) {
+    let r0 = j & !3;
+    let cj = &mut m[j * dp + r0..(j + 1) * dp];
+    let ljj = djj.sqrt();
+    let inv = 1.0 / ljj;
+    cj.iter_mut().for_each(|v| *v *= inv);
+    cj[j - r0] = ljj;
 }
 
 /// A column-major `rows × cols` view at `off` with leading dimension `ld`.

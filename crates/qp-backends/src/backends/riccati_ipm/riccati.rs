@@ -27,6 +27,27 @@ const BREAKDOWN_SHIFT: f64 = 1e-12;
 /// largest diagonal entry is zero (a state the cost-to-go does not weigh).
 const ZERO_PIVOT: f64 = 1e-14;
 
+/// `out = p + L (Lᵀ x)` over L's first `ncol` columns (the others
+/// contributing nothing where the caller reads: x zero past them, or rows
+/// above them): the cost-to-go `P = L Lᵀ` (`pn × pn`, leading dimension
+/// pn) applied to x, plus p. `w` is scratch of at least `ncol`.
+#[inline(always)]
+fn cost_to_go_times(
+    l: &[f64],
+    pn: usize,
+    ncol: usize,
+    x: &[f64],
+    p: &[f64],
+    w: &mut [f64],
+    out: &mut [f64],
+) {
+    let w = &mut w[..ncol];
+    for j in 0..ncol {
+        w[j] = dot(&l[j * pn..(j + 1) * pn], x);
+    }
+    gemv_cols(out, Init::From(p), l, 0, pn, 0..ncol, w);
+}
+
 /// The factorization and its workspace, on the padded stage coordinates
 /// (see [`stage_data`](super::stage_data)).
 pub(crate) struct Riccati {
@@ -413,14 +434,9 @@ impl Riccati {
             }
             // c̃ is zero past the states (rows 0..n_x(k+1)), and so is Lᵀc̃
             // past them (L is lower triangular).
-            let nx1 = next.nx.min(nn);
-            let wk = &mut self.work3[..nx1];
-            for j in 0..nx1 {
-                wk[j] = dot(&l[j * pn..(j + 1) * pn], cs);
-            }
             let e = &mut self.work2[..pn];
             let p_next = &self.pv[next.xi_off..next.xi_off + pn];
-            gemv_cols(e, Init::From(p_next), l, 0, pn, 0..nx1, wk);
+            cost_to_go_times(l, pn, next.nx.min(nn), cs, p_next, &mut self.work3, e);
             // m = [h_v; h_x; 0] + T_kᵀ e (T_kᵀ is zero on the carried inputs).
             let tt = &data.tt[s.t_read..s.t_read + dp * pn];
             gemv_cols(mv, Init::Zero, tt, 0, dp, 0..nn, e);
@@ -492,14 +508,9 @@ impl Riccati {
                 let l = &self.pk[next.p_off..next.p_off + pn * pn];
                 let rows = pad4(nx1);
                 // Rows below n_x(k+1) only: the columns past it are zero there.
-                let ncol = nx1.min(nn);
-                let g = &mut self.work2[..ncol];
-                for j in 0..ncol {
-                    g[j] = dot(&l[j * pn..(j + 1) * pn], xn);
-                }
                 let q = &mut self.work3[..rows];
                 let p_next = &self.pv[next.xi_off..next.xi_off + rows];
-                gemv_cols(q, Init::From(p_next), l, 0, pn, 0..ncol, g);
+                cost_to_go_times(l, pn, nx1.min(nn), xn, p_next, &mut self.work2, q);
                 for (p, &i) in s.dynamics.iter().enumerate() {
                     pi[i] = -q[p];
                 }
