@@ -92,8 +92,10 @@ use polish::From;
 /// does not decrease it, NaN included).
 #[inline(always)]
 fn max_step(v: f64, dv: f64) -> f64 {
+    // Both arms computed: a select, not a branch (its sign is data).
+    let t = -v / dv;
     if dv < 0.0 {
-        -v / dv
+        t
     } else {
         f64::INFINITY
     }
@@ -150,8 +152,10 @@ pub(crate) struct Ipm {
     side_sign: Vec<f64>,
     /// The sides of bound row number r (position in the stage data's
     /// rows): `row_side[r]..row_side[r + 1]`. Sides are stored row by row
-    /// and rows stage by stage, so that every per-side pass is one sweep
-    /// over the stages that reads each row's data once.
+    /// and rows stage by stage. The per-side passes are flat sweeps over
+    /// the sides (a row's sums gathered into an array by row of A, in the
+    /// sides' order), without a loop per row: rows have one or two sides,
+    /// and the short inner loops cost more than the arithmetic.
     row_side: Vec<usize>,
     // Iterate.
     z: Vec<f64>,
@@ -190,6 +194,9 @@ pub(crate) struct Ipm {
     pz: Vec<f64>,
     aty: Vec<f64>,
     adz: Vec<f64>,
+    /// Per bound row (by row of A): `A_i Δz` of a direction, or the row's
+    /// sum of side biases.
+    arow: Vec<f64>,
     // Right-hand sides of the stage LQ problem: gradient (n), dynamics (m).
     h: Vec<f64>,
     c: Vec<f64>,
@@ -293,6 +300,7 @@ impl Ipm {
             pz: zn(),
             aty: zn(),
             adz: zm(),
+            arow: zm(),
             h: zn(),
             c: zm(),
             z_out: zn(),
@@ -387,20 +395,26 @@ impl Ipm {
             azn = azn.max(self.az[i].abs());
             hl += u[i] * self.y[i];
         }
+        for &i in &self.data.rows {
+            azn = azn.max(self.az[i].abs());
+        }
         let (mut comp, mut comp_max, mut min_lambda) = (0.0, 0.0f64, f64::INFINITY);
-        for (r, &i) in self.data.rows.iter().enumerate() {
-            let azi = self.az[i];
-            azn = azn.max(azi.abs());
-            for j in self.row_side[r]..self.row_side[r + 1] {
-                let res = self.side_sign[j] * azi + self.s[j] - self.h_side[j];
-                self.rp[j] = res;
-                pres = pres.max(res.abs());
-                let (sj, lj) = (self.s[j], self.lam[j]);
-                comp += sj * lj;
-                comp_max = comp_max.max(sj * lj);
-                hl += self.h_side[j] * lj;
-                min_lambda = min_lambda.min(lj);
-            }
+        let ns = self.ns();
+        let (rows, sign, hs) = (
+            &self.side_row[..ns],
+            &self.side_sign[..ns],
+            &self.h_side[..ns],
+        );
+        let (s, lam, rp) = (&self.s[..ns], &self.lam[..ns], &mut self.rp[..ns]);
+        for j in 0..ns {
+            let res = sign[j] * self.az[rows[j]] + s[j] - hs[j];
+            rp[j] = res;
+            pres = pres.max(res.abs());
+            let (sj, lj) = (s[j], lam[j]);
+            comp += sj * lj;
+            comp_max = comp_max.max(sj * lj);
+            hl += hs[j] * lj;
+            min_lambda = min_lambda.min(lj);
         }
         let meas = Measures {
             pres,
@@ -423,23 +437,28 @@ impl Ipm {
     /// direction). Returns μ, the mean of `s λ`.
     fn factor_predict(&mut self) -> Result<f64, SolverError> {
         let mut mu = 0.0;
-        let mut finite = true;
-        for (r, &i) in self.data.rows.iter().enumerate() {
-            let mut wsum = 0.0;
-            for j in self.row_side[r]..self.row_side[r + 1] {
-                let (sj, lj) = (self.s[j], self.lam[j]);
-                let inv = 1.0 / sj;
-                let wj = lj * inv;
-                self.w[j] = wj;
-                self.b[j] = lj * (self.rp[j] * inv - 1.0);
-                mu += sj * lj;
-                wsum += wj;
-            }
-            // The weights are positive: a non-finite one makes the sum so.
-            finite &= wsum.is_finite();
-            self.wrow[i] = wsum;
+        for &i in &self.data.rows {
+            self.wrow[i] = 0.0;
         }
-        if !finite {
+        let ns = self.ns();
+        let (rows, s, lam, rp) = (
+            &self.side_row[..ns],
+            &self.s[..ns],
+            &self.lam[..ns],
+            &self.rp[..ns],
+        );
+        let (w, b) = (&mut self.w[..ns], &mut self.b[..ns]);
+        for j in 0..ns {
+            let (sj, lj) = (s[j], lam[j]);
+            let inv = 1.0 / sj;
+            let wj = lj * inv;
+            w[j] = wj;
+            b[j] = lj * (rp[j] * inv - 1.0);
+            mu += sj * lj;
+            self.wrow[rows[j]] += wj;
+        }
+        // The weights are positive: a non-finite one makes the row's sum so.
+        if !self.data.rows.iter().all(|&i| self.wrow[i].is_finite()) {
             return Err(SolverError::Numerical(
                 "a barrier weight is not finite".into(),
             ));
@@ -463,29 +482,37 @@ impl Ipm {
     /// the row's sides, the side biases b being first set in the same
     /// sweep as `biases` says.
     fn add_side_biases(&mut self, biases: Biases) {
+        let ns = self.ns();
+        let (s, lam, b) = (&self.s[..ns], &self.lam[..ns], &mut self.b[..ns]);
+        match biases {
+            Biases::Set => {}
+            Biases::Corrector(smu) => {
+                let (rp, aff_s, aff_lam) = (&self.rp[..ns], &self.aff_s[..ns], &self.aff_lam[..ns]);
+                for j in 0..ns {
+                    let rc = s[j] * lam[j] + aff_s[j] * aff_lam[j] - smu;
+                    b[j] = (-rc + lam[j] * rp[j]) / s[j];
+                }
+            }
+            Biases::Centrality { aim, smu } => {
+                let (ds, dlam) = (&self.ds[..ns], &self.dlam[..ns]);
+                for j in 0..ns {
+                    let v = (s[j] + aim * ds[j]) * (lam[j] + aim * dlam[j]);
+                    let t = v.clamp(BETA_MIN * smu, BETA_MAX * smu);
+                    b[j] = (t - v).max(-BETA_MAX * smu) / s[j];
+                }
+            }
+        }
+        // β_i = Σ σ b per row (in `arow`), then h += Σ β_i A_iᵀ entry by entry.
         let d = &self.data;
-        for r in 0..d.rows.len() {
-            let mut bi = 0.0;
-            for j in self.row_side[r]..self.row_side[r + 1] {
-                match biases {
-                    Biases::Set => {}
-                    Biases::Corrector(smu) => {
-                        let rc = self.s[j] * self.lam[j] + self.aff_s[j] * self.aff_lam[j] - smu;
-                        self.b[j] = (-rc + self.lam[j] * self.rp[j]) / self.s[j];
-                    }
-                    Biases::Centrality { aim, smu } => {
-                        let v = (self.s[j] + aim * self.ds[j]) * (self.lam[j] + aim * self.dlam[j]);
-                        let t = v.clamp(BETA_MIN * smu, BETA_MAX * smu);
-                        self.b[j] = (t - v).max(-BETA_MAX * smu) / self.s[j];
-                    }
-                }
-                bi += self.side_sign[j] * self.b[j];
-            }
-            if bi != 0.0 {
-                for e in d.entry_ptr[r]..d.entry_ptr[r + 1] {
-                    self.h[d.entry_col[e]] += bi * d.entry_val[e];
-                }
-            }
+        for &i in &d.rows {
+            self.arow[i] = 0.0;
+        }
+        let (rows, sign, b) = (&self.side_row[..ns], &self.side_sign[..ns], &self.b[..ns]);
+        for j in 0..ns {
+            self.arow[rows[j]] += sign[j] * b[j];
+        }
+        for ((&i, &col), &v) in d.entry_row.iter().zip(&d.entry_col).zip(&d.entry_val) {
+            self.h[col] += self.arow[i] * v;
         }
     }
 
@@ -540,24 +567,31 @@ impl Ipm {
     /// returns the largest steps keeping s ≥ 0 and λ ≥ 0 (+∞ when nothing
     /// limits them, NaN when a step is NaN).
     fn finish_direction(&mut self) -> Result<(f64, f64), SolverError> {
-        // A_iΔz, and from it Δs, Δλ of the row's sides and Δy, row by row.
+        // A_iΔz of every bound row, then Δs, Δλ side by side, Δy the sum
+        // over the row's sides.
         let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
         let mut nan = false;
-        for (r, &i) in self.data.rows.iter().enumerate() {
-            let g = self.data.row_dot(r, &self.dz);
-            let mut dyi = 0.0;
-            for j in self.row_side[r]..self.row_side[r + 1] {
-                let sg = self.side_sign[j] * g;
-                let dl = self.b[j] + self.w[j] * sg;
-                let ds = -self.rp[j] - sg;
-                self.dlam[j] = dl;
-                self.ds[j] = ds;
-                dyi += self.side_sign[j] * dl;
-                nan |= dl.is_nan() || ds.is_nan();
-                ap = ap.min(max_step(self.s[j], ds));
-                ad = ad.min(max_step(self.lam[j], dl));
-            }
-            self.dy[i] = dyi;
+        self.data.rows_times(&self.dz, &mut self.arow);
+        for &i in &self.data.rows {
+            self.dy[i] = 0.0;
+        }
+        let ns = self.ns();
+        let (rows, sign) = (&self.side_row[..ns], &self.side_sign[..ns]);
+        let (b, w, rp) = (&self.b[..ns], &self.w[..ns], &self.rp[..ns]);
+        let (s, lam) = (&self.s[..ns], &self.lam[..ns]);
+        let (dlam, dsv) = (&mut self.dlam[..ns], &mut self.ds[..ns]);
+        let (arow, dy) = (&self.arow, &mut self.dy);
+        for j in 0..ns {
+            let i = rows[j];
+            let sg = sign[j] * arow[i];
+            let dl = b[j] + w[j] * sg;
+            let ds = -rp[j] - sg;
+            dlam[j] = dl;
+            dsv[j] = ds;
+            dy[i] += sign[j] * dl;
+            nan |= dl.is_nan() | ds.is_nan();
+            ap = ap.min(max_step(s[j], ds));
+            ad = ad.min(max_step(lam[j], dl));
         }
         if nan {
             return Ok((f64::NAN, f64::NAN));
@@ -592,21 +626,28 @@ impl Ipm {
         // and their step bounds.
         let (mut ap, mut ad) = (f64::INFINITY, f64::INFINITY);
         let mut nan = false;
-        for (r, &i) in self.data.rows.iter().enumerate() {
-            let g = self.data.row_dot(r, &self.cz);
-            let mut dyi = 0.0;
-            for j in self.row_side[r]..self.row_side[r + 1] {
-                let sg = self.side_sign[j] * g;
-                let dl = self.dlam[j] + self.b[j] + self.w[j] * sg;
-                let ds = self.ds[j] - sg;
-                self.cand_dlam[j] = dl;
-                self.cand_ds[j] = ds;
-                dyi += self.side_sign[j] * dl;
-                nan |= dl.is_nan() || ds.is_nan();
-                ap = ap.min(max_step(self.s[j], ds));
-                ad = ad.min(max_step(self.lam[j], dl));
-            }
-            self.cy[i] = dyi;
+        self.data.rows_times(&self.cz, &mut self.arow);
+        for &i in &self.data.rows {
+            self.cy[i] = 0.0;
+        }
+        let ns = self.ns();
+        let (rows, sign) = (&self.side_row[..ns], &self.side_sign[..ns]);
+        let (b, w) = (&self.b[..ns], &self.w[..ns]);
+        let (s, lam) = (&self.s[..ns], &self.lam[..ns]);
+        let (dlam0, ds0) = (&self.dlam[..ns], &self.ds[..ns]);
+        let (cdl, cds) = (&mut self.cand_dlam[..ns], &mut self.cand_ds[..ns]);
+        let (arow, cy) = (&self.arow, &mut self.cy);
+        for j in 0..ns {
+            let i = rows[j];
+            let sg = sign[j] * arow[i];
+            let dl = dlam0[j] + b[j] + w[j] * sg;
+            let ds = ds0[j] - sg;
+            cdl[j] = dl;
+            cds[j] = ds;
+            cy[i] += sign[j] * dl;
+            nan |= dl.is_nan() | ds.is_nan();
+            ap = ap.min(max_step(s[j], ds));
+            ad = ad.min(max_step(lam[j], dl));
         }
         let new = ap.min(ad);
         if nan || new.is_nan() || new < cur + CORRECTOR_GAIN * (aim - cur) {
@@ -633,26 +674,25 @@ impl Ipm {
         for &i in &self.data.dyn_rows {
             self.y[i] += alpha * self.dy[i];
         }
-        for (r, &i) in self.data.rows.iter().enumerate() {
-            let mut yi = 0.0;
-            for j in self.row_side[r]..self.row_side[r + 1] {
-                self.s[j] += alpha * self.ds[j];
-                let l = self.lam[j] + alpha * self.dlam[j];
-                self.lam[j] = l;
-                yi += self.side_sign[j] * l;
-            }
-            self.y[i] = yi;
+        let ns = self.ns();
+        let (ds, dlam) = (&self.ds[..ns], &self.dlam[..ns]);
+        let (s, lam) = (&mut self.s[..ns], &mut self.lam[..ns]);
+        for j in 0..ns {
+            s[j] += alpha * ds[j];
+            lam[j] += alpha * dlam[j];
         }
+        self.sync_y();
     }
 
     /// Sets `y_i = Σ σ λ` on the bound rows.
     fn sync_y(&mut self) {
-        for (r, &i) in self.data.rows.iter().enumerate() {
-            let mut yi = 0.0;
-            for j in self.row_side[r]..self.row_side[r + 1] {
-                yi += self.side_sign[j] * self.lam[j];
-            }
-            self.y[i] = yi;
+        for &i in &self.data.rows {
+            self.y[i] = 0.0;
+        }
+        let ns = self.ns();
+        let (rows, sign, lam) = (&self.side_row[..ns], &self.side_sign[..ns], &self.lam[..ns]);
+        for j in 0..ns {
+            self.y[rows[j]] += sign[j] * lam[j];
         }
     }
 

@@ -168,6 +168,8 @@ pub(crate) struct StageData {
     pub entry_local: Vec<usize>,
     /// The z index of each entry.
     pub entry_col: Vec<usize>,
+    /// The row of A (global index) of each entry.
+    pub entry_row: Vec<usize>,
     pub entry_val: Vec<f64>,
     entry_src: Vec<usize>,
     /// `‖aᵢ‖²` of each bound row (by position in `rows`).
@@ -431,6 +433,10 @@ impl StageData {
             .flat_map(|s| s.dynamics.iter().copied())
             .collect();
         let n_bound = rows.len();
+        let mut entry_row = vec![0; nnz_rows];
+        for (r, &i) in rows.iter().enumerate() {
+            entry_row[entry_ptr[r]..entry_ptr[r + 1]].fill(i);
+        }
         let mut data = Self {
             stages,
             dyn_rows,
@@ -441,6 +447,7 @@ impl StageData {
             entry_ptr,
             entry_local,
             entry_col,
+            entry_row,
             entry_val: vec![0.0; nnz_rows],
             entry_src,
             row_norm2: vec![0.0; n_bound],
@@ -593,6 +600,24 @@ impl StageData {
         let dp = s.dp();
         let h0 = &self.h0[s.h_read..s.h_read + dp * dp];
         gemv_cols(&mut out[..dp], Init::Zero, h0, 0, dp, 0..s.nvx(), xl);
+    }
+
+    /// `a_i·x` into `out[i]` for every bound row i (other entries
+    /// untouched): one sweep over the entries, each row's sum in the order
+    /// of [`StageData::row_dot`].
+    #[inline(always)]
+    pub fn rows_times(&self, x: &[f64], out: &mut [f64]) {
+        for &i in &self.rows {
+            out[i] = 0.0;
+        }
+        for ((&i, &j), &v) in self
+            .entry_row
+            .iter()
+            .zip(&self.entry_col)
+            .zip(&self.entry_val)
+        {
+            out[i] += v * x[j];
+        }
     }
 
     /// `a_r·x` for bound row number r (position in `rows`).
