@@ -418,3 +418,31 @@ fn large_stage_blocks_agree_with_independent_solvers() {
         assert_eq!(clarabel.solve().unwrap().status, Status::PrimalInfeasible);
     }
 }
+
+#[test]
+fn a_polished_solve_reports_the_evaluation_of_its_point() {
+    use mpc_engine::mpc_qp::build;
+    // The summary of a polished point takes its objective and residuals
+    // from the polish's acceptance test: they must be those of the point
+    // returned, computed afresh from the QP.
+    for (name, n) in [
+        ("aircraft_ts005_input_bounds", 30),
+        ("formats_example", 10),
+        ("oscillating_masses_N15", 15),
+    ] {
+        let f = build(&sample_with_horizon(name, n), Formulation::Sparse).unwrap();
+        let qp = f.qp();
+        let mut solver = Backend::RiccatiIpm
+            .setup(qp, &CommonSettings::default())
+            .unwrap();
+        let summary = solver.solve().unwrap();
+        assert_eq!(summary.status, Status::Solved, "{name}");
+        assert!(summary.polished, "{name}: not polished");
+        let sol = solver.solution();
+        let (objective, res) =
+            qp.evaluate_with(sol.z, sol.y, &mut vec![0.0; qp.n()], &mut vec![0.0; qp.m()]);
+        assert_eq!(summary.objective, objective, "{name}");
+        assert_eq!(summary.primal_residual, res.primal, "{name}");
+        assert_eq!(summary.dual_residual, res.dual, "{name}");
+    }
+}

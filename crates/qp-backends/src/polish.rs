@@ -451,6 +451,12 @@ impl Check {
         }
     }
 
+    /// The objective and residuals of the point: what
+    /// [`Qp::evaluate_with`] returns for it (the same computation).
+    pub fn evaluation(&self) -> (f64, crate::qp::Residuals) {
+        (self.f, self.res)
+    }
+
     /// How far the point is from the test's thresholds at tolerance `tol`:
     /// the largest of violation, stationarity and complementarity over its
     /// threshold (at most 1 when those three pass; +∞ when not finite).

@@ -226,6 +226,9 @@ pub(crate) struct Ipm {
     pol_best_y: Vec<f64>,
     /// Whether the last solve's point was polished.
     pub polished: bool,
+    /// The objective and residuals of the last accepted polished point, from
+    /// its acceptance test (the summary's evaluation, not recomputed).
+    pol_eval: (f64, crate::qp::Residuals),
     /// Guesses solved by the last polish.
     pol_rounds: usize,
     /// Whether every bound row has a single entry (a box on one variable).
@@ -322,6 +325,7 @@ impl Ipm {
             pol_best_z: zn(),
             pol_best_y: zm(),
             polished: false,
+            pol_eval: (f64::NAN, crate::qp::Residuals::NAN),
             pol_rounds: 0,
             corrector_pays: false,
             boxes_only: false,
@@ -1101,13 +1105,19 @@ impl Ipm {
         setup_time_s: f64,
         solve_time_s: f64,
     ) -> SolveSummary {
-        let evaluation = self.qp.evaluate_if(
-            status.has_solution(),
-            &self.z_out,
-            &self.y_out,
-            &mut self.work_n,
-            &mut self.work_m,
-        );
+        // A polished point's evaluation is its acceptance test's (the same
+        // products and sums at the same point).
+        let evaluation = if self.polished && status.has_solution() {
+            self.pol_eval
+        } else {
+            self.qp.evaluate_if(
+                status.has_solution(),
+                &self.z_out,
+                &self.y_out,
+                &mut self.work_n,
+                &mut self.work_m,
+            )
+        };
         SolveSummary::evaluated(
             status,
             iterations,

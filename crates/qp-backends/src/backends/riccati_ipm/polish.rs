@@ -128,6 +128,7 @@ impl Ipm {
         let exact = EXACT_TOL.min(tol);
         let mut outcome = PolishOutcome::SolveFailed;
         let mut fallback = false;
+        let mut fallback_eval = (f64::NAN, crate::qp::Residuals::NAN);
         let mut last_excess = f64::INFINITY;
         self.pol_rounds = 0;
         for _ in 0..rounds {
@@ -147,12 +148,14 @@ impl Ipm {
             if strict == PolishOutcome::Accepted {
                 self.z_out.copy_from_slice(&self.pol_z);
                 self.y_out.copy_from_slice(&self.pol_y);
+                self.pol_eval = check.evaluation();
                 return PolishOutcome::Accepted;
             }
             let (loose, _) = check.outcome(tol, given);
             if loose == PolishOutcome::Accepted && !fallback {
                 self.pol_best_z.copy_from_slice(&self.pol_z);
                 self.pol_best_y.copy_from_slice(&self.pol_y);
+                fallback_eval = check.evaluation();
                 fallback = true;
             }
             if !fallback {
@@ -178,6 +181,7 @@ impl Ipm {
         if fallback {
             self.z_out.copy_from_slice(&self.pol_best_z);
             self.y_out.copy_from_slice(&self.pol_best_y);
+            self.pol_eval = fallback_eval;
             return PolishOutcome::Accepted;
         }
         outcome

@@ -253,25 +253,24 @@ impl Riccati {
                     "the cost-to-go of the first stage's state is singular: that state is not determined".into(),
                 ));
             }
-            // The input columns (L_k over K_kᵀ) for the solves, zero above
-            // the diagonal (the solves take whole columns).
+            // The input columns (L_k over K_kᵀ) for the solves and the
+            // cost-to-go factor: their lower triangles only, the entries
+            // above the diagonal and in the padding being zero from
+            // construction on (nothing else writes them; the solves take
+            // whole columns). Row by row across the columns: short strided
+            // copies, with no call per column.
             let lko = self.lk_off[k];
             let lk = &mut self.lk[lko..lko + dp * nv];
-            lk.copy_from_slice(&self.m[..dp * nv]);
-            for i in 0..nv {
-                lk[i * dp..i * dp + i].iter_mut().for_each(|v| *v = 0.0);
+            let m = &self.m[..dp * dp];
+            for r in 0..dp {
+                for i in 0..nv.min(r + 1) {
+                    lk[i * dp + r] = m[i * dp + r];
+                }
             }
-            // The cost-to-go factor, zero above its diagonal and in the padding.
             let pblock = &mut self.pk[s.p_off..s.p_off + pxi * pxi];
-            for t in 0..pxi {
-                let col = &mut pblock[t * pxi..(t + 1) * pxi];
-                if t < nxi {
-                    let src = (pv + t) * dp + pv;
-                    col[..t].iter_mut().for_each(|v| *v = 0.0);
-                    col[t..nxi].copy_from_slice(&self.m[src + t..src + nxi]);
-                    col[nxi..].iter_mut().for_each(|v| *v = 0.0);
-                } else {
-                    col.iter_mut().for_each(|v| *v = 0.0);
+            for r in 0..nxi {
+                for t in 0..=r {
+                    pblock[t * pxi + r] = m[(pv + t) * dp + pv + r];
                 }
             }
             if let Some((h, c)) = rhs {
