@@ -24,6 +24,87 @@ pub(crate) const LARGE: usize = 16 * 16 * 16;
 /// kernel works on the operands in place).
 const NANO: usize = 16 * 16 * 16;
 
+/// Lengths up to which [`copy_short`] and [`zero_short`] move fixed-size
+/// arrays instead of calling memcpy or memset.
+const SHORT: usize = 16;
+
+/// `dst.copy_from_slice(src)` for the short stage vectors: lengths up to
+/// [`SHORT`] as fixed-size moves inlined at the call (a call to memcpy,
+/// which a plain copy loop becomes, costs more than the copy at these
+/// sizes), longer ones through `copy_from_slice`.
+#[inline(always)]
+pub(crate) fn copy_short(dst: &mut [f64], src: &[f64]) {
+    assert!(dst.len() == src.len(), "copy: equal lengths");
+    let n = dst.len();
+    if n <= 8 {
+        copy_upto8(dst, src);
+    } else if n <= SHORT {
+        copy_fixed::<8>(&mut dst[..8], &src[..8]);
+        copy_upto8(&mut dst[8..], &src[8..]);
+    } else {
+        dst.copy_from_slice(src);
+    }
+}
+
+/// `x.fill(0.0)` for the short stage vectors, as [`copy_short`].
+#[inline(always)]
+pub(crate) fn zero_short(x: &mut [f64]) {
+    let n = x.len();
+    if n <= 8 {
+        zero_upto8(x);
+    } else if n <= SHORT {
+        zero_fixed::<8>(&mut x[..8]);
+        zero_upto8(&mut x[8..]);
+    } else {
+        x.fill(0.0);
+    }
+}
+
+#[inline(always)]
+fn copy_fixed<const N: usize>(dst: &mut [f64], src: &[f64]) {
+    let d: &mut [f64; N] = dst.try_into().expect("copy: length");
+    let s: &[f64; N] = src.try_into().expect("copy: length");
+    *d = *s;
+}
+
+#[inline(always)]
+fn zero_fixed<const N: usize>(x: &mut [f64]) {
+    let d: &mut [f64; N] = x.try_into().expect("zero: length");
+    *d = [0.0; N];
+}
+
+/// [`copy_short`] for lengths 0 to 8 (equal lengths checked by the caller).
+#[inline(always)]
+fn copy_upto8(dst: &mut [f64], src: &[f64]) {
+    match dst.len() {
+        1 => copy_fixed::<1>(dst, src),
+        2 => copy_fixed::<2>(dst, src),
+        3 => copy_fixed::<3>(dst, src),
+        4 => copy_fixed::<4>(dst, src),
+        5 => copy_fixed::<5>(dst, src),
+        6 => copy_fixed::<6>(dst, src),
+        7 => copy_fixed::<7>(dst, src),
+        8 => copy_fixed::<8>(dst, src),
+        _ => {}
+    }
+}
+
+/// [`zero_short`] for lengths 0 to 8.
+#[inline(always)]
+fn zero_upto8(x: &mut [f64]) {
+    match x.len() {
+        1 => zero_fixed::<1>(x),
+        2 => zero_fixed::<2>(x),
+        3 => zero_fixed::<3>(x),
+        4 => zero_fixed::<4>(x),
+        5 => zero_fixed::<5>(x),
+        6 => zero_fixed::<6>(x),
+        7 => zero_fixed::<7>(x),
+        8 => zero_fixed::<8>(x),
+        _ => {}
+    }
+}
+
 /// `y ← y + a·x` over whole 4-lane chunks: `y.len()` is a multiple of 4
 /// and `x` at least as long.
 #[inline(always)]
@@ -111,9 +192,9 @@ pub(crate) fn gemv_cols(
         6 => gemv_lanes::<6>(out, init, a, off, ld, cols, x),
         _ => {
             match init {
-                Init::Zero => out.iter_mut().for_each(|v| *v = 0.0),
+                Init::Zero => zero_short(out),
                 Init::Out => {}
-                Init::From(src) => out.copy_from_slice(&src[..out.len()]),
+                Init::From(src) => copy_short(out, &src[..out.len()]),
             }
             for p in cols {
                 axpy(out, &a[off + p * ld..], x[p]);
@@ -392,6 +473,22 @@ mod tests {
                 ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
             })
             .collect()
+    }
+
+    #[test]
+    fn short_copies_and_fills_touch_exactly_their_slice() {
+        // Every length of the fixed-size arms, the split ones and the
+        // fallback, inside a larger buffer whose other entries must stay.
+        for n in 0..=SHORT + 4 {
+            let src: Vec<f64> = (0..n).map(|i| i as f64 + 0.5).collect();
+            let mut buf = vec![-1.0; n + 6];
+            copy_short(&mut buf[3..3 + n], &src);
+            assert_eq!(&buf[3..3 + n], &src[..], "copy, n = {n}");
+            assert!(buf[..3].iter().chain(&buf[3 + n..]).all(|&v| v == -1.0));
+            zero_short(&mut buf[3..3 + n]);
+            assert!(buf[3..3 + n].iter().all(|&v| v == 0.0), "zero, n = {n}");
+            assert!(buf[..3].iter().chain(&buf[3 + n..]).all(|&v| v == -1.0));
+        }
     }
 
     #[test]

@@ -15,8 +15,8 @@
 use crate::error::SolverError;
 
 use super::kernels::{
-    axpy, dot, gemv_cols, has_avx2, product, stage_cholesky, trsv_lower, trsv_lower_transpose,
-    Init, LARGE,
+    axpy, copy_short, dot, gemv_cols, has_avx2, product, stage_cholesky, trsv_lower,
+    trsv_lower_transpose, zero_short, Init, LARGE,
 };
 use super::stage_data::{pad4, StageData};
 
@@ -341,14 +341,17 @@ impl Riccati {
                         }
                         gemv_cols(mc, Init::From(hc), yt, r0, dp, 0..nn, row);
                     } else {
-                        mc.copy_from_slice(hc);
+                        copy_short(mc, hc);
                     }
                 }
             }
         } else {
             for j in real {
                 let r0 = j & !3;
-                m[j * dp + r0..(j + 1) * dp].copy_from_slice(&h0[j * dp + r0..(j + 1) * dp]);
+                copy_short(
+                    &mut m[j * dp + r0..(j + 1) * dp],
+                    &h0[j * dp + r0..(j + 1) * dp],
+                );
             }
         }
         // Bound rows: W aᵢᵀaᵢ (a diagonal entry for a single-entry row).
@@ -427,7 +430,7 @@ impl Riccati {
             // e = P_{k+1} c̃ + p_{k+1} = L (Lᵀ c̃) + p_{k+1}; m += T_kᵀ e.
             let l = &self.pk[next.p_off..next.p_off + pn * pn];
             let cs = &mut self.xi_next[..pn];
-            cs.iter_mut().for_each(|v| *v = 0.0);
+            zero_short(cs);
             for (p, &i) in s.dynamics.iter().enumerate() {
                 cs[p] = c[i];
             }
@@ -441,13 +444,13 @@ impl Riccati {
             gemv_cols(mv, Init::Zero, tt, 0, dp, 0..nn, e);
             s.gather_add(h, mv);
         } else {
-            mv.iter_mut().for_each(|v| *v = 0.0);
+            zero_short(mv);
             s.gather(h, mv);
         }
         let lko = self.lk_off[k];
         let lk = &self.lk[lko..lko + dp * nv];
         let kvec = &mut self.kv[s.v_off..s.v_off + nv];
-        kvec.copy_from_slice(&mv[..nv]);
+        copy_short(kvec, &mv[..nv]);
         trsv_lower(lk, dp, nv, kvec);
         // p_k = m_ξ − K_kᵀ k̃_k, on whole columns (their input rows unused).
         for i in 0..nv {
@@ -455,8 +458,8 @@ impl Riccati {
         }
         let nxi = s.nxi();
         let pvec = &mut self.pv[s.xi_off..s.xi_off + pxi];
-        pvec[..nxi].copy_from_slice(&mv[pv..pv + nxi]);
-        pvec[nxi..].iter_mut().for_each(|v| *v = 0.0);
+        copy_short(&mut pvec[..nxi], &mv[pv..pv + nxi]);
+        zero_short(&mut pvec[nxi..]);
     }
 
     /// The forward substitution after the backward recursion: ξ_0, then
@@ -485,14 +488,14 @@ impl Riccati {
             // v = −L⁻ᵀ(K ξ + k̃) with K ξ from whole columns.
             let nxi = s.nxi();
             let vx = &mut self.work[..dp];
-            vx.iter_mut().for_each(|v| *v = 0.0);
-            vx[pv..pv + nxi].copy_from_slice(&self.xi[..nxi]);
+            zero_short(vx);
+            copy_short(&mut vx[pv..pv + nxi], &self.xi[..nxi]);
             let v = &mut self.work3[..nv];
             for i in 0..nv {
                 v[i] = -(self.kv[s.v_off + i] + dot(&lk[i * dp..(i + 1) * dp], vx));
             }
             trsv_lower_transpose(lk, dp, nv, v);
-            vx[..nv].copy_from_slice(v);
+            copy_short(&mut vx[..nv], v);
             s.scatter(vx, z);
             if k + 1 < kk {
                 let next = &data.stages[k + 1];

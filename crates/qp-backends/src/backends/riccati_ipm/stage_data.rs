@@ -32,7 +32,7 @@ use crate::stages::{RowSlot, StageStructure, VarSlot};
 
 use crate::rows::INFINITE_BOUND as BIG;
 
-use super::kernels::{gemv_cols, has_avx2, Init};
+use super::kernels::{gemv_cols, has_avx2, zero_short, Init};
 
 /// Sentinel for "no position".
 const NONE: usize = usize::MAX;
@@ -522,7 +522,7 @@ impl StageData {
             let dp = s.dp();
             let (zl, rest) = work.split_at_mut(dp);
             let (out, rest) = rest.split_at_mut(dp);
-            zl.iter_mut().for_each(|v| *v = 0.0);
+            zero_short(zl);
             s.gather(z, zl);
             // P z on the stage block.
             self.stage_p_times(s, zl, out);
@@ -582,7 +582,7 @@ impl StageData {
             let dp = s.dp();
             let (xl, rest) = work.split_at_mut(dp);
             let out = &mut rest[..dp];
-            xl.iter_mut().for_each(|v| *v = 0.0);
+            zero_short(xl);
             s.gather(x, xl);
             self.stage_p_times(s, xl, out);
             if out.iter().any(|v| v.is_nan() || v.abs() > bound) {
