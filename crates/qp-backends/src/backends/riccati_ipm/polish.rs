@@ -72,6 +72,9 @@ const REFINED: f64 = 1e-14;
 /// tolerance (or at tol when tighter) is taken at once; one passing only at
 /// tol is kept while the corrections look for a better guess.
 const EXACT_TOL: f64 = 1e-11;
+/// A single guess whose first solve violates an inactive side by more than
+/// this (relative to the size of Az) is given up (see `solve_active`).
+const GIVE_UP_VIOLATION: f64 = 1e-3;
 /// A guess is stable when at most this fraction of its active sides
 /// changed since the previous iteration's.
 const STABLE_CHANGE: f64 = 0.1;
@@ -133,7 +136,9 @@ impl Ipm {
         self.pol_rounds = 0;
         for _ in 0..rounds {
             self.pol_rounds += 1;
-            if let Err(failed) = self.solve_active() {
+            // A single guess has no correction to make: one clearly
+            // violating an inactive side after its first solve has failed.
+            if let Err(failed) = self.solve_active(rounds == 1) {
                 outcome = failed;
                 break;
             }
@@ -302,8 +307,12 @@ impl Ipm {
     }
 
     /// Solves the reduced system of the guess `pol_act` from the start
-    /// point `pol_z0`, `pol_y0` (module docs) into `pol_z`, `pol_y`.
-    fn solve_active(&mut self) -> Result<(), PolishOutcome> {
+    /// point `pol_z0`, `pol_y0` (module docs) into `pol_z`, `pol_y`. With
+    /// `give_up`, a point violating an inactive side by more than
+    /// [`GIVE_UP_VIOLATION`] (relative) after a solve ends the polish as
+    /// primal infeasible at once: the refinement moves the point by about
+    /// 1/ρ relative, so the acceptance test would fail too.
+    fn solve_active(&mut self, give_up: bool) -> Result<(), PolishOutcome> {
         let pmax = self.data.p_diag_max();
         let rho0 = RHO_REL * if pmax > 0.0 { pmax } else { 1.0 };
         for r in 0..self.data.rows.len() {
@@ -332,8 +341,9 @@ impl Ipm {
             }
         }
         let q = self.qp.q();
+        let l = self.qp.l();
         let mut last = f64::INFINITY;
-        for _ in 0..MAX_REFINE {
+        for round in 0..MAX_REFINE {
             self.data.products(
                 &self.pol_z,
                 &self.pol_y,
@@ -361,11 +371,13 @@ impl Ipm {
                 pres = pres.max(r.abs());
                 pnorm = pnorm.max(self.az[i].abs());
             }
+            let mut violation = 0.0f64;
             for &i in &self.data.rows {
                 pnorm = pnorm.max(self.az[i].abs());
                 let r = if self.pol_act[i] != 0 {
                     self.az[i] - self.pol_b[i]
                 } else {
+                    violation = violation.max(self.az[i] - u[i]).max(l[i] - self.az[i]);
                     0.0
                 };
                 self.adz[i] = r;
@@ -374,6 +386,9 @@ impl Ipm {
             let res = (dres / dnorm).max(pres / pnorm);
             if !res.is_finite() {
                 return Err(PolishOutcome::SolveFailed);
+            }
+            if give_up && round > 0 && violation > GIVE_UP_VIOLATION * pnorm {
+                return Err(PolishOutcome::PrimalInfeasible);
             }
             // Stop at the rounding level, or when a round no longer gains.
             if res <= REFINED || res > 0.5 * last {
@@ -417,5 +432,71 @@ impl Ipm {
             return Err(PolishOutcome::SolveFailed);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backends::riccati_ipm::stage_data::{tests::staged_qp, StageData};
+
+    #[test]
+    fn a_single_guess_given_up_early_fails_the_full_test_too() {
+        // Every guess of the test chain's bound rows (each finite side, or
+        // none), from the zero point: where the single-guess shortcut gives
+        // up, the full solve's point fails the acceptance test as primal
+        // infeasible; elsewhere both solves give the same point.
+        let qp = staged_qp();
+        let data = StageData::new(&qp, qp.stages().unwrap()).unwrap();
+        let mut ipm = Ipm::setup(&qp, data);
+        let rows = ipm.data.rows.clone();
+        let choices: Vec<Vec<i8>> = rows
+            .iter()
+            .map(|&i| {
+                let mut c = vec![0];
+                if ipm.data.has_u[i] {
+                    c.push(1);
+                }
+                if ipm.data.has_l[i] {
+                    c.push(-1);
+                }
+                c
+            })
+            .collect();
+        let total: usize = choices.iter().map(Vec::len).product();
+        let mut given_up = 0;
+        for code in 0..total {
+            let mut rest = code;
+            for (r, &i) in rows.iter().enumerate() {
+                ipm.pol_act[i] = choices[r][rest % choices[r].len()];
+                rest /= choices[r].len();
+            }
+            ipm.pol_z0.iter_mut().for_each(|v| *v = 0.0);
+            ipm.pol_y0.iter_mut().for_each(|v| *v = 0.0);
+            let quick = ipm.solve_active(true);
+            let z_quick = ipm.pol_z.clone();
+            let full = ipm.solve_active(false);
+            match quick {
+                Err(PolishOutcome::PrimalInfeasible) => {
+                    given_up += 1;
+                    assert!(full.is_ok(), "guess {code}: the full solve failed");
+                    let check = Check::at(
+                        &ipm.qp,
+                        &ipm.pol_z,
+                        &ipm.pol_y,
+                        &mut ipm.work_n,
+                        &mut ipm.work_m,
+                    );
+                    let (outcome, _) = check.outcome(1e-8, f64::INFINITY);
+                    assert_eq!(outcome, PolishOutcome::PrimalInfeasible, "guess {code}");
+                }
+                Ok(()) => {
+                    assert!(full.is_ok(), "guess {code}");
+                    assert_eq!(z_quick, ipm.pol_z, "guess {code}");
+                }
+                Err(other) => assert_eq!(full, Err(other), "guess {code}"),
+            }
+        }
+        assert!(given_up > 0, "no guess of {total} was given up");
     }
 }
