@@ -257,21 +257,23 @@ impl Riccati {
             // cost-to-go factor: their lower triangles only, the entries
             // above the diagonal and in the padding being zero from
             // construction on (nothing else writes them; the solves take
-            // whole columns). Row by row across the columns: short strided
-            // copies, with no call per column.
+            // whole columns), column by column in short copies.
             let lko = self.lk_off[k];
             let lk = &mut self.lk[lko..lko + dp * nv];
             let m = &self.m[..dp * dp];
-            for r in 0..dp {
-                for i in 0..nv.min(r + 1) {
-                    lk[i * dp + r] = m[i * dp + r];
-                }
+            for i in 0..nv {
+                copy_short(
+                    &mut lk[i * dp + i..(i + 1) * dp],
+                    &m[i * dp + i..(i + 1) * dp],
+                );
             }
             let pblock = &mut self.pk[s.p_off..s.p_off + pxi * pxi];
-            for r in 0..nxi {
-                for t in 0..=r {
-                    pblock[t * pxi + r] = m[(pv + t) * dp + pv + r];
-                }
+            for t in 0..nxi {
+                let src = (pv + t) * dp + pv;
+                copy_short(
+                    &mut pblock[t * pxi + t..t * pxi + nxi],
+                    &m[src + t..src + nxi],
+                );
             }
             if let Some((h, c)) = rhs {
                 self.backward_step(data, k, h, c);
