@@ -94,8 +94,14 @@
 //! kernels spend more on dispatch and remainders than on arithmetic
 //! (measured: faer's products and Cholesky factorization, which these
 //! loops replaced, left the aircraft's cold solve 17 % slower). Stages
-//! whose product passes 16³ multiply–adds use faer's product. Every
-//! buffer is made at setup, so `solve` allocates nothing.
+//! whose product passes 16³ multiply–adds use faer's product. Short
+//! copies and fills of stage vectors (up to 16 entries) are fixed-size
+//! moves inlined at the call: a plain copy loop becomes a call to memcpy,
+//! which costs more than the copy at these sizes. Likewise the per-side
+//! passes of an iteration (weights, biases, step bounds, Δy) are flat
+//! sweeps over the sides, a row's sums gathered by row, not a loop per
+//! row over its one or two sides. Every buffer is made at setup, so
+//! `solve` allocates nothing.
 //!
 //! # Iteration and stopping test
 //! Exactly `newton-pd`'s (see [`super::newton::pdip`]): residuals
@@ -193,12 +199,17 @@
 //!
 //! | problem | N | riccati-ipm | newton-pd | clarabel | vs newton-pd |
 //! | --- | ---: | ---: | ---: | ---: | ---: |
-//! | quadrotor (`uav_state_tracking`) | 30 | 108 µs | 487 µs | 546 µs | 4.5× |
-//! | quadrotor | 100 | 356 µs | 1.55 ms | 2.01 ms | 4.3× |
-//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 181 µs | 1.38 ms | 1.77 ms | 7.6× |
-//! | aircraft | 100 | 858 µs | 5.24 ms | 5.78 ms | 6.1× |
-//! | masses (`oscillating_masses_N15`) | 30 | 1.32 ms | 7.03 ms | 7.80 ms | 5.3× |
-//! | masses | 100 | 4.14 ms | 25.1 ms | 37.2 ms | 6.1× |
+//! | quadrotor (`uav_state_tracking`) | 30 | 193 µs | 1.04 ms | 929 µs | 5.4× |
+//! | quadrotor | 100 | 675 µs | 2.97 ms | 3.34 ms | 4.4× |
+//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 315 µs | 2.76 ms | 3.20 ms | 8.8× |
+//! | aircraft | 100 | 1.15 ms | 8.92 ms | 10.6 ms | 7.8× |
+//! | masses (`oscillating_masses_N15`) | 30 | 2.52 ms | 12.5 ms | 13.8 ms | 5.0× |
+//! | masses | 100 | 7.34 ms | 51.5 ms | 60.3 ms | 7.0× |
+//!
+//! (That run was on a day the machine was loaded by other work: every
+//! backend's times are about 1.8 times those of a quiet day, e.g. 108 µs,
+//! 487 µs and 546 µs for the first row; the ratios within the run are what
+//! compare.)
 //!
 //! On the bench's own paper models, whose stage blocks are small (d = 5
 //! and 11), the margin is smaller. The bench report (`mpc-bench bench

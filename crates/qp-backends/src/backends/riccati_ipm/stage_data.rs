@@ -552,15 +552,19 @@ impl StageData {
                 }
             }
         }
-        for (r, &i) in self.rows.iter().enumerate() {
-            let yi = y[i];
-            let mut v = 0.0;
-            for e in self.entry_ptr[r]..self.entry_ptr[r + 1] {
-                let col = self.entry_col[e];
-                v += self.entry_val[e] * z[col];
-                aty[col] += self.entry_val[e] * yi;
-            }
-            az[i] = v;
+        // Bound rows: one sweep over their entries (a row's sum in the
+        // order of its entries, as `row_dot`).
+        for &i in &self.rows {
+            az[i] = 0.0;
+        }
+        for ((&i, &col), &v) in self
+            .entry_row
+            .iter()
+            .zip(&self.entry_col)
+            .zip(&self.entry_val)
+        {
+            az[i] += v * z[col];
+            aty[col] += v * y[i];
         }
     }
 
