@@ -266,7 +266,7 @@
 //! N = 1000), the step being that problem change; the rest of the
 //! report's p is memory. On a day the machine was loaded by other work
 //! the report's fit is not a measurement of this build: three runs gave
-//! 0.98, 1.08 and 1.16, N = 1000 taking 55 to 99 ms.
+//! 0.98, 1.11 and 1.16, N = 1000 taking 55 to 99 ms.
 //! Where the work does not depend on N the method is linear: stages with
 //! equal blocks (time-invariant dynamics and weights) read one copy of
 //! them, the solves read only the compact factors L_k, K_k and the
