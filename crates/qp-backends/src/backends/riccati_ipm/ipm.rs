@@ -35,6 +35,13 @@ const EARLY_NEAR: f64 = 1.0;
 /// the optimality test only above this tolerance solves its first guess
 /// alone (no corrections): see `run_ipm`.
 const EARLY_CORRECTED: f64 = 1e-2;
+/// An early polish is tried from an iterate that passes the optimality
+/// test at this tolerance even when its guess is not stable (see
+/// `run_ipm`): measured, the rate-limited aircraft N = 30 and the
+/// quadrotor altitude model N = 40 and 100 end an iteration or two
+/// sooner (−11 to −12 % instructions), 350 random and ill-conditioned
+/// problems save 0.5 % (first inputs within 1.4e-15, statuses unchanged).
+const EARLY_UNSTABLE: f64 = 1e-3;
 /// Centrality correctors are tried while the step is shorter than this.
 const CORRECTOR_BELOW: f64 = 0.9;
 /// A centrality corrector aims at a step this much longer (at most 1)...
@@ -959,7 +966,10 @@ impl Ipm {
             // after one iteration); with general rows (rates, outputs,
             // soft rows) such tries failed on the measured problems and
             // cost their guesses.
-            let stable = settings.common.polish && self.guess_is_stable();
+            // Close to the solution (the test passing at EARLY_UNSTABLE)
+            // a try needs no stable guess: its corrections find the rest.
+            let stable =
+                settings.common.polish && (self.guess_is_stable() || achieved <= EARLY_UNSTABLE);
             let near = achieved <= EARLY_NEAR || self.boxes_only;
             // With general rows and the iterate still far (the test
             // passing only above EARLY_CORRECTED), the first guess is solved

@@ -167,7 +167,12 @@
 //! the corrections of a wrong one did not settle on the measured problems
 //! (−8.5 % instructions on the rate-limited aircraft and on the quadrotor
 //! altitude model N = 100, −12 % on the formats example; the random sets
-//! within 0.2 %). On the quadrotor this ends
+//! within 0.2 %); such a single guess whose first solve clearly violates
+//! an inactive side (by 1e-3 of |Az|) is given up at once. From an
+//! iterate that passes the test at 1e-3 a try needs no settled guess (its
+//! corrections find the rest): the rate-limited aircraft and the
+//! quadrotor altitude model then end an iteration or two sooner. On the
+//! quadrotor this ends
 //! a cold solve after 3 iterations instead of 7, on the aircraft after 1
 //! instead of 8–10 (the corrections of the guess then act as a
 //! primal–dual active-set method), and warm-started closed-loop steps
