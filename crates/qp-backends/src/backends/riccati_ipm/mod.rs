@@ -219,26 +219,26 @@
 //! On the bench's own paper models, whose stage blocks are small (d = 5
 //! and 11), the margin is smaller. Instructions executed per cold solve
 //! (Valgrind, the same binary): the §6.1 aircraft with rate limits
-//! N = 30 5.33 million against newton-pd's 20.3 million (3.8×), the §6.2
+//! N = 30 4.74 million against newton-pd's 20.3 million (4.3×), the §6.2
 //! quadrotor altitude model (3 states, 1 input, rate and output rows)
-//! N = 40 3.20 against 11.6 million (3.6×); at N = 100 16.8 and 8.80
+//! N = 40 2.82 against 11.6 million (4.1×); at N = 100 16.8 and 7.85
 //! million. The bench report (`mpc-bench bench --suite paper`, a fresh
 //! setup and its cold solve per repeat, 20 repeats) in six runs on a day
-//! the machine was loaded by other work, timings within a run swinging
-//! up to twofold: aircraft N = 30 479–895 µs against 1.48–3.15 ms
-//! (3.1–3.8×), quadrotor altitude N = 40 312–554 µs against 0.96–1.77 ms
-//! (2.4–4.2×, five of six runs at 3.0× or more). On a quiet day the
-//! previous build measured 2.8–2.9× and 2.8–3.2× there, with 14 % and
-//! 11 % more instructions (6.19 and 3.60 million). What took them off:
-//! the padded lane kernels (see the Riccati recursion above; the
-//! aircraft from 8.3 to 6.7 million), one guess per far early polish (to
-//! 6.2 million), the flat per-side passes (−5 % and −9 %), the inlined
-//! short copies, a single far guess given up as soon as its first solve
-//! violates an inactive side clearly (−5 % on the aircraft: its far try
-//! at the third iteration fails), and a polished point's summary taken
-//! from its acceptance test. What remains is spread over the recursion's
-//! per-stage steps (a few dozen short loops per stage), none above a
-//! few percent of a solve.
+//! the machine was loaded by other work (timings within a run swinging
+//! up to twofold): aircraft N = 30 465–857 µs against 1.73–3.00 ms
+//! (3.4–3.9×), quadrotor altitude N = 40 298–528 µs against
+//! 0.99–1.77 ms (3.3–3.6×). On a quiet day the previous build measured
+//! 2.8–2.9× and 2.8–3.2× there, with 6.19 and 3.60 million instructions.
+//! What took them off: the padded lane kernels (see the Riccati recursion
+//! above; the aircraft from 8.3 to 6.7 million), one guess per far early
+//! polish (to 6.2 million), the flat per-side passes (−5 % and −9 %), the
+//! inlined short copies, a single far guess given up as soon as its first
+//! solve violates an inactive side clearly (−5 % on the aircraft: its far
+//! try at the third iteration fails), a polished point's summary taken
+//! from its acceptance test, and the early polish from an unsettled guess
+//! near the solution (−11 % and −12 %). What remains is spread over the
+//! recursion's per-stage steps (a few dozen short loops per stage), none
+//! above a few percent of a solve.
 //!
 //! Closed loop (`mpc-bench scenario`, warm-started, median per step, one
 //! run): the quadrotor tracking 34.0 µs (Clarabel 357 µs, 10.5×), the
