@@ -265,13 +265,14 @@
 //! costs one more polishing guess from N = 50 on, and the time per stage
 //! and iteration grows by a sixth as the iterates and factors leave L2
 //! (2 MB here) past N ≈ 500. The work itself, counted in instructions
-//! per cold solve (Valgrind, the build after the flat per-side passes),
-//! fits p = 1.035: 373 thousand per stage at N = 10, 365 at N = 20, then
-//! 429–442 from N = 50 to 1000 (3.73 million at N = 10, 429 million at
-//! N = 1000), the step being that problem change; the rest of the
-//! report's p is memory. On a day the machine was loaded by other work
-//! the report's fit is not a measurement of this build: three runs gave
-//! 0.98, 1.11 and 1.16, N = 1000 taking 55 to 99 ms.
+//! per cold solve (Valgrind): 335 thousand per stage at N = 10, 365 at
+//! N = 20, then 429–442 from N = 50 to 1000 (3.35 million at N = 10,
+//! 429 million at N = 1000), the step being that problem change; fitted,
+//! p = 1.049 (1.035 before the early polish near the solution made the
+//! N = 10 case alone 10 % cheaper). The rest of the report's p is memory.
+//! On a day the machine was loaded by other work the report's fit was not
+//! a measurement: three runs of the builds before that change gave 0.98,
+//! 1.11 and 1.16, N = 1000 taking 55 to 99 ms.
 //! Where the work does not depend on N the method is linear: stages with
 //! equal blocks (time-invariant dynamics and weights) read one copy of
 //! them, the solves read only the compact factors L_k, K_k and the
