@@ -377,7 +377,9 @@ impl Ipm {
                 let r = if self.pol_act[i] != 0 {
                     self.az[i] - self.pol_b[i]
                 } else {
-                    violation = violation.max(self.az[i] - u[i]).max(l[i] - self.az[i]);
+                    if give_up {
+                        violation = violation.max(self.az[i] - u[i]).max(l[i] - self.az[i]);
+                    }
                     0.0
                 };
                 self.adz[i] = r;
