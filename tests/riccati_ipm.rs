@@ -420,11 +420,13 @@ fn large_stage_blocks_agree_with_independent_solvers() {
 }
 
 #[test]
-fn a_polished_solve_reports_the_evaluation_of_its_point() {
+fn a_polished_solve_reports_the_evaluation_of_its_point_to_rounding() {
     use mpc_engine::mpc_qp::build;
     // The summary of a polished point takes its objective and residuals
-    // from the polish's acceptance test: they must be those of the point
-    // returned, computed afresh from the QP.
+    // from the polish's acceptance test, evaluated with the stage blocks'
+    // products: they must be those of the point returned, computed afresh
+    // from the QP's A and P (the same sums in another order: equal up to
+    // rounding).
     for (name, n) in [
         ("aircraft_ts005_input_bounds", 30),
         ("formats_example", 10),
@@ -441,8 +443,20 @@ fn a_polished_solve_reports_the_evaluation_of_its_point() {
         let sol = solver.solution();
         let (objective, res) =
             qp.evaluate_with(sol.z, sol.y, &mut vec![0.0; qp.n()], &mut vec![0.0; qp.m()]);
-        assert_eq!(summary.objective, objective, "{name}");
-        assert_eq!(summary.primal_residual, res.primal, "{name}");
-        assert_eq!(summary.dual_residual, res.dual, "{name}");
+        let rounding = 1e-13 * (1.0 + qp.q().iter().fold(0.0f64, |m, v| m.max(v.abs())));
+        assert!(
+            (summary.objective - objective).abs() <= 1e-14 * objective.abs().max(1.0),
+            "{name}: objective {} against {objective}",
+            summary.objective
+        );
+        for (what, got, fresh) in [
+            ("primal", summary.primal_residual, res.primal),
+            ("dual", summary.dual_residual, res.dual),
+        ] {
+            assert!(
+                (got - fresh).abs() <= rounding && fresh <= rounding,
+                "{name}: {what} residual {got:e} against {fresh:e}"
+            );
+        }
     }
 }

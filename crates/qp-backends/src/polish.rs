@@ -451,6 +451,27 @@ impl Check {
         }
     }
 
+    /// [`Check::at`] from the products `[Az, Pz, Aᵀy]` at `(z, y)` computed
+    /// elsewhere (a backend's structured products; every row's `Az`, as
+    /// `at` reads them). `grad`: scratch of length n.
+    pub fn from_products(
+        qp: &Qp,
+        z: &[f64],
+        y: &[f64],
+        products: [&[f64]; 3],
+        grad: &mut [f64],
+    ) -> Self {
+        let (f, res, [pz, aty]) = qp.evaluate_products(z, y, products, grad);
+        let pnorm = 1.0 + max_abs(products[0]);
+        let dnorm = 1.0 + pz.max(aty).max(max_abs(qp.q()));
+        Self {
+            f,
+            res,
+            pnorm,
+            dnorm,
+        }
+    }
+
     /// The objective and residuals of the point: what
     /// [`Qp::evaluate_with`] returns for it (the same computation).
     pub fn evaluation(&self) -> (f64, crate::qp::Residuals) {

@@ -337,6 +337,35 @@ impl Qp {
         (f, res, [pz, aty])
     }
 
+    /// [`Qp::evaluate_parts`] from the products `az = Az`, `pz = Pz` and
+    /// `aty = Aᵀy` at `(z, y)`, computed elsewhere (a backend's structured
+    /// products: the same values, summed in another order), without
+    /// touching A or P. `grad` receives `Pz + q + Aᵀy`.
+    pub(crate) fn evaluate_products(
+        &self,
+        z: &[f64],
+        y: &[f64],
+        [az, pz, aty]: [&[f64]; 3],
+        grad: &mut [f64],
+    ) -> (f64, Residuals, [f64; 2]) {
+        let mut f = self.c;
+        let (mut pzn, mut atyn, mut dual) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..self.n() {
+            pzn = pzn.max(pz[i].abs());
+            atyn = atyn.max(aty[i].abs());
+            f += z[i] * (0.5 * pz[i] + self.q[i]);
+            grad[i] = pz[i] + self.q[i] + aty[i];
+            dual = dual.max(grad[i].abs());
+        }
+        let (primal, bound_dual, comp) = self.bound_residuals_at(az, y);
+        let res = Residuals {
+            primal,
+            dual: dual.max(bound_dual),
+            complementarity: comp,
+        };
+        (f, res, [pzn, atyn])
+    }
+
     /// [`Qp::evaluate_with`] when `has_point` (the status of a solve came
     /// with a point worth reporting), `(NaN, Residuals::NAN)` otherwise: what
     /// every backend's summary reports.
@@ -375,11 +404,16 @@ impl Qp {
     fn bound_residuals(&self, z: &[f64], y: &[f64], work_m: &mut [f64]) -> (f64, f64, f64) {
         work_m.iter_mut().for_each(|w| *w = 0.0);
         self.a.mul_add(z, work_m);
+        self.bound_residuals_at(work_m, y)
+    }
+
+    /// [`Qp::bound_residuals`] given `az = Az`.
+    fn bound_residuals_at(&self, az: &[f64], y: &[f64]) -> (f64, f64, f64) {
         let mut primal: f64 = 0.0;
         let mut dual: f64 = 0.0;
         let mut comp: f64 = 0.0;
         for i in 0..self.m() {
-            let az = work_m[i];
+            let az = az[i];
             let (has_l, has_u) = (is_finite_bound(self.l[i]), is_finite_bound(self.u[i]));
             if has_l {
                 primal = primal.max(self.l[i] - az);
@@ -511,6 +545,40 @@ pub(crate) mod tests {
             r.primal < 1e-15 && r.dual < 1e-12 && r.complementarity < 1e-12,
             "{r:?}"
         );
+    }
+
+    #[test]
+    fn the_evaluation_from_given_products_is_the_evaluation() {
+        // At points inside, on and outside the bounds, with multipliers of
+        // both signs (and one pushing on a side that bounds nothing): the
+        // evaluation from the products Az, Pz, Aᵀy equals the one that
+        // computes them, bit for bit (the same products given).
+        let mut qp = tiny();
+        qp.set_bounds(&[f64::NEG_INFINITY, 0.0, 0.0], &[1.0, 0.7, f64::INFINITY])
+            .unwrap();
+        for (z, y) in [
+            ([0.3, 0.7], [-2.9, 0.0, 0.2]),
+            ([0.1, 1.2], [0.5, -0.3, 0.4]),
+            ([-1.0, 0.0], [-0.5, 1.0, -2.0]),
+        ] {
+            let (mut wn, mut wm) = (vec![0.0; 2], vec![0.0; 3]);
+            let (f, res, sizes) = qp.evaluate_parts(&z, &y, &mut wn, &mut wm);
+            let mut az = vec![0.0; 3];
+            qp.a().mul_add(&z, &mut az);
+            let mut pz = vec![0.0; 2];
+            qp.p().sym_upper_mul_add(&z, &mut pz);
+            let mut aty = vec![0.0; 2];
+            qp.a().tr_mul_add_max(&y, &mut aty);
+            let mut grad = vec![0.0; 2];
+            let (f2, res2, sizes2) = qp.evaluate_products(&z, &y, [&az, &pz, &aty], &mut grad);
+            assert_eq!((f, sizes), (f2, sizes2), "{z:?}");
+            assert_eq!(
+                (res.primal, res.dual, res.complementarity),
+                (res2.primal, res2.dual, res2.complementarity),
+                "{z:?}"
+            );
+            assert_eq!(wn, grad, "{z:?}");
+        }
     }
 
     #[test]

@@ -238,6 +238,8 @@ pub(crate) struct Ipm {
     pol_eval: (f64, crate::qp::Residuals),
     /// Guesses solved by the last polish.
     pol_rounds: usize,
+    /// Refinement solves of the last polish (verbose output).
+    pol_solves: usize,
     /// Whether every bound row has a single entry (a box on one variable).
     boxes_only: bool,
     /// Whether a centrality corrector pays by default (see
@@ -334,6 +336,7 @@ impl Ipm {
             polished: false,
             pol_eval: (f64::NAN, crate::qp::Residuals::NAN),
             pol_rounds: 0,
+            pol_solves: 0,
             corrector_pays: false,
             boxes_only: false,
         };
@@ -989,8 +992,8 @@ impl Ipm {
                 let o = self.polish(early_tol, rounds, From::Iterate);
                 if verbose {
                     eprintln!(
-                        "riccati-ipm {iter:3} early polish at {achieved:.2e}: {o:?} ({} guesses)",
-                        self.pol_rounds
+                        "riccati-ipm {iter:3} early polish at {achieved:.2e}: {o:?} ({} guesses, {} solves)",
+                        self.pol_rounds, self.pol_solves
                     );
                 }
                 if o == PolishOutcome::Accepted {

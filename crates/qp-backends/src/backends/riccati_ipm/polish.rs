@@ -26,7 +26,10 @@
 //! dynamics offsets `−r_dyn`, the correction of `yₐ` being
 //! `ρ(Aₐ Δz + rₐ)`. The error contracts by about `1/(1 + ρ σ)` per round
 //! (σ the curvature of the reduced problem along the active rows), so a
-//! handful of rounds reach the rounding level; starting from the
+//! handful of rounds reach the rounding level (a round is not spent on a
+//! residual that is rounding already: one far above what the previous
+//! contraction predicts, whose level grows with the size of the problem);
+//! starting from the
 //! interior-point multipliers keeps them where the active rows are
 //! dependent (an input bound and a rate bound active together).
 //!
@@ -47,7 +50,10 @@
 //!
 //! # Cost
 //! One Riccati factorization and a few solves per guess: about one
-//! interior-point iteration. The stages after the last one with an active
+//! interior-point iteration. The acceptance test reads the stage products
+//! of the refinement's last round (Az, Pz, Aᵀy at the polished point)
+//! instead of multiplying by the QP's A and P again, and so does a
+//! correction. The stages after the last one with an active
 //! row carry no weight, so their factors are those of P and the dynamics
 //! alone: made once (per update of P or A) and copied, only the stages up
 //! to the last active row are factored per guess (on long horizons whose
@@ -68,6 +74,13 @@ const RHO_REL: f64 = 1e8;
 const MAX_REFINE: usize = 8;
 /// The refinement stops when the relative residual is below this.
 const REFINED: f64 = 1e-14;
+/// Below this relative residual, a refinement round that falls short of
+/// its predicted reduction by more than [`STALLED`] is at the rounding
+/// level: the refinement stops (see `solve_active`).
+const FLOOR_REFINED: f64 = 100.0 * REFINED;
+/// How far above its prediction (the previous round's contraction applied
+/// again) a residual must be to be taken for rounding.
+const STALLED: f64 = 100.0;
 /// The exact test: a polished point passing the acceptance test at this
 /// tolerance (or at tol when tighter) is taken at once; one passing only at
 /// tol is kept while the corrections look for a better guess.
@@ -134,6 +147,7 @@ impl Ipm {
         let mut fallback_eval = (f64::NAN, crate::qp::Residuals::NAN);
         let mut last_excess = f64::INFINITY;
         self.pol_rounds = 0;
+        self.pol_solves = 0;
         for _ in 0..rounds {
             self.pol_rounds += 1;
             // A single guess has no correction to make: one clearly
@@ -142,13 +156,7 @@ impl Ipm {
                 outcome = failed;
                 break;
             }
-            let check = Check::at(
-                &self.qp,
-                &self.pol_z,
-                &self.pol_y,
-                &mut self.work_n,
-                &mut self.work_m,
-            );
+            let check = self.check_polished();
             let (strict, th) = check.outcome(exact, given);
             if strict == PolishOutcome::Accepted {
                 self.z_out.copy_from_slice(&self.pol_z);
@@ -190,6 +198,30 @@ impl Ipm {
             return PolishOutcome::Accepted;
         }
         outcome
+    }
+
+    /// The acceptance test's measures at the point of the last
+    /// [`Ipm::solve_active`], from the products that it leaves in `az`,
+    /// `pz`, `aty` (the stage blocks' products at that point: no pass over
+    /// the QP's A and P), or from the QP when some row of A is free (its
+    /// Az, which the test's scale reads, is not among the stage products).
+    fn check_polished(&mut self) -> Check {
+        if self.data.has_free_rows {
+            return Check::at(
+                &self.qp,
+                &self.pol_z,
+                &self.pol_y,
+                &mut self.work_n,
+                &mut self.work_m,
+            );
+        }
+        Check::from_products(
+            &self.qp,
+            &self.pol_z,
+            &self.pol_y,
+            [&self.az, &self.pz, &self.aty],
+            &mut self.work_n,
+        )
     }
 
     /// Guesses the active sides at the current iterate (with `az = Az`
@@ -236,13 +268,12 @@ impl Ipm {
     }
 
     /// After a failed acceptance test with thresholds `th` at `pol_z`,
-    /// `pol_y`: a violated side becomes active, an active side whose
-    /// multiplier has the wrong sign beyond the thresholds inactive (or the
-    /// other side when that one is violated). Returns whether anything
-    /// changed.
+    /// `pol_y` (with `az` its Az on the bound rows, as
+    /// [`Ipm::solve_active`] leaves it): a violated side becomes active, an
+    /// active side whose multiplier has the wrong sign beyond the
+    /// thresholds inactive (or the other side when that one is violated).
+    /// Returns whether anything changed.
     fn correct_active_sides(&mut self, th: &Thresholds) -> bool {
-        self.az.iter_mut().for_each(|v| *v = 0.0);
-        self.qp.a().mul_add(&self.pol_z, &mut self.az);
         let (l, u) = (self.qp.l(), self.qp.u());
         let mut changed = false;
         for &i in &self.data.rows {
@@ -307,7 +338,8 @@ impl Ipm {
     }
 
     /// Solves the reduced system of the guess `pol_act` from the start
-    /// point `pol_z0`, `pol_y0` (module docs) into `pol_z`, `pol_y`. With
+    /// point `pol_z0`, `pol_y0` (module docs) into `pol_z`, `pol_y`, and
+    /// leaves the stage products at that point in `az`, `pz`, `aty`. With
     /// `give_up`, a point violating an inactive side by more than
     /// [`GIVE_UP_VIOLATION`] (relative) after a solve ends the polish as
     /// primal infeasible at once: the refinement moves the point by about
@@ -342,7 +374,9 @@ impl Ipm {
         }
         let q = self.qp.q();
         let l = self.qp.l();
-        let mut last = f64::INFINITY;
+        let (mut last, mut before) = (f64::INFINITY, f64::INFINITY);
+        // Whether az, pz, aty hold the products at pol_z, pol_y.
+        let mut current = false;
         for round in 0..MAX_REFINE {
             self.data.products(
                 &self.pol_z,
@@ -392,10 +426,20 @@ impl Ipm {
             if give_up && round > 0 && violation > GIVE_UP_VIOLATION * pnorm {
                 return Err(PolishOutcome::PrimalInfeasible);
             }
-            // Stop at the rounding level, or when a round no longer gains.
-            if res <= REFINED || res > 0.5 * last {
+            // Stop at the rounding level, or when a round no longer gains,
+            // or at a residual that is rounding already: the error part
+            // contracts by about the same factor each round, so a small
+            // residual far above the last contraction's prediction is the
+            // rounding of its sums (its level grows with the size of the
+            // problem), which another round would not reduce.
+            let at_rounding = before.is_finite()
+                && res <= FLOOR_REFINED
+                && res > STALLED * last * (last / before);
+            if res <= REFINED || res > 0.5 * last || at_rounding {
+                current = true;
                 break;
             }
+            before = last;
             last = res;
             // Gradient r_d + Σ ρ aᵢ rₐ,ᵢ of the correction.
             let d = &self.data;
@@ -407,6 +451,7 @@ impl Ipm {
                     }
                 }
             }
+            self.pol_solves += 1;
             self.ric
                 .solve(&self.data, &self.h, &self.c, &mut self.dz, &mut self.dy);
             if self.dz.iter().any(|v| !v.is_finite()) {
@@ -432,6 +477,16 @@ impl Ipm {
             .any(|v| !v.is_finite())
         {
             return Err(PolishOutcome::SolveFailed);
+        }
+        if !current {
+            self.data.products(
+                &self.pol_z,
+                &self.pol_y,
+                &mut self.az,
+                &mut self.pz,
+                &mut self.aty,
+                &mut self.work_stage,
+            );
         }
         Ok(())
     }

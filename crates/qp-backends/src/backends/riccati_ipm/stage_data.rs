@@ -192,6 +192,9 @@ pub(crate) struct StageData {
     pub xi_len: usize,
     pub max_d: usize,
     pub max_nxi: usize,
+    /// Whether some row of A is [`RowRole::Free`] (its Az is not among
+    /// the stage products).
+    pub has_free_rows: bool,
 }
 
 /// The refusal of a stage row with `l = u`: as two inequality sides both
@@ -437,6 +440,7 @@ impl StageData {
         for (r, &i) in rows.iter().enumerate() {
             entry_row[entry_ptr[r]..entry_ptr[r + 1]].fill(i);
         }
+        let has_free_rows = role.contains(&RowRole::Free);
         let mut data = Self {
             stages,
             dyn_rows,
@@ -462,6 +466,7 @@ impl StageData {
             xi_len,
             max_d,
             max_nxi,
+            has_free_rows,
         };
         data.reload_a(a.nzval.as_slice());
         data.reload_p(pm.nzval.as_slice());
