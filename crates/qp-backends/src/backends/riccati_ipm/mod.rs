@@ -204,41 +204,40 @@
 //!
 //! | problem | N | riccati-ipm | newton-pd | clarabel | vs newton-pd |
 //! | --- | ---: | ---: | ---: | ---: | ---: |
-//! | quadrotor (`uav_state_tracking`) | 30 | 193 µs | 1.04 ms | 929 µs | 5.4× |
-//! | quadrotor | 100 | 675 µs | 2.97 ms | 3.34 ms | 4.4× |
-//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 315 µs | 2.76 ms | 3.20 ms | 8.8× |
-//! | aircraft | 100 | 1.15 ms | 8.92 ms | 10.6 ms | 7.8× |
-//! | masses (`oscillating_masses_N15`) | 30 | 2.52 ms | 12.5 ms | 13.8 ms | 5.0× |
-//! | masses | 100 | 7.34 ms | 51.5 ms | 60.3 ms | 7.0× |
+//! | quadrotor (`uav_state_tracking`) | 30 | 180 µs | 836 µs | 917 µs | 4.6× |
+//! | quadrotor | 100 | 430 µs | 2.01 ms | 3.23 ms | 4.7× |
+//! | aircraft (`aircraft_ts005_input_bounds`) | 30 | 246 µs | 2.64 ms | 3.47 ms | 10.7× |
+//! | aircraft | 100 | 1.23 ms | 8.27 ms | 9.34 ms | 6.7× |
+//! | masses (`oscillating_masses_N15`) | 30 | 2.24 ms | 12.6 ms | 14.9 ms | 5.6× |
+//! | masses | 100 | 6.91 ms | 48.7 ms | 53.2 ms | 7.1× |
 //!
-//! (That run was on a day the machine was loaded by other work: every
-//! backend's times are about 1.8 times those of a quiet day, e.g. 108 µs,
-//! 487 µs and 546 µs for the first row; the ratios within the run are what
-//! compare.)
+//! (The machine is shared with other work: the same binaries run at one
+//! of two speeds about 1.6× apart, switching within minutes; this run
+//! was at the slower one, e.g. 108 µs, 487 µs and 546 µs for the first row
+//! at the faster. The ratios within a run are what compare.)
 //!
 //! On the bench's own paper models, whose stage blocks are small (d = 5
 //! and 11), the margin is smaller. Instructions executed per cold solve
 //! (Valgrind, the same binary): the §6.1 aircraft with rate limits
-//! N = 30 4.74 million against newton-pd's 20.3 million (4.3×), the §6.2
+//! N = 30 4.67 million against newton-pd's 20.3 million (4.3×), the §6.2
 //! quadrotor altitude model (3 states, 1 input, rate and output rows)
-//! N = 40 2.82 against 11.6 million (4.1×); at N = 100 16.8 and 7.85
+//! N = 40 2.78 against 11.6 million (4.2×); at N = 100 16.2 and 7.74
 //! million. The bench report (`mpc-bench bench --suite paper`, a fresh
-//! setup and its cold solve per repeat, 20 repeats) in six runs on a day
-//! the machine was loaded by other work (timings within a run swinging
-//! up to twofold): aircraft N = 30 465–857 µs against 1.73–3.00 ms
-//! (3.4–3.9×), quadrotor altitude N = 40 298–528 µs against
-//! 0.99–1.77 ms (3.3–3.6×). On a quiet day the previous build measured
-//! 2.8–2.9× and 2.8–3.2× there, with 6.19 and 3.60 million instructions.
+//! setup and its cold solve per repeat, 20 repeats), two runs: aircraft
+//! N = 30 0.79 ms against 2.94–2.97 ms (3.7×), quadrotor altitude N = 40
+//! 0.47 ms against 1.70–1.72 ms (3.6×); six runs of the previous build on
+//! a loaded day gave 3.4–3.9× and 3.3–3.6×.
 //! What took them off: the padded lane kernels (see the Riccati recursion
 //! above; the aircraft from 8.3 to 6.7 million), one guess per far early
 //! polish (to 6.2 million), the flat per-side passes (−5 % and −9 %), the
 //! inlined short copies, a single far guess given up as soon as its first
 //! solve violates an inactive side clearly (−5 % on the aircraft: its far
-//! try at the third iteration fails), a polished point's summary taken
-//! from its acceptance test, and the early polish from an unsettled guess
-//! near the solution (−11 % and −12 %). What remains is spread over the
-//! recursion's per-stage steps (a few dozen short loops per stage), none
-//! above a few percent of a solve.
+//! try at the third iteration fails), the acceptance test of a polished
+//! point from the refinement's own stage products (and the summary from
+//! it), and the early polish from an unsettled guess near the solution
+//! (−11 % and −12 %). What remains is spread over the recursion's
+//! per-stage steps (a few dozen short loops per stage), none above a few
+//! percent of a solve.
 //!
 //! Closed loop (`mpc-bench scenario`, warm-started, median per step, one
 //! run): the quadrotor tracking 34.0 µs (Clarabel 357 µs, 10.5×), the
@@ -248,31 +247,40 @@
 //! Time against N on the masses (N = 10, 20, 50, 100, 200, 500, 1000), the
 //! exponent p of t ≈ c·N^p fitted on the medians of the report of
 //! `mpc-bench bench --full --suite scaling` (a fresh setup and its solve
-//! per repeat): p = 0.98 to 1.09 in nine runs of this build on a day the
-//! machine was loaded by other work, 1.05–1.06 in the six whose first
-//! case (N = 10) ran at its usual 0.35–0.38 ms (N = 1000: 46–49 ms;
-//! newton-pd 1.03–1.17, Clarabel 1.13–1.21 in the same runs). The previous
-//! build (faer's kernels, unpadded), run in turn with this one, fit
-//! 0.87–0.98 there with its N = 10 case at 0.55–0.88 ms, and 1.03–1.04 in
-//! five runs on a quiet day. Measured with the horizons in turn (fresh
-//! setup and solve, medians), this build is faster at every N: N = 10
-//! −16 to −20 %, N = 100 −18 to −21 %, N = 1000 −15 to −18 %, the last
-//! a little less, its iterates and factors (about 10 MB) streaming from
-//! L3; the spread of the report's p comes from its first case. The
-//! criterion group `riccati_ipm_scaling` (re-solves of a set-up solver)
-//! fit 1.07. What keeps p above 1 is measured: the masses' own problem
-//! changes with N (39 active sides at N = 20, 120 from N = 100 on), which
-//! costs one more polishing guess from N = 50 on, and the time per stage
-//! and iteration grows by a sixth as the iterates and factors leave L2
-//! (2 MB here) past N ≈ 500. The work itself, counted in instructions
-//! per cold solve (Valgrind): 335 thousand per stage at N = 10, 365 at
-//! N = 20, then 429–442 from N = 50 to 1000 (3.35 million at N = 10,
-//! 429 million at N = 1000), the step being that problem change; fitted,
-//! p = 1.049 (1.035 before the early polish near the solution made the
-//! N = 10 case alone 10 % cheaper). The rest of the report's p is memory.
-//! On a day the machine was loaded by other work the report's fit was not
-//! a measurement: three runs of the builds before that change gave 0.98,
-//! 1.11 and 1.16, N = 1000 taking 55 to 99 ms.
+//! per repeat): in five runs of this build 1.06, 0.86, 1.06, 0.90 and
+//! 1.05; the two runs at one machine speed throughout (R² = 1.000) fit
+//! 1.06, the others switched speed midway. The criterion group
+//! `riccati_ipm_scaling` (re-solves of a set-up solver, one speed) fits
+//! 1.07: 56 µs per stage at N = 10, 61 at N = 20, 70 at N = 50 to 300, 77
+//! at N = 500 and 78 at N = 1000. Two causes, measured apart:
+//! * **The work**, in instructions per cold solve (Valgrind): 329 thousand
+//!   per stage at N = 10, 359 at N = 20, 403 at N = 50 and 393–405 from
+//!   N = 100 to 1000 (3.29 million at N = 10, 393 million at N = 1000);
+//!   fitted, p = 1.033. Flat from N = 50 on; the step from N = 10 to 50 is
+//!   the problem's own change (the horizon shorter than the masses'
+//!   settling: 39 active sides at N = 20, 120 from N = 100 on): the
+//!   iterates' steps are shorter (0.73–0.85 against 0.86–0.91), so three
+//!   to four more centrality correctors are kept and the first polishing guess
+//!   holds a few sides wrongly active (its correction is a second guess).
+//!   With the refinement no longer spending a round on a residual at
+//!   rounding level (its level grows with N), N = 1000 takes 4 solves of
+//!   the polish instead of 6; the fit was 1.049 before.
+//! * **Memory**: the iterates, the per-side arrays and the factors are
+//!   about 10–18 KB per stage (counted from the arrays; 10–18 MB at
+//!   N = 1000), streamed by some
+//!   twenty passes per iteration; past N ≈ 200 they leave the 1.25 MB L2
+//!   and the time per instruction grows by 10 % at N = 500 and 20 % at
+//!   N = 1000 (run at the faster speed, fresh setups: N = 10 0.32 ms and
+//!   N = 1000 55–59 ms, a ratio of 172–183 for 119 in instructions).
+//!   Cachegrind (a 2 MB last level) counts about 4 100 missed lines per
+//!   stage and solve at N = 1000, spread over the Riccati solves, the
+//!   direction, bias and residual passes and the factorization (none
+//!   above a quarter).
+//!
+//! So p ≤ 1.05 is not reached on this machine: what would reach it is less
+//! memory streamed per iteration at large N — the per-side passes fused
+//! into the Riccati sweeps (each stage's sides handled while its factors
+//! are in cache), compact bound-row arrays and 32-bit indices.
 //! Where the work does not depend on N the method is linear: stages with
 //! equal blocks (time-invariant dynamics and weights) read one copy of
 //! them, the solves read only the compact factors L_k, K_k and the
