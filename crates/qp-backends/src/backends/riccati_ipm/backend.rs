@@ -8,7 +8,7 @@ use crate::error::{QpError, SolverError};
 use crate::qp::Qp;
 use crate::solution::{SolutionView, SolveSummary};
 
-use super::ipm::Ipm;
+use super::ipm::{Ipm, MAX_ROWS};
 use super::settings::RiccatiIpmSettings;
 use super::stage_data::{RowRole, StageData};
 
@@ -37,6 +37,13 @@ impl RiccatiIpmBackend {
                 operation: "a QP without a stage structure (it needs the stage structure of the sparse MPC formulation, which has none when move_blocking joins steps, or one attached with `Qp::with_stages`)",
             });
         };
+        if qp.m() >= MAX_ROWS {
+            return Err(SolverError::Unsupported {
+                backend: Backend::RiccatiIpm,
+                operation:
+                    "a QP with 2³¹ rows or more (each inequality side holds its row in 31 bits)",
+            });
+        }
         let data = StageData::new(qp, stages)?;
         let mut ipm = Ipm::setup(qp, data);
         if settings.common.polish {

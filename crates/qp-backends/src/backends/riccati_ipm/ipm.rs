@@ -133,9 +133,41 @@ enum FreeFactors {
     Unusable,
 }
 
+/// The number of rows of A from which a [`Side`] cannot hold its row (the
+/// backend refuses such a QP at setup).
+pub(crate) const MAX_ROWS: usize = 1 << 31;
+
+/// One inequality side: its row of A and its sign in one 32-bit word (the
+/// row in the low 31 bits, the sign bit set for −1), read by every per-side
+/// pass: a quarter of the bytes of a row index and a sign held apart, on
+/// the passes whose arrays stream from memory at long horizons.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Side(u32);
+
+impl Side {
+    fn new(row: usize, upper: bool) -> Self {
+        debug_assert!(row < MAX_ROWS);
+        Self(row as u32 | if upper { 0 } else { 1 << 31 })
+    }
+
+    /// The row of A.
+    #[inline(always)]
+    fn row(self) -> usize {
+        (self.0 & 0x7fff_ffff) as usize
+    }
+
+    /// The sign σ: +1.0 (the side `A_i z ≤ u_i`) or −1.0 (`−A_i z ≤ −l_i`),
+    /// without a branch: the sign bit of 1.0 set from the word's.
+    #[inline(always)]
+    fn sign(self) -> f64 {
+        f64::from_bits(1f64.to_bits() | (u64::from(self.0 & 0x8000_0000) << 32))
+    }
+}
+
 /// The interior-point state. Inequality *sides* are stored compactly: side
-/// j belongs to row `side_row[j]` with sign `σ_j` (+1 for `A_i z ≤ u_i`, −1
-/// for `−A_i z ≤ −l_i`) and bound `h_j` (u_i or −l_i).
+/// j belongs to row `sides[j].row()` with sign `σ_j = sides[j].sign()` (+1
+/// for `A_i z ≤ u_i`, −1 for `−A_i z ≤ −l_i`) and bound `h_j` (u_i or
+/// −l_i).
 pub(crate) struct Ipm {
     /// The QP as held (after updates).
     pub qp: Qp,
@@ -155,8 +187,8 @@ pub(crate) struct Ipm {
     /// (the number of stages when it holds none).
     ric_free_from: usize,
     n: usize,
-    side_row: Vec<usize>,
-    side_sign: Vec<f64>,
+    /// Each side's row and sign, packed (see [`Side`]).
+    sides: Vec<Side>,
     /// The sides of bound row number r (position in the stage data's
     /// rows): `row_side[r]..row_side[r + 1]`. Sides are stored row by row
     /// and rows stage by stage. The per-side passes are flat sweeps over
@@ -251,21 +283,18 @@ impl Ipm {
     /// Allocates every buffer for `qp` and its stage data.
     pub fn setup(qp: &Qp, data: StageData) -> Self {
         let (n, m) = (qp.n(), qp.m());
-        let mut side_row = Vec::new();
-        let mut side_sign = Vec::new();
+        let mut sides = Vec::new();
         let mut row_side = vec![0];
         for &i in &data.rows {
             if data.has_u[i] {
-                side_row.push(i);
-                side_sign.push(1.0);
+                sides.push(Side::new(i, true));
             }
             if data.has_l[i] {
-                side_row.push(i);
-                side_sign.push(-1.0);
+                sides.push(Side::new(i, false));
             }
-            row_side.push(side_row.len());
+            row_side.push(sides.len());
         }
-        let ns = side_row.len();
+        let ns = sides.len();
         let ric = Riccati::new(&data);
         let ric_cold = Riccati::new(&data);
         let ric_free = Riccati::new(&data);
@@ -283,8 +312,7 @@ impl Ipm {
             free: FreeFactors::Unknown,
             ric_free_from: kk,
             n,
-            side_row,
-            side_sign,
+            sides,
             row_side,
             z: zn(),
             y: zm(),
@@ -350,8 +378,9 @@ impl Ipm {
     /// Re-reads the side bounds `h` from the QP's bounds (after an update).
     pub fn refresh_bounds(&mut self) {
         let (l, u) = (self.qp.l(), self.qp.u());
-        for (j, &i) in self.side_row.iter().enumerate() {
-            self.h_side[j] = if self.side_sign[j] > 0.0 { u[i] } else { -l[i] };
+        for (j, side) in self.sides.iter().enumerate() {
+            let i = side.row();
+            self.h_side[j] = if side.sign() > 0.0 { u[i] } else { -l[i] };
         }
     }
 
@@ -372,7 +401,7 @@ impl Ipm {
     }
 
     fn ns(&self) -> usize {
-        self.side_row.len()
+        self.sides.len()
     }
 
     /// Computes Az, Pz, Aᵀy, the residuals r_d, r_p (slack form), r_eq, and
@@ -414,14 +443,10 @@ impl Ipm {
         }
         let (mut comp, mut comp_max, mut min_lambda) = (0.0, 0.0f64, f64::INFINITY);
         let ns = self.ns();
-        let (rows, sign, hs) = (
-            &self.side_row[..ns],
-            &self.side_sign[..ns],
-            &self.h_side[..ns],
-        );
+        let (sides, hs) = (&self.sides[..ns], &self.h_side[..ns]);
         let (s, lam, rp) = (&self.s[..ns], &self.lam[..ns], &mut self.rp[..ns]);
         for j in 0..ns {
-            let res = sign[j] * self.az[rows[j]] + s[j] - hs[j];
+            let res = sides[j].sign() * self.az[sides[j].row()] + s[j] - hs[j];
             rp[j] = res;
             pres = pres.max(res.abs());
             let (sj, lj) = (s[j], lam[j]);
@@ -455,8 +480,8 @@ impl Ipm {
             self.wrow[i] = 0.0;
         }
         let ns = self.ns();
-        let (rows, s, lam, rp) = (
-            &self.side_row[..ns],
+        let (sides, s, lam, rp) = (
+            &self.sides[..ns],
             &self.s[..ns],
             &self.lam[..ns],
             &self.rp[..ns],
@@ -469,7 +494,7 @@ impl Ipm {
             w[j] = wj;
             b[j] = lj * (rp[j] * inv - 1.0);
             mu += sj * lj;
-            self.wrow[rows[j]] += wj;
+            self.wrow[sides[j].row()] += wj;
         }
         // The weights are positive: a non-finite one makes the row's sum so.
         if !self.data.rows.iter().all(|&i| self.wrow[i].is_finite()) {
@@ -521,9 +546,9 @@ impl Ipm {
         for &i in &d.rows {
             self.arow[i] = 0.0;
         }
-        let (rows, sign, b) = (&self.side_row[..ns], &self.side_sign[..ns], &self.b[..ns]);
+        let (sides, b) = (&self.sides[..ns], &self.b[..ns]);
         for j in 0..ns {
-            self.arow[rows[j]] += sign[j] * b[j];
+            self.arow[sides[j].row()] += sides[j].sign() * b[j];
         }
         for ((&i, &col), &v) in d.entry_row.iter().zip(&d.entry_col).zip(&d.entry_val) {
             self.h[col] += self.arow[i] * v;
@@ -590,19 +615,19 @@ impl Ipm {
             self.dy[i] = 0.0;
         }
         let ns = self.ns();
-        let (rows, sign) = (&self.side_row[..ns], &self.side_sign[..ns]);
+        let sides = &self.sides[..ns];
         let (b, w, rp) = (&self.b[..ns], &self.w[..ns], &self.rp[..ns]);
         let (s, lam) = (&self.s[..ns], &self.lam[..ns]);
         let (dlam, dsv) = (&mut self.dlam[..ns], &mut self.ds[..ns]);
         let (arow, dy) = (&self.arow, &mut self.dy);
         for j in 0..ns {
-            let i = rows[j];
-            let sg = sign[j] * arow[i];
+            let (i, sign) = (sides[j].row(), sides[j].sign());
+            let sg = sign * arow[i];
             let dl = b[j] + w[j] * sg;
             let ds = -rp[j] - sg;
             dlam[j] = dl;
             dsv[j] = ds;
-            dy[i] += sign[j] * dl;
+            dy[i] += sign * dl;
             nan |= dl.is_nan() | ds.is_nan();
             ap = ap.min(max_step(s[j], ds));
             ad = ad.min(max_step(lam[j], dl));
@@ -645,20 +670,20 @@ impl Ipm {
             self.cy[i] = 0.0;
         }
         let ns = self.ns();
-        let (rows, sign) = (&self.side_row[..ns], &self.side_sign[..ns]);
+        let sides = &self.sides[..ns];
         let (b, w) = (&self.b[..ns], &self.w[..ns]);
         let (s, lam) = (&self.s[..ns], &self.lam[..ns]);
         let (dlam0, ds0) = (&self.dlam[..ns], &self.ds[..ns]);
         let (cdl, cds) = (&mut self.cand_dlam[..ns], &mut self.cand_ds[..ns]);
         let (arow, cy) = (&self.arow, &mut self.cy);
         for j in 0..ns {
-            let i = rows[j];
-            let sg = sign[j] * arow[i];
+            let (i, sign) = (sides[j].row(), sides[j].sign());
+            let sg = sign * arow[i];
             let dl = dlam0[j] + b[j] + w[j] * sg;
             let ds = ds0[j] - sg;
             cdl[j] = dl;
             cds[j] = ds;
-            cy[i] += sign[j] * dl;
+            cy[i] += sign * dl;
             nan |= dl.is_nan() | ds.is_nan();
             ap = ap.min(max_step(s[j], ds));
             ad = ad.min(max_step(lam[j], dl));
@@ -704,9 +729,9 @@ impl Ipm {
             self.y[i] = 0.0;
         }
         let ns = self.ns();
-        let (rows, sign, lam) = (&self.side_row[..ns], &self.side_sign[..ns], &self.lam[..ns]);
+        let (sides, lam) = (&self.sides[..ns], &self.lam[..ns]);
         for j in 0..ns {
-            self.y[rows[j]] += sign[j] * lam[j];
+            self.y[sides[j].row()] += sides[j].sign() * lam[j];
         }
     }
 
@@ -715,7 +740,7 @@ impl Ipm {
     /// side weights), slacks `s = h − σ A_i z` and multipliers `λ = −s`,
     /// both shifted into the interior with Mehrotra's two shifts.
     fn cold_point(&mut self) -> Result<(), SolverError> {
-        for j in 0..self.side_row.len() {
+        for j in 0..self.sides.len() {
             self.b[j] = -self.h_side[j];
         }
         if !self.cold_factored {
@@ -739,9 +764,9 @@ impl Ipm {
         self.az.iter_mut().for_each(|x| *x = 0.0);
         self.qp.a().mul_add(&self.z, &mut self.az);
         let (mut min_s, mut min_l) = (f64::INFINITY, f64::INFINITY);
-        for j in 0..self.side_row.len() {
-            let i = self.side_row[j];
-            self.s[j] = self.h_side[j] - self.side_sign[j] * self.az[i];
+        for j in 0..self.sides.len() {
+            let (i, sg) = (self.sides[j].row(), self.sides[j].sign());
+            self.s[j] = self.h_side[j] - sg * self.az[i];
             self.lam[j] = -self.s[j];
             min_s = min_s.min(self.s[j]);
             min_l = min_l.min(self.lam[j]);
@@ -777,9 +802,8 @@ impl Ipm {
         for &i in &self.data.dyn_rows {
             self.y[i] = self.ws_y[i];
         }
-        for j in 0..self.side_row.len() {
-            let i = self.side_row[j];
-            let sg = self.side_sign[j];
+        for j in 0..self.sides.len() {
+            let (i, sg) = (self.sides[j].row(), self.sides[j].sign());
             self.s[j] = (self.h_side[j] - sg * self.az[i]).max(margin);
             self.lam[j] = (sg * self.ws_y[i]).max(margin);
         }
@@ -1139,5 +1163,22 @@ impl Ipm {
             evaluation,
             self.polished && status.has_solution(),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_side_holds_its_row_and_sign() {
+        for row in [0, 1, 2, 12_345, MAX_ROWS - 1] {
+            for upper in [true, false] {
+                let side = Side::new(row, upper);
+                assert_eq!(side.row(), row);
+                let sign = if upper { 1.0 } else { -1.0 };
+                assert_eq!(side.sign().to_bits(), f64::to_bits(sign), "{row} {upper}");
+            }
+        }
     }
 }
