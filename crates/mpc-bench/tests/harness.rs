@@ -305,3 +305,53 @@ fn the_scaling_suite_runs_only_sparse_methods_above_its_dense_limit() {
         results.skipped
     );
 }
+
+#[test]
+fn the_scaling_rounds_give_every_case_its_repeats_in_the_usual_order() {
+    use qp_backends::Backend;
+    let mut cfg = RunConfig::quick(vec![SuiteSpec::parse("scaling")]);
+    cfg.suite_options.horizons = vec![10, 20, 40];
+    cfg.backends = vec![Backend::RiccatiIpm, Backend::Clarabel];
+    cfg.repeats = 3;
+    cfg.case_budget_s = 60.0;
+    let results = mpc_bench::harness::run::run(&cfg).unwrap();
+    // Problem, then formulation, then backend, as in the other suites.
+    let mut expected = Vec::new();
+    for n in [10, 20, 40] {
+        for form in ["sparse", "condensed"] {
+            for b in ["riccati-ipm", "clarabel"] {
+                // riccati-ipm needs the stages of the sparse form.
+                if b == "riccati-ipm" && form == "condensed" {
+                    assert!(results
+                        .skipped
+                        .iter()
+                        .any(|s| s.contains(&format!("N{n}/riccati-ipm/condensed:"))));
+                    continue;
+                }
+                expected.push((format!("N{n}"), form.to_string(), b.to_string()));
+            }
+        }
+    }
+    let got: Vec<_> = results
+        .measurements
+        .iter()
+        .map(|m| {
+            let n = format!("N{}", m.horizon.unwrap());
+            (n, m.formulation.clone(), m.backend.name().to_string())
+        })
+        .collect();
+    assert_eq!(got, expected);
+    for m in &results.measurements {
+        assert!(!m.warm, "{}: the scaling suite runs cold", m.key);
+        assert!(
+            m.problem.contains(&format!("N{}", m.horizon.unwrap())),
+            "{}",
+            m.key
+        );
+        assert_eq!(m.status, Status::Solved, "{}", m.key);
+        assert_eq!(m.solve_time.as_ref().unwrap().samples, 3, "{}", m.key);
+        assert_eq!(m.setup_time.as_ref().unwrap().samples, 3, "{}", m.key);
+        // Each case against the problem's independent reference.
+        assert!(m.gap.unwrap() <= 1e-6, "{}: gap {:?}", m.key, m.gap);
+    }
+}

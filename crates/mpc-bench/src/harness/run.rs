@@ -12,7 +12,10 @@
 //!   case), and the solve warm-started from the cold solution (z, y), the
 //!   same start before each repeat; the outcome reported is the first
 //!   re-solve's (later repeats only add timings). The scaling suite runs
-//!   cold only.
+//!   cold only, and in rounds: each round one repeat of every horizon (per
+//!   formulation and backend), so that the machine's speed, which drifts
+//!   on a shared host, bears on every N alike and the fitted exponent
+//!   measures the method.
 //! * **Value**: the MPC cost J of formats.md by the rule of
 //!   [`crate::value`]: a solution on the formulation's own trajectory (the
 //!   solver's states on the sparse form, the (pre-stabilized) prediction on
@@ -333,10 +336,21 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
     }
     let mut out = Vec::new();
     let mut skipped = Vec::new();
-    for problem in problems {
-        // The scaling suite measures cold solves only (time against N).
-        let warm = config.warm && problem.scaling.is_none();
-        let prepared = prepare(problem, warm);
+    let is_scaling =
+        |p: &BenchProblem| p.scaling.is_some() && matches!(p.data, ProblemData::Mpc(_));
+    let mut problems = problems.into_iter().peekable();
+    while let Some(problem) = problems.next() {
+        if is_scaling(&problem) {
+            // The scaling suite measures cold solves only (time against N),
+            // its horizons in interleaved rounds.
+            let mut block = vec![prepare(problem, false)];
+            while let Some(p) = problems.next_if(is_scaling) {
+                block.push(prepare(p, false));
+            }
+            run_scaling(config, &settings, &block, &bar, &mut out, &mut skipped);
+            continue;
+        }
+        let prepared = prepare(problem, config.warm);
         let forms: Vec<Option<Formulation>> = match prepared.problem.data {
             ProblemData::Mpc(_) => config.formulations.iter().copied().map(Some).collect(),
             ProblemData::Qp(_) => vec![None],
@@ -398,6 +412,83 @@ struct Solved {
     error: Option<String>,
 }
 
+/// The cold repeats of one case, one at a time (the scaling suite
+/// interleaves the repeats of its horizons).
+struct ColdRuns {
+    setup: Vec<f64>,
+    solve: Vec<f64>,
+    last: Option<Box<dyn QpSolver>>,
+    summary: SolveSummary,
+    error: Option<String>,
+    done: bool,
+}
+
+impl ColdRuns {
+    fn new() -> Self {
+        Self {
+            setup: Vec::new(),
+            solve: Vec::new(),
+            last: None,
+            summary: SolveSummary::breakdown(),
+            error: None,
+            done: false,
+        }
+    }
+
+    /// One fresh setup then a solve, both timed; `done` once the case
+    /// fails or has spent `budget` seconds in solves.
+    fn repeat(&mut self, qp: &Qp, backend: Backend, settings: &CommonSettings, budget: f64) {
+        if self.done {
+            return;
+        }
+        let t = Instant::now();
+        let s = backend.setup(qp, settings);
+        let ts = t.elapsed().as_secs_f64();
+        let mut solver = match s {
+            Ok(s) => s,
+            Err(e) => {
+                self.error = Some(format!("setup: {e}"));
+                self.last = None;
+                self.done = true;
+                return;
+            }
+        };
+        self.setup.push(ts);
+        let t = Instant::now();
+        let r = solver.solve();
+        let tv = t.elapsed().as_secs_f64();
+        match r {
+            Ok(s) => {
+                self.summary = s;
+                self.solve.push(tv);
+                self.last = Some(solver);
+            }
+            Err(e) => {
+                self.error = Some(format!("solve: {e}"));
+                self.summary = SolveSummary::breakdown();
+                self.last = None;
+                self.done = true;
+                return;
+            }
+        }
+        if self.solve.iter().sum::<f64>() > budget {
+            self.done = true;
+        }
+    }
+
+    fn finish(self) -> (Solved, Option<Box<dyn QpSolver>>) {
+        (
+            Solved {
+                summary: self.summary,
+                setup: self.setup,
+                solve: self.solve,
+                error: self.error,
+            },
+            self.last,
+        )
+    }
+}
+
 fn cold_solves(
     qp: &Qp,
     backend: Backend,
@@ -405,53 +496,14 @@ fn cold_solves(
     repeats: usize,
     budget: f64,
 ) -> (Solved, Option<Box<dyn QpSolver>>) {
-    let mut setup = Vec::new();
-    let mut solve = Vec::new();
-    let mut last = None;
-    let mut summary = SolveSummary::breakdown();
-    let mut error = None;
+    let mut runs = ColdRuns::new();
     for _ in 0..repeats {
-        let t = Instant::now();
-        let s = backend.setup(qp, settings);
-        let ts = t.elapsed().as_secs_f64();
-        let mut solver = match s {
-            Ok(s) => s,
-            Err(e) => {
-                error = Some(format!("setup: {e}"));
-                last = None;
-                break;
-            }
-        };
-        setup.push(ts);
-        let t = Instant::now();
-        let r = solver.solve();
-        let tv = t.elapsed().as_secs_f64();
-        match r {
-            Ok(s) => {
-                summary = s;
-                solve.push(tv);
-                last = Some(solver);
-            }
-            Err(e) => {
-                error = Some(format!("solve: {e}"));
-                summary = SolveSummary::breakdown();
-                last = None;
-                break;
-            }
-        }
-        if solve.iter().sum::<f64>() > budget {
+        runs.repeat(qp, backend, settings, budget);
+        if runs.done {
             break;
         }
     }
-    (
-        Solved {
-            summary,
-            setup,
-            solve,
-            error,
-        },
-        last,
-    )
+    runs.finish()
 }
 
 /// Warm-started re-solves: the reported outcome is the first solve's (so
@@ -618,12 +670,7 @@ fn run_case(
     let mut needs_stages = |qp: &Qp| {
         let skip = backend.capabilities().needs_stages && qp.stages().is_none();
         if skip {
-            skipped.push(format!(
-                "{}/{}/{backend}/{}: {backend} needs a staged QP (the sparse formulation without move blocking); this one has no stages",
-                prepared.problem.suite,
-                prepared.problem.name,
-                form.map_or("qp", |f| f.name())
-            ));
+            skipped.push(stages_missing(prepared, backend, form));
         }
         skip
     };
@@ -659,35 +706,7 @@ fn run_case(
             let mut formulated = match MpcQp::build_with(pb, f, &build) {
                 Ok(x) => x,
                 Err(e) => {
-                    let solved = Solved {
-                        summary: SolveSummary::breakdown(),
-                        setup: Vec::new(),
-                        solve: Vec::new(),
-                        error: Some(format!("formulation: {e}")),
-                    };
-                    let empty = Qp::new(
-                        qp_backends::CscMatrix::zeros(0, 0),
-                        vec![],
-                        0.0,
-                        qp_backends::CscMatrix::zeros(0, 0),
-                        vec![],
-                        vec![],
-                    );
-                    if let Ok(empty) = empty {
-                        out.push(measure(
-                            prepared,
-                            Some(pb),
-                            None,
-                            &empty,
-                            backend,
-                            Some(f),
-                            false,
-                            &solved,
-                            None,
-                            &prepared.cold_ref,
-                            limited,
-                        ));
-                    }
+                    out.extend(formulation_failed(prepared, pb, backend, f, &e, limited));
                     return;
                 }
             };
@@ -770,4 +789,160 @@ fn run_case(
         }
         (ProblemData::Mpc(_), None) => {}
     }
+}
+
+/// Why a case of a backend that needs stages is left out.
+fn stages_missing(prepared: &Prepared, backend: Backend, form: Option<Formulation>) -> String {
+    format!(
+        "{}/{}/{backend}/{}: {backend} needs a staged QP (the sparse formulation without move blocking); this one has no stages",
+        prepared.problem.suite,
+        prepared.problem.name,
+        form.map_or("qp", |f| f.name())
+    )
+}
+
+/// The measurement of a case whose formulation could not be built.
+fn formulation_failed(
+    prepared: &Prepared,
+    pb: &MpcProblem,
+    backend: Backend,
+    f: Formulation,
+    e: &dyn std::fmt::Display,
+    limited: bool,
+) -> Option<Measurement> {
+    let solved = Solved {
+        summary: SolveSummary::breakdown(),
+        setup: Vec::new(),
+        solve: Vec::new(),
+        error: Some(format!("formulation: {e}")),
+    };
+    let empty = Qp::new(
+        qp_backends::CscMatrix::zeros(0, 0),
+        vec![],
+        0.0,
+        qp_backends::CscMatrix::zeros(0, 0),
+        vec![],
+        vec![],
+    )
+    .ok()?;
+    Some(measure(
+        prepared,
+        Some(pb),
+        None,
+        &empty,
+        backend,
+        Some(f),
+        false,
+        &solved,
+        None,
+        &prepared.cold_ref,
+        limited,
+    ))
+}
+
+/// The cold cases of a block of scaling problems (one family, its
+/// horizons). For each formulation and backend the repeats go in rounds,
+/// each round one setup and solve of every horizon, so that a change in
+/// the machine's speed during the run bears on every N alike and the
+/// fitted exponent measures the method, not the moment. Measurements and
+/// skips are reported in the order of the other suites (problem,
+/// formulation, backend).
+fn run_scaling(
+    config: &RunConfig,
+    settings: &CommonSettings,
+    block: &[Prepared],
+    bar: &ProgressBar,
+    out: &mut Vec<Measurement>,
+    skipped: &mut Vec<String>,
+) {
+    let limited = config.time_limit.is_some();
+    let build = mpc_qp::BuildOptions {
+        max_memory: config.max_memory,
+    };
+    let mut measured: Vec<((usize, usize, usize), Measurement)> = Vec::new();
+    let mut skips: Vec<((usize, usize, usize), String)> = Vec::new();
+    for (fi, &form) in config.formulations.iter().enumerate() {
+        for (bi, &backend) in config.backends.iter().enumerate() {
+            bar.set_message(format!("scaling/{backend}/{}", form.name()));
+            let mut cases = Vec::new();
+            for (pi, prepared) in block.iter().enumerate() {
+                let key = (pi, fi, bi);
+                let ProblemData::Mpc(pb) = &prepared.problem.data else {
+                    continue;
+                };
+                let excluded = prepared
+                    .problem
+                    .scaling
+                    .as_ref()
+                    .and_then(|&(_, n)| scaling_exclusion(n, backend, Some(form)));
+                if let Some(reason) = excluded {
+                    skips.push((
+                        key,
+                        format!(
+                            "{}/{}/{backend}/{}: {reason}",
+                            prepared.problem.suite,
+                            prepared.problem.name,
+                            form.name()
+                        ),
+                    ));
+                    bar.inc(1);
+                    continue;
+                }
+                let formulated = match MpcQp::build_with(pb, form, &build) {
+                    Ok(x) => x,
+                    Err(e) => {
+                        if let Some(m) =
+                            formulation_failed(prepared, pb, backend, form, &e, limited)
+                        {
+                            measured.push((key, m));
+                        }
+                        bar.inc(1);
+                        continue;
+                    }
+                };
+                if backend.capabilities().needs_stages && formulated.qp().stages().is_none() {
+                    skips.push((key, stages_missing(prepared, backend, Some(form))));
+                    bar.inc(1);
+                    continue;
+                }
+                cases.push((key, prepared, pb, formulated, ColdRuns::new()));
+            }
+            for _ in 0..config.repeats {
+                for (_, _, _, formulated, runs) in cases.iter_mut() {
+                    runs.repeat(formulated.qp(), backend, settings, config.case_budget_s);
+                }
+                if cases.iter().all(|c| c.4.done) {
+                    break;
+                }
+            }
+            for (key, prepared, pb, formulated, runs) in cases {
+                let (solved, solver) = runs.finish();
+                let zy = solver.as_ref().map(|s| {
+                    let v = s.solution();
+                    (v.z.to_vec(), v.y.to_vec())
+                });
+                measured.push((
+                    key,
+                    measure(
+                        prepared,
+                        Some(pb),
+                        Some(&formulated),
+                        formulated.qp(),
+                        backend,
+                        Some(form),
+                        false,
+                        &solved,
+                        zy.as_ref().map(|(z, y)| (z.as_slice(), y.as_slice())),
+                        &prepared.cold_ref,
+                        limited,
+                    ),
+                ));
+                bar.inc(1);
+            }
+        }
+    }
+    measured.sort_by_key(|(k, _)| *k);
+    skips.sort_by_key(|(k, _)| *k);
+    out.extend(measured.into_iter().map(|(_, m)| m));
+    skipped.extend(skips.into_iter().map(|(_, s)| s));
 }
