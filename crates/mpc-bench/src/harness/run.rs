@@ -15,7 +15,9 @@
 //!   cold only, and in rounds: each round one repeat of every horizon (per
 //!   formulation and backend), so that the machine's speed, which drifts
 //!   on a shared host, bears on every N alike and the fitted exponent
-//!   measures the method.
+//!   measures the method. Before each timed repeat an untimed setup and
+//!   solve of the same horizon brings the caches and branch predictors
+//!   back to it, as consecutive repeats would.
 //! * **Value**: the MPC cost J of formats.md by the rule of
 //!   [`crate::value`]: a solution on the formulation's own trajectory (the
 //!   solver's states on the sparse form, the (pre-stabilized) prediction on
@@ -842,9 +844,10 @@ fn formulation_failed(
 
 /// The cold cases of a block of scaling problems (one family, its
 /// horizons). For each formulation and backend the repeats go in rounds,
-/// each round one setup and solve of every horizon, so that a change in
-/// the machine's speed during the run bears on every N alike and the
-/// fitted exponent measures the method, not the moment. Measurements and
+/// each round one setup and solve of every horizon (after an untimed one
+/// of the same horizon), so that a change in the machine's speed during
+/// the run bears on every N alike and the fitted exponent measures the
+/// method, not the moment. Measurements and
 /// skips are reported in the order of the other suites (problem,
 /// formulation, backend).
 fn run_scaling(
@@ -909,6 +912,13 @@ fn run_scaling(
             }
             for _ in 0..config.repeats {
                 for (_, _, _, formulated, runs) in cases.iter_mut() {
+                    if !runs.done {
+                        // Untimed: the caches and branch predictors back
+                        // on this horizon after the others' solves.
+                        if let Ok(mut s) = backend.setup(formulated.qp(), settings) {
+                            let _ = s.solve();
+                        }
+                    }
                     runs.repeat(formulated.qp(), backend, settings, config.case_budget_s);
                 }
                 if cases.iter().all(|c| c.4.done) {
