@@ -247,12 +247,19 @@
 //! Time against N on the masses (N = 10, 20, 50, 100, 200, 500, 1000), the
 //! exponent p of t ≈ c·N^p fitted on the medians of the report of
 //! `mpc-bench bench --full --suite scaling` (a fresh setup and its solve
-//! per repeat): in five runs of this build 1.06, 0.86, 1.06, 0.90 and
-//! 1.05; the two runs at one machine speed throughout (R² = 1.000) fit
-//! 1.06, the others switched speed midway. The criterion group
-//! `riccati_ipm_scaling` (re-solves of a set-up solver, one speed) fits
-//! 1.07: 56 µs per stage at N = 10, 61 at N = 20, 70 at N = 50 to 300, 77
-//! at N = 500 and 78 at N = 1000. Two causes, measured apart:
+//! per repeat, the horizons timed in interleaved rounds): three full runs
+//! 1.02, 1.02 and 1.02 (R² 0.999–1.000; N = 10 0.29–0.31 ms, N = 1000
+//! 32.9–34.9 ms), six runs of `riccati-ipm` alone 1.07 (N = 500 slow in
+//! most rounds, R² 0.995), 1.03, 1.05, 1.02, 1.02 and 1.02 (the first of
+//! the last three at the slower speed throughout: N = 10 0.48 ms, N = 1000
+//! 54 ms). Timed horizon after horizon, as
+//! the suite did before, five runs gave 1.06, 0.86, 1.06, 0.90 and 1.05:
+//! the machine switches between two speeds about 1.6× apart, and a switch
+//! midway bent the fit either way. The criterion group
+//! `riccati_ipm_scaling` (re-solves of one set-up solver, horizon after
+//! horizon) fits 1.055: 3.7 µs per stage and iteration at N = 10, 4.3 at
+//! N = 20, 4.8 at N = 50 to 500 and 5.2 at N = 1000, 7 iterations at
+//! every N. Two causes, measured apart:
 //! * **The work**, in instructions per cold solve (Valgrind): 329 thousand
 //!   per stage at N = 10, 359 at N = 20, 403 at N = 50 and 393–405 from
 //!   N = 100 to 1000 (3.29 million at N = 10, 393 million at N = 1000);
@@ -268,19 +275,24 @@
 //! * **Memory**: the iterates, the per-side arrays and the factors are
 //!   about 10–18 KB per stage (counted from the arrays; 10–18 MB at
 //!   N = 1000), streamed by some
-//!   twenty passes per iteration; past N ≈ 200 they leave the 1.25 MB L2
-//!   and the time per instruction grows by 10 % at N = 500 and 20 % at
-//!   N = 1000 (run at the faster speed, fresh setups: N = 10 0.32 ms and
-//!   N = 1000 55–59 ms, a ratio of 172–183 for 119 in instructions).
+//!   twenty passes per iteration; past N ≈ 200 they leave the 1.25 MB L2.
+//!   In the criterion re-solves the time per stage grows 1.40× from
+//!   N = 10 to 1000 for 1.23× in instructions: 14 % more time per
+//!   instruction. The report's fresh setups hide part of it: their first
+//!   solve at N = 10 takes 0.29–0.31 ms against 0.25–0.26 ms re-solved
+//!   (at N = 1000 both about 34 ms), which lowers the report's fit by
+//!   about 0.03 against criterion's.
 //!   Cachegrind (a 2 MB last level) counts about 4 100 missed lines per
 //!   stage and solve at N = 1000, spread over the Riccati solves, the
 //!   direction, bias and residual passes and the factorization (none
 //!   above a quarter).
 //!
-//! So p ≤ 1.05 is not reached on this machine: what would reach it is less
-//! memory streamed per iteration at large N — the per-side passes fused
-//! into the Riccati sweeps (each stage's sides handled while its factors
-//! are in cache), compact bound-row arrays and 32-bit indices.
+//! So p ≤ 1.05 holds in the report, with little margin: what would give
+//! more is less memory streamed per iteration at large N — the per-side
+//! passes fused into the Riccati sweeps (each stage's sides handled while
+//! its factors are in cache) and a compact (lower-triangular) cost-to-go
+//! factor; each side already packs its row and sign in 32 bits (−10.7 %
+//! last-level misses at N = 1000).
 //! Where the work does not depend on N the method is linear: stages with
 //! equal blocks (time-invariant dynamics and weights) read one copy of
 //! them, the solves read only the compact factors L_k, K_k and the
