@@ -276,12 +276,14 @@
 //!   about 10–18 KB per stage (counted from the arrays; 10–18 MB at
 //!   N = 1000), streamed by some
 //!   twenty passes per iteration; past N ≈ 200 they leave the 1.25 MB L2.
-//!   In the criterion re-solves the time per stage grows 1.40× from
-//!   N = 10 to 1000 for 1.23× in instructions: 14 % more time per
-//!   instruction. The report's fresh setups hide part of it: their first
-//!   solve at N = 10 takes 0.29–0.31 ms against 0.25–0.26 ms re-solved
-//!   (at N = 1000 both about 34 ms), which lowers the report's fit by
-//!   about 0.03 against criterion's.
+//!   Re-solves of set-up solvers timed in interleaved rounds (15 rounds,
+//!   three runs) take per stage 25.6–26.9 µs at N = 10, 30.5–31.8 from
+//!   N = 50 to 200 and 32.0–33.7 at N = 1000, fits 1.037, 1.043 and 1.037:
+//!   the memory part is a few percent, at N = 1000. The first solve after
+//!   a setup costs more than a re-solve: 2–3 % at N = 10, 14 % at
+//!   N = 1000 (its memory touched the first time). The criterion group's
+//!   1.055 above is the drift of its horizon-after-horizon order (its
+//!   N = 100, 6.7 µs per stage and iteration against 4.8 around it).
 //!   Cachegrind (a 2 MB last level) counts about 4 100 missed lines per
 //!   stage and solve at N = 1000, spread over the Riccati solves, the
 //!   direction, bias and residual passes and the factorization (none
