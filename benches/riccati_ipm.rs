@@ -6,7 +6,8 @@
 //! cold solve. Then `riccati-ipm` alone on the masses for N = 10..1000
 //! (group `riccati_ipm_scaling`), after which the bench prints the fitted
 //! exponent of time against N (least squares on ln t against ln N, from
-//! its own median timings of the same solves) and the iterations.
+//! its own median timings of the same solves, in interleaved rounds over
+//! the horizons) and the iterations.
 //!
 //! Run: `cargo bench --bench riccati_ipm`. Compare medians within one run.
 
@@ -24,6 +25,9 @@ const MASSES: &str = include_str!("../tests/data/problems/oscillating_masses_N15
 
 /// The scaling horizons.
 const SCALING_N: [usize; 8] = [10, 20, 50, 100, 200, 300, 500, 1000];
+
+/// Interleaved rounds of the bench's own timings for the fit.
+const ROUNDS: usize = 15;
 
 fn with_horizon(text: &str, n: usize) -> MpcProblem {
     let mut doc: serde_json::Value = serde_json::from_str(text).expect("sample JSON");
@@ -67,8 +71,7 @@ fn scaling(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(300))
         .sample_size(10);
     let settings = CommonSettings::default();
-    let mut points = Vec::new();
-    let mut lines = Vec::new();
+    let mut solvers = Vec::new();
     for n in SCALING_N {
         let qp = build(&with_horizon(MASSES, n), Formulation::Sparse).expect("builds");
         let mut solver = Backend::RiccatiIpm
@@ -77,26 +80,37 @@ fn scaling(c: &mut Criterion) {
         group.bench_with_input(BenchmarkId::new("masses", n), &n, |b, _| {
             b.iter(|| black_box(solver.solve().expect("solve")))
         });
-        // The bench's own median of the same solve, for the fit.
-        let mut times = Vec::new();
-        let mut iterations = 0;
-        let budget = Instant::now();
-        while times.len() < 5 || (times.len() < 200 && budget.elapsed().as_secs_f64() < 1.0) {
-            let t = Instant::now();
-            let s = solver.solve().expect("solve");
-            times.push(t.elapsed().as_secs_f64());
-            iterations = s.iterations;
-        }
-        times.sort_by(f64::total_cmp);
-        let median = times[times.len() / 2];
-        points.push((n as f64, median));
-        lines.push(format!(
-            "N = {n:5}: median {:9.1} µs, {iterations} iterations, {:.2} µs per stage and iteration",
-            median * 1e6,
-            median * 1e6 / (n as f64 * iterations as f64)
-        ));
+        solvers.push(solver);
     }
     group.finish();
+    // The bench's own medians of the same re-solves, for the fit, timed in
+    // interleaved rounds (one untimed and one timed solve of every horizon
+    // per round) so that a change of the machine's speed bears on every N
+    // alike; criterion's groups above run one horizon after the other.
+    let mut times = vec![Vec::new(); SCALING_N.len()];
+    let mut iterations = vec![0; SCALING_N.len()];
+    for _ in 0..ROUNDS {
+        for (k, solver) in solvers.iter_mut().enumerate() {
+            black_box(solver.solve().expect("solve"));
+            let t = Instant::now();
+            let s = solver.solve().expect("solve");
+            times[k].push(t.elapsed().as_secs_f64());
+            iterations[k] = s.iterations;
+        }
+    }
+    let mut points = Vec::new();
+    let mut lines = Vec::new();
+    for (k, n) in SCALING_N.into_iter().enumerate() {
+        times[k].sort_by(f64::total_cmp);
+        let median = times[k][ROUNDS / 2];
+        points.push((n as f64, median));
+        lines.push(format!(
+            "N = {n:5}: median {:9.1} µs, {} iterations, {:.2} µs per stage and iteration",
+            median * 1e6,
+            iterations[k],
+            median * 1e6 / (n as f64 * iterations[k] as f64)
+        ));
+    }
     for l in &lines {
         println!("riccati-ipm masses {l}");
     }

@@ -255,11 +255,12 @@
 //! 54 ms). Timed horizon after horizon, as
 //! the suite did before, five runs gave 1.06, 0.86, 1.06, 0.90 and 1.05:
 //! the machine switches between two speeds about 1.6× apart, and a switch
-//! midway bent the fit either way. The criterion group
-//! `riccati_ipm_scaling` (re-solves of one set-up solver, horizon after
-//! horizon) fits 1.055: 3.7 µs per stage and iteration at N = 10, 4.3 at
-//! N = 20, 4.8 at N = 50 to 500 and 5.2 at N = 1000, 7 iterations at
-//! every N. Two causes, measured apart:
+//! midway bent the fit either way. `cargo bench --bench riccati_ipm`
+//! (re-solves of set-up solvers; its fit from its own interleaved rounds)
+//! fits 1.037: 4.05 µs per stage and iteration at N = 10, 4.27 at N = 20,
+//! 4.63–4.83 from N = 50 to 500 and 5.02 at N = 1000, 7 iterations at
+//! every N; timed horizon after horizon, as criterion's groups run, the
+//! same re-solves had fitted 1.055 and 1.074. Two causes, measured apart:
 //! * **The work**, in instructions per cold solve (Valgrind): 329 thousand
 //!   per stage at N = 10, 359 at N = 20, 403 at N = 50 and 393–405 from
 //!   N = 100 to 1000 (3.29 million at N = 10, 393 million at N = 1000);
@@ -281,9 +282,7 @@
 //!   N = 50 to 200 and 32.0–33.7 at N = 1000, fits 1.037, 1.043 and 1.037:
 //!   the memory part is a few percent, at N = 1000. The first solve after
 //!   a setup costs more than a re-solve: 2–3 % at N = 10, 14 % at
-//!   N = 1000 (its memory touched the first time). The criterion group's
-//!   1.055 above is the drift of its horizon-after-horizon order (its
-//!   N = 100, 6.7 µs per stage and iteration against 4.8 around it).
+//!   N = 1000 (its memory touched the first time).
 //!   Cachegrind (a 2 MB last level) counts about 4 100 missed lines per
 //!   stage and solve at N = 1000, spread over the Riccati solves, the
 //!   direction, bias and residual passes and the factorization (none
