@@ -241,12 +241,16 @@ fn oscillating_masses_closed_loop_equals_the_exact_mpc_law() {
 /// `primal_infeasible` with a checked certificate in both formulations, as
 /// Clarabel (the independent check) finds them. On these the joining rows
 /// never become linearly dependent on the working set: the certificate is
-/// the dual iterate, whose objective grows without bound.
+/// the dual iterate, whose objective grows without bound. On
+/// `random_output_bounds_6` (output bounds a stable plant cannot meet from
+/// x₀) the condensed iteration ends "optimal" with multipliers near 1e15
+/// at a point 1.26 outside the bounds, which was `solved_inaccurate`: the
+/// dual iterate left there is the certificate.
 #[test]
 fn infeasible_random_plants_are_certified() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/infeasible");
     let mut checked = 0;
-    for name in ["random_112", "random_16"] {
+    for name in ["random_112", "random_16", "random_output_bounds_6"] {
         let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
         let doc: Value = serde_json::from_str(&text).unwrap();
         for (backend, formulation) in [
@@ -268,7 +272,39 @@ fn infeasible_random_plants_are_certified() {
             checked += 1;
         }
     }
-    assert_eq!(checked, 6);
+    assert_eq!(checked, 9);
+}
+
+/// An infeasible problem the active set cannot certify
+/// (`tests/data/infeasible/random_rate_output_289.json`: output bounds and
+/// rate bounds only, a stable plant; Clarabel certifies it): the condensed
+/// iteration ends "optimal" at a point 1e15 outside the rows, whose dual
+/// iterate misses the certificate test by a factor 8. That point is no
+/// answer: `numerical_error` (a controller falls back), never `solved` or
+/// `solved_inaccurate`, whose inputs a controller would apply.
+#[test]
+fn a_point_far_outside_the_rows_is_no_answer() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/infeasible/random_rate_output_289.json");
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let solve = |backend, formulation| {
+        let opts = SolveOptions {
+            backend,
+            formulation,
+            settings: CommonSettings::default(),
+            ..SolveOptions::default()
+        };
+        solve_value(&doc, &opts).unwrap()["status"].clone()
+    };
+    assert_eq!(
+        solve(Backend::Clarabel, Formulation::Sparse),
+        "primal_infeasible"
+    );
+    let status = solve(Backend::ActiveSet, Formulation::Condensed);
+    assert!(
+        status == "primal_infeasible" || status == "numerical_error",
+        "active-set on the condensed form: {status}"
+    );
 }
 
 /// A plant with weights over eight decades (`tests/data/ill_conditioned/`):

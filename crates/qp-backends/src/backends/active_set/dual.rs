@@ -340,7 +340,7 @@ impl Engine {
     /// ‖N_Wᵀλ‖ / (−d̃ᵀλ) ≤ √(2/g). This catches infeasibility that no
     /// linearly dependent joining row reveals (the iterate then runs off
     /// along nearly dependent rows instead).
-    fn dual_certificate(&mut self, bounds: (&[f64], &[f64])) -> bool {
+    pub(crate) fn dual_certificate(&mut self, bounds: (&[f64], &[f64])) -> bool {
         let len = self.ws.len();
         if len == 0 {
             return false;

@@ -29,11 +29,15 @@
 //! holds with equality to rounding and the others hold to `primal_tol`.
 //! Multipliers are mapped back to OSQP's convention (`y > 0` where the
 //! upper bound binds). The status is `solved` when the residuals, relative
-//! to the data, are below `tol`; `solved_inaccurate` otherwise;
+//! to the data, are below `tol`; `solved_inaccurate` when they are below
+//! `1e-4` (Clarabel's reduced accuracy); `numerical_error` beyond (a point
+//! that far from the rows is no answer: a controller falls back);
 //! `primal_infeasible` only with a certificate checked in the original data
-//! (`Aᵀy ≈ 0`, `Σ uᵢyᵢ⁺ + lᵢyᵢ⁻ < 0`); `max_iterations` / `time_limit` with
-//! the last iterate (not a solution). It is never `solved` at a point that
-//! was not checked.
+//! (`Aᵀy ≈ 0`, `Σ uᵢyᵢ⁺ + lᵢyᵢ⁻ < 0`), also when the iteration ended
+//! "optimal" at a point outside the rows and its dual iterate, grown along
+//! nearly dependent rows, is one; `max_iterations` / `time_limit` with the
+//! last iterate (not a solution). It is never `solved` at a point that was
+//! not checked.
 //!
 //! # Singular P: proximal-point iterations
 //! When the Cholesky factorization of P finds a pivot below `pivot_tol`
@@ -123,6 +127,11 @@ const PROX_STALL: usize = 10;
 /// [`REFINE_TARGET`] (an ill-conditioned P: cond(P)·ε is not small).
 const EXTRA_REFINE: usize = 3;
 
+/// The relative KKT residuals up to which an answer short of `tol` is
+/// `solved_inaccurate` (Clarabel's reduced feasibility accuracy); beyond
+/// them it is `numerical_error`, no answer.
+const INACCURATE_LIMIT: f64 = 1e-4;
+
 /// The relative KKT residual below which no further refinement runs.
 const REFINE_TARGET: f64 = 1e-13;
 
@@ -149,6 +158,9 @@ pub struct ActiveSetBackend {
     z_save: Vec<f64>,
     y_save: Vec<f64>,
     lam_save: Vec<f64>,
+    /// The working set's multipliers as the iteration left them, before
+    /// the refinement (see [`ActiveSetBackend::infeasibility_behind_optimal`]).
+    lam_ldp: Vec<f64>,
     work_n: Vec<f64>,
     work_n2: Vec<f64>,
     work_m: Vec<f64>,
@@ -195,6 +207,7 @@ impl ActiveSetBackend {
             z_save: vec![0.0; n],
             y_save: vec![0.0; m],
             lam_save: vec![0.0; n],
+            lam_ldp: vec![0.0; n],
             work_n: vec![0.0; n],
             work_n2: vec![0.0; n],
             work_m: vec![0.0; m],
@@ -374,6 +387,32 @@ impl ActiveSetBackend {
         holds
     }
 
+    /// Whether a working set the iteration found optimal, whose point still
+    /// violates the rows, hides an infeasible problem: there the dual
+    /// objective grows along nearly dependent rows until the computed w
+    /// satisfies the scaled rows only to rounding (their recovered point
+    /// violates them in the original units), with the dual iterate a
+    /// certificate that no growth test had met yet. The iterate is tested
+    /// as one in the original data; when it holds the certificate is in y
+    /// and the next solve starts cold.
+    fn infeasibility_behind_optimal(&mut self) -> bool {
+        let len = self.engine.ws.len();
+        // The refined multipliers and y are kept for the answer when the
+        // test fails; the iteration's own multipliers are the ones tested.
+        self.lam_save[..len].copy_from_slice(&self.engine.ws.lam[..len]);
+        self.y_save.copy_from_slice(&self.y);
+        self.engine.ws.lam[..len].copy_from_slice(&self.lam_ldp[..len]);
+        let bounds = (self.qp.l(), self.qp.u());
+        if self.engine.dual_certificate(bounds) && self.certificate_holds() {
+            self.stale = true;
+            self.have_point = false;
+            return true;
+        }
+        self.engine.ws.lam[..len].copy_from_slice(&self.lam_save[..len]);
+        self.y.copy_from_slice(&self.y_save);
+        false
+    }
+
     /// A row whose entries are all zero, with `l ≤ 0 ≤ u` violated: the
     /// certificate y = ±eᵢ.
     fn zero_row_infeasibility(&mut self) -> bool {
@@ -442,6 +481,17 @@ impl ActiveSetBackend {
                 && objective.is_finite();
             if !accurate {
                 status = Status::SolvedInaccurate;
+            }
+            if res.primal > tol * az.max(1.0) && self.infeasibility_behind_optimal() {
+                return self.summary(Status::PrimalInfeasible, iterations, start);
+            }
+            let far = res.primal > INACCURATE_LIMIT * az.max(1.0)
+                || res.dual > INACCURATE_LIMIT * dual_scale
+                || !objective.is_finite();
+            if far {
+                // No answer: the working set's equations are too
+                // ill-conditioned to give a point near the rows.
+                status = Status::NumericalError;
             }
         }
         SolveSummary::evaluated(
@@ -766,6 +816,8 @@ impl QpSolver for ActiveSetBackend {
                     return Ok(self.summary(st, iters, start));
                 }
             }
+            let len = self.engine.ws.len();
+            self.lam_ldp[..len].copy_from_slice(&self.engine.ws.lam[..len]);
             self.recover();
             if self.settings.refine {
                 self.refine();
