@@ -92,7 +92,16 @@
 //! feasibility, where Clarabel itself is wrong or inaccurate. On the sparse
 //! form with a singular P (output tracking: the proximal iterations of an
 //! `εI`-regularized P) infeasibility is often only found at the iteration
-//! limit; the condensed form, the preferred one, certifies it.
+//! limit; the condensed form, the preferred one, certifies it. A second
+//! campaign, 500 random problems (2–8 states, 1–4 inputs, N from 3 to 80,
+//! spectral radius 0.6 to 1.4, outputs with and without D, every bound
+//! family, soft bounds, DARE terminal weights, references) against
+//! Clarabel at 1e-10 (the bench harness on a folder suite): every problem
+//! Clarabel solves is solved, cold and warm, in both forms, worst relative
+//! cost gap 1.2e-10; of the 35 it calls infeasible 33 are certified on the
+//! condensed form, the two others end `max_iterations` (spectral radius
+//! 1.4, N = 30) and `numerical_error` (a point 1e15 outside the rows whose
+//! dual iterate misses the certificate test by a factor 8).
 
 mod dual;
 mod kernels;
