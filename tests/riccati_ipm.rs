@@ -20,7 +20,10 @@
 //!   padded stage sizes 20 to 32: the widest register blocks of the lane
 //!   kernels, faer's products, the column-by-column fallback): newton-pd's
 //!   first input within 1e-7 and Clarabel's optimum, and infeasibility
-//!   reported with Clarabel when the state bounds are tight.
+//!   reported with Clarabel when the state bounds are tight;
+//! * a warm start from the answer of an infeasible solve (its certificate)
+//!   on a perturbed x₀: restarted cold when it stalls, infeasibility
+//!   reported as Clarabel reports it.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -459,4 +462,35 @@ fn a_polished_solve_reports_the_evaluation_of_its_point_to_rounding() {
             );
         }
     }
+}
+
+/// `tests/data/infeasible/random_soft_output_32.json` (rate and input
+/// bounds, soft output bounds and hard state bounds that no trajectory
+/// meets): solved cold, then x₀ perturbed as the bench harness does and the
+/// solve warm-started from the cold answer (y a normalized certificate).
+/// That start cut every step to about 1e-10 and ended `numerical_error`;
+/// the stalled warm start now restarts cold, and the answer is Clarabel's.
+#[test]
+fn a_stalled_warm_start_restarts_cold() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/infeasible/random_soft_output_32.json");
+    let pb = MpcProblem::from_json_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let mut f = mpc_engine::mpc_qp::MpcQp::build(&pb, Formulation::Sparse).unwrap();
+    let settings = CommonSettings::default();
+    let mut solver = Backend::RiccatiIpm.setup(f.qp(), &settings).unwrap();
+    assert_eq!(solver.solve().unwrap().status, Status::PrimalInfeasible);
+    let (z0, y0) = {
+        let v = solver.solution();
+        (v.z.to_vec(), v.y.to_vec())
+    };
+    let x1 = mpc_engine::mpc_bench::harness::run::perturbed_x0(&pb.x0);
+    f.update_x0(x1.as_slice()).unwrap();
+    solver.update_q(f.qp().q()).unwrap();
+    solver.update_bounds(f.qp().l(), f.qp().u()).unwrap();
+    solver.warm_start(&z0, &y0).unwrap();
+    let warm = solver.solve().unwrap().status;
+    let mut clarabel = Backend::Clarabel.setup(f.qp(), &settings).unwrap();
+    let reference = clarabel.solve().unwrap().status;
+    assert_eq!(reference, Status::PrimalInfeasible);
+    assert_eq!(warm, reference);
 }

@@ -897,7 +897,20 @@ impl Ipm {
         start: &Instant,
     ) -> Result<(Status, usize), SolverError> {
         self.polished = false;
-        let (status, iterations) = self.run_ipm(settings, start)?;
+        let warm = self.ws_pending;
+        let (mut status, mut iterations) = self.run_ipm(settings, start)?;
+        if warm && status == Status::NumericalError {
+            // A warm start whose steps were cut to nothing (a start far
+            // from the new problem's central path: the certificate of an
+            // infeasible previous solve, a plan the update made far off):
+            // once more from the cold point.
+            if settings.common.verbose {
+                eprintln!("riccati-ipm: the warm start stalled; restarting cold");
+            }
+            let (s, it) = self.run_ipm(settings, start)?;
+            status = s;
+            iterations += it;
+        }
         if settings.common.polish
             && !self.polished
             && matches!(
