@@ -186,7 +186,11 @@
 //! start of the next solve: z and the dynamics multipliers as given, the
 //! slacks `s = h − A_i z` and multipliers `λ_u = y⁺`, `λ_l = y⁻` of each
 //! side, each clipped to at least `warm_start_margin` (default 1e-3) so
-//! that the start lies inside s, λ > 0.
+//! that the start lies inside s, λ > 0. A warm-started solve that ends
+//! `numerical_error` (steps cut to nothing: a start far from the new
+//! problem's central path, such as the certificate an infeasible previous
+//! solve returned) runs once more from the cold start; its iterations
+//! count both.
 //!
 //! # Equality stage rows
 //! A stage row with `l = u` is refused (`Unsupported`, at setup and on an
