@@ -30,7 +30,10 @@
 //! row is scaled to unit Euclidean norm. At iteration t ≥ 1 each row c of
 //! F A_clᵗ (bound g_i) is tested by the LP max cᵀx over the current set: it
 //! is redundant when the maximum is at most g_i + `tol`·max(1, |g_i|), and
-//! joins the set otherwise (also when the LP is unbounded). An iteration that
+//! joins the set otherwise (also when the LP is unbounded, and when Clarabel
+//! leaves it undecided at its iteration limit or in a breakdown, as on the
+//! nearly parallel rows of a gain from weights over many decades: a row kept
+//! is at worst redundant, and no iteration ends on an undecided test). An iteration that
 //! adds no row ends the loop at index t − 1. A last pass then removes every
 //! row implied by the others (the LP max H_iᵀx over the other rows, row i
 //! relaxed to h_i + 1 to keep it bounded, is at most h_i + tol). The LPs are
@@ -517,6 +520,12 @@ impl Lp {
                 Ok(value <= bound + tol * bound.abs().max(1.0))
             }
             Status::DualInfeasible => Ok(false),
+            // An LP Clarabel leaves undecided (its iteration limit or a
+            // breakdown, on rows made nearly parallel by an ill-conditioned
+            // gain): the row counts as not implied. That is always safe: a
+            // row kept is at worst redundant (the set is the same), and no
+            // iteration ends on an undecided test.
+            Status::MaxIterations | Status::NumericalError => Ok(false),
             other => Err(TerminalSetError::Lp(format!(
                 "Clarabel returned {} on an LP of {} rows",
                 other.as_str(),

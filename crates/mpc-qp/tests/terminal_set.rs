@@ -205,6 +205,25 @@ fn double_integrator_set_is_invariant_admissible_and_maximal() {
     check_set(&pb, &set, &lqr(&pb));
 }
 
+/// 12 states, 5 inputs, weights over eleven decades (Q from 1.4e-6 to
+/// 3.8e5, R from 7.8e-5 to 5.3): the gain's rows are so nearly parallel
+/// that Clarabel ends an LP of the iteration at its iteration limit, which
+/// was an error ("no invariant set"). An undecided LP now keeps its row.
+#[test]
+fn an_ill_conditioned_gain_gets_its_set() {
+    let pb = MpcProblem::from_json_str(include_str!(
+        "../../../tests/data/ill_conditioned/terminal_set_weights_11_decades.json"
+    ))
+    .expect("valid problem");
+    let set = lqr_invariant_set(&pb).expect("set");
+    eprintln!(
+        "ill-conditioned gain: {} rows, determinedness index {}",
+        set.rows(),
+        set.determinedness_index
+    );
+    check_set(&pb, &set, &lqr(&pb));
+}
+
 #[test]
 fn oscillating_masses_set_is_invariant_admissible_and_maximal() {
     let pb = masses();
