@@ -53,7 +53,7 @@ fn active_set_meets_every_reference_at_default_settings() {
         for formulation in Formulation::ALL {
             let opts = SolveOptions {
                 backend: Backend::ActiveSet,
-                formulation,
+                formulation: Some(formulation),
                 settings: CommonSettings::default(),
                 ..SolveOptions::default()
             };
@@ -260,7 +260,7 @@ fn infeasible_random_plants_are_certified() {
         ] {
             let opts = SolveOptions {
                 backend,
-                formulation,
+                formulation: Some(formulation),
                 settings: CommonSettings::default(),
                 ..SolveOptions::default()
             };
@@ -297,10 +297,10 @@ fn a_point_far_outside_the_rows_is_no_answer() {
         solve_value(&doc, &opts).unwrap()["status"].clone()
     };
     assert_eq!(
-        solve(Backend::Clarabel, Formulation::Sparse),
+        solve(Backend::Clarabel, Some(Formulation::Sparse)),
         "primal_infeasible"
     );
-    let status = solve(Backend::ActiveSet, Formulation::Condensed);
+    let status = solve(Backend::ActiveSet, Some(Formulation::Condensed));
     assert!(
         status == "primal_infeasible" || status == "numerical_error",
         "active-set on the condensed form: {status}"
@@ -321,7 +321,7 @@ fn an_ill_conditioned_plant_is_solved_to_the_optimum() {
     let solve = |backend: Backend, formulation: Formulation, tol: f64| {
         let opts = SolveOptions {
             backend,
-            formulation,
+            formulation: Some(formulation),
             settings: CommonSettings {
                 tol,
                 ..CommonSettings::default()
@@ -359,7 +359,7 @@ fn a_proximal_answer_is_polished_to_the_exact_optimum() {
     let solve = |backend: Backend, formulation: Formulation, tol: f64, polish: bool| {
         let opts = SolveOptions {
             backend,
-            formulation,
+            formulation: Some(formulation),
             settings: CommonSettings {
                 tol,
                 polish,
@@ -404,4 +404,40 @@ fn a_proximal_answer_is_polished_to_the_exact_optimum() {
     assert_eq!(plain["polished"], false);
     let d0 = diff(&inputs(&plain), &exact[0]);
     assert!(d0 > 1e-9, "unpolished u already within {d0:.2e}");
+}
+
+/// A move-blocked problem on a plant unstable over the horizon
+/// (`tests/data/ill_conditioned/blocked_unstable_N60.json`: eigenvalue
+/// −1.3, N = 60 in blocks of 39, 12 and 9 steps, weights over ten decades).
+/// Held inputs cannot be pre-stabilized, and on the condensed form every
+/// backend returned `solved` far above the optimum (active-set 31 %,
+/// Clarabel at 1e-10 17 %). The default formulation is now the sparse one
+/// for such a problem, where the default backend meets Clarabel's optimum.
+#[test]
+fn a_blocked_unstable_problem_defaults_to_the_sparse_form() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/ill_conditioned/blocked_unstable_N60.json");
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let sol = solve_value(&doc, &SolveOptions::default()).unwrap();
+    assert_eq!(sol["formulation"], "sparse");
+    assert_eq!(sol["status"], "solved");
+    let reference = solve_value(
+        &doc,
+        &SolveOptions {
+            backend: Backend::Clarabel,
+            formulation: Some(Formulation::Sparse),
+            settings: CommonSettings {
+                tol: 1e-10,
+                ..CommonSettings::default()
+            },
+            ..SolveOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(reference["status"], "solved");
+    let (j, j_ref) = (
+        sol["cost"].as_f64().unwrap(),
+        reference["cost"].as_f64().unwrap(),
+    );
+    assert!(rel(j, j_ref) <= 1e-8, "J {j} against {j_ref}");
 }

@@ -40,7 +40,7 @@ fn a_deeply_nested_document_gets_a_short_key_path() {
     );
     for formulation in Formulation::ALL {
         let opts = SolveOptions {
-            formulation,
+            formulation: Some(formulation),
             ..SolveOptions::default()
         };
         one_short_line(&solve_text(&text, &opts).unwrap_err().to_string());

@@ -46,7 +46,7 @@ fn improved_newton_needs_several_times_fewer_steps() {
                     &problem,
                     &SolveOptions {
                         backend,
-                        formulation,
+                        formulation: Some(formulation),
                         settings,
                         ..SolveOptions::default()
                     },

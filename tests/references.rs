@@ -73,7 +73,7 @@ fn check(
     for (name, doc, reference) in all {
         let opts = SolveOptions {
             backend,
-            formulation,
+            formulation: Some(formulation),
             settings,
             ..SolveOptions::default()
         };
@@ -222,7 +222,7 @@ fn solve_cost(name: &str, backend: Backend, settings: CommonSettings) -> (Value,
     let (doc, reference) = load(name);
     let opts = SolveOptions {
         backend,
-        formulation: Formulation::Condensed,
+        formulation: Some(Formulation::Condensed),
         settings,
         ..SolveOptions::default()
     };

@@ -278,7 +278,7 @@ fn check_run(file: &Path, backend: Backend, formulation: Formulation, steps: usi
     // The closed loop computed independently.
     let opts = SolveOptions {
         backend: Backend::Clarabel,
-        formulation,
+        formulation: Some(formulation),
         settings: CommonSettings {
             tol: 1e-10,
             ..CommonSettings::default()

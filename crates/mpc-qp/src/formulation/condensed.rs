@@ -35,8 +35,10 @@
 //! steps, the input bounds are one row per block and the rate bounds apply
 //! between consecutive blocks. A held input is not a function of v, so a
 //! blocked problem is **not pre-stabilized**: it condenses in w with the
-//! powers of A even on an unstable plant (prefer the sparse form there for
-//! long horizons). Blocks of one step each are the unblocked form exactly,
+//! powers of A even on an unstable plant (prefer the sparse form there:
+//! [`crate::Formulation::preferred_for_problem`], the default of `solve`
+//! and `simulate`, picks it when the plant is unstable over the horizon).
+//! Blocks of one step each are the unblocked form exactly,
 //! pre-stabilization included.
 //!
 //! # Prediction
@@ -151,13 +153,22 @@ const UNIT_CIRCLE_TOL: f64 = 1e-8;
 /// matrices over the horizon, exceeds this.
 const GROWTH_LIMIT: f64 = 10.0;
 
+/// Whether the model of `pb` is unstable over the horizon: ρ(A) > 1 (off
+/// the unit circle) and ρ(A)^N > [`GROWTH_LIMIT`], where the condensed form
+/// pre-stabilizes (see the module docs).
+pub(crate) fn unstable_over_horizon(pb: &MpcProblem) -> bool {
+    let Some(rho) = spectral_radius(&pb.model.a) else {
+        return false;
+    };
+    let growth = (pb.horizon as f64) * rho.ln();
+    !rho.is_nan() && rho > 1.0 + UNIT_CIRCLE_TOL && growth > GROWTH_LIMIT.ln()
+}
+
 /// The pre-stabilizing gain of `pb` (see the module docs): `Some(H)` when
 /// the model is unstable over the horizon and (A, B) is stabilizable.
 fn prestabilizing_gain(pb: &MpcProblem, lq: &LqCost) -> Option<DMatrix<f64>> {
     let (a, b) = (&pb.model.a, &pb.model.b);
-    let rho = spectral_radius(a)?;
-    let growth = (pb.horizon as f64) * rho.ln();
-    if rho.is_nan() || rho <= 1.0 + UNIT_CIRCLE_TOL || growth <= GROWTH_LIMIT.ln() {
+    if !unstable_over_horizon(pb) {
         return None;
     }
     let s = (lq.s.iter().any(|v| *v != 0.0)).then_some(&lq.s);

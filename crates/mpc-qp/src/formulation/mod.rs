@@ -79,6 +79,40 @@ impl Formulation {
         }
     }
 
+    /// The formulation for `backend` on `problem`: [`Formulation::preferred_for`],
+    /// except that a move-blocked problem (a block longer than one step)
+    /// whose model is unstable over the horizon (ρ(A) > 1 and ρ(A)^N > 10,
+    /// the condensed form's test for pre-stabilization) gets the sparse
+    /// form. A held input cannot be pre-stabilized, so its condensed
+    /// Hessian's conditioning grows like ρ(A)^{2N}: on a plant with an
+    /// eigenvalue −1.3, N = 60 in blocks of 39, 12 and 9 steps, every
+    /// backend (Clarabel included) returned `solved` on the condensed form
+    /// 12–31 % above the optimum that both solve exactly on the sparse one.
+    ///
+    /// ```
+    /// use mpc_qp::{Formulation, MpcProblem};
+    /// use qp_backends::Backend;
+    /// let doc = |blocks: &str| format!(r#"{{"format": "mpc-problem/1",
+    ///     "model": {{"A": [[1.3]], "B": [[1]]}}, "horizon": 20,
+    ///     "cost": {{"Q": [[1]], "R": [[1]]}}, "x0": [1]{blocks}}}"#);
+    /// let plain = MpcProblem::from_json_str(&doc("")).unwrap();
+    /// let blocked = MpcProblem::from_json_str(&doc(r#", "move_blocking": [10, 10]"#)).unwrap();
+    /// assert_eq!(Formulation::preferred_for_problem(Backend::ActiveSet, &plain), Formulation::Condensed);
+    /// assert_eq!(Formulation::preferred_for_problem(Backend::ActiveSet, &blocked), Formulation::Sparse);
+    /// ```
+    pub fn preferred_for_problem(backend: Backend, problem: &MpcProblem) -> Formulation {
+        let form = Formulation::preferred_for(backend);
+        let blocked = problem
+            .move_blocking
+            .as_ref()
+            .is_some_and(|b| b.iter().any(|&len| len > 1));
+        if form == Formulation::Condensed && blocked && condensed::unstable_over_horizon(problem) {
+            Formulation::Sparse
+        } else {
+            form
+        }
+    }
+
     /// The name used on the command line and in documents.
     pub fn name(self) -> &'static str {
         match self {

@@ -34,7 +34,7 @@
 //! 5. the terminal set `H x_N ≤ h`, when the problem has one.
 //!
 //! The QP carries its stage descriptor ([`qp_backends::StageStructure`],
-//! see [`super::stages`]) for the backends that solve the chain of stages
+//! see `formulation/stages.rs`) for the backends that solve the chain of stages
 //! (`riccati-ipm`), except with `move_blocking` joining steps.
 //!
 //! # What changes with the parameters (P and A never change)

@@ -83,7 +83,8 @@ pub struct SimulateArgs {
     /// The backend (default: active-set, the engine's default).
     #[arg(long, value_enum, default_value_t = Backend::default())]
     pub backend: Backend,
-    /// The QP formulation (default: the backend's preferred one).
+    /// The QP formulation (default: the backend's preferred one for the
+    /// problem, `mpc_qp::Formulation::preferred_for_problem`).
     #[arg(long, value_enum)]
     pub formulation: Option<Formulation>,
     /// Number of closed-loop steps T.
@@ -192,7 +193,10 @@ pub fn check_simulation_memory(
 /// Runs `mpc-bench simulate` and prints a one-line summary on stderr.
 pub fn run(args: &SimulateArgs) -> Result<ExitCode, BenchError> {
     let problem = read_problem(&args.file)?;
-    let cfg = config_from_args(args)?;
+    let mut cfg = config_from_args(args)?;
+    if args.formulation.is_none() {
+        cfg.formulation = Formulation::preferred_for_problem(args.backend, &problem);
+    }
     check_simulation_memory(&problem, &cfg, &args.memory)?;
     let sim = simulate(&problem, &cfg)?;
     sim.write(&args.out, !args.no_plots)?;

@@ -30,7 +30,9 @@ pub struct SolveArgs {
     pub backend: Backend,
     /// The formulation of an MPC problem (default: the backend's preferred
     /// one: condensed for active-set and the subgradient methods, sparse
-    /// for the others).
+    /// for the others; sparse for a move-blocked problem on a plant
+    /// unstable over the horizon, whose held inputs the condensed form
+    /// cannot pre-stabilize).
     #[arg(long, value_enum)]
     pub formulation: Option<mpc_qp::Formulation>,
     /// Backend settings.
@@ -57,9 +59,7 @@ pub fn run(args: &SolveArgs) -> Result<ExitCode, BenchError> {
     }
     let opts = SolveOptions {
         backend: args.backend,
-        formulation: args
-            .formulation
-            .unwrap_or_else(|| mpc_qp::Formulation::preferred_for(args.backend)),
+        formulation: args.formulation,
         settings,
         memory: args.memory,
     };
@@ -87,8 +87,9 @@ fn trivial_qp() -> Result<qp_backends::Qp, BenchError> {
 pub struct SolveOptions {
     /// The backend.
     pub backend: Backend,
-    /// The formulation (MPC problems only).
-    pub formulation: mpc_qp::Formulation,
+    /// The formulation (MPC problems only); `None`: the backend's choice
+    /// for the problem ([`mpc_qp::Formulation::preferred_for_problem`]).
+    pub formulation: Option<mpc_qp::Formulation>,
     /// The common settings (tolerance, iteration limit, ...).
     pub settings: CommonSettings,
     /// The memory budget (default 2 GiB).
@@ -96,12 +97,12 @@ pub struct SolveOptions {
 }
 
 impl Default for SolveOptions {
-    /// The default backend on its preferred formulation, default settings.
+    /// The default backend on its preferred formulation for each problem, default settings.
     fn default() -> Self {
         let backend = Backend::default();
         Self {
             backend,
-            formulation: mpc_qp::Formulation::preferred_for(backend),
+            formulation: None,
             settings: CommonSettings::default(),
             memory: MemoryArgs::default(),
         }

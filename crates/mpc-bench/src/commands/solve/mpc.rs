@@ -73,8 +73,10 @@ pub fn solve_problem(
     problem: &MpcProblem,
     opts: &SolveOptions,
 ) -> Result<MpcSolutionDoc, BenchError> {
-    let formulated =
-        mpc_qp::MpcQp::build_with(problem, opts.formulation, &opts.memory.build_options())?;
+    let formulation = opts
+        .formulation
+        .unwrap_or_else(|| mpc_qp::Formulation::preferred_for_problem(opts.backend, problem));
+    let formulated = mpc_qp::MpcQp::build_with(problem, formulation, &opts.memory.build_options())?;
     let mut solver = opts
         .backend
         .setup(formulated.qp(), &opts.settings)
@@ -123,7 +125,7 @@ pub fn solve_problem(
         format: MPC_SOLUTION_FORMAT,
         problem: problem.name.clone(),
         backend: opts.backend.name().to_string(),
-        formulation: opts.formulation,
+        formulation,
         status,
         cost,
         u,
