@@ -187,15 +187,11 @@ pub struct RunResults {
 pub const SCALING_DENSE_LIMIT: usize = 200;
 
 /// Why a scaling case is not run (see [`SCALING_DENSE_LIMIT`]), if it is not.
-fn scaling_exclusion(
-    horizon: usize,
-    backend: Backend,
-    form: Option<Formulation>,
-) -> Option<String> {
+fn scaling_exclusion(horizon: usize, backend: Backend, form: Formulation) -> Option<String> {
     if horizon <= SCALING_DENSE_LIMIT {
         return None;
     }
-    if form == Some(Formulation::Condensed) {
+    if form == Formulation::Condensed {
         return Some(format!(
             "the scaling suite runs the condensed form up to N = {SCALING_DENSE_LIMIT} (its dense blocks grow as N²)"
         ));
@@ -359,21 +355,6 @@ pub fn run(config: &RunConfig) -> Result<RunResults, BenchError> {
         };
         for form in forms {
             for &backend in &config.backends {
-                let excluded = prepared
-                    .problem
-                    .scaling
-                    .as_ref()
-                    .and_then(|&(_, n)| scaling_exclusion(n, backend, form));
-                if let Some(reason) = excluded {
-                    skipped.push(format!(
-                        "{}/{}/{backend}/{}: {reason}",
-                        prepared.problem.suite,
-                        prepared.problem.name,
-                        form.map_or("qp", |f| f.name())
-                    ));
-                    bar.inc(1);
-                    continue;
-                }
                 bar.set_message(format!(
                     "{}/{}/{}/{}",
                     prepared.problem.suite,
@@ -722,23 +703,17 @@ fn run_case(
                 config.repeats,
                 config.case_budget_s,
             );
-            let zy = solver.as_ref().map(|s| {
-                let v = s.solution();
-                (v.z.to_vec(), v.y.to_vec())
-            });
-            out.push(measure(
+            let (m, zy) = measure_cold(
                 prepared,
-                Some(pb),
-                Some(&formulated),
-                formulated.qp(),
+                pb,
+                &formulated,
                 backend,
-                Some(f),
-                false,
+                f,
                 &solved,
-                zy.as_ref().map(|(z, y)| (z.as_slice(), y.as_slice())),
-                &prepared.cold_ref,
+                &solver,
                 limited,
-            ));
+            );
+            out.push(m);
             let (Some((pb2, warm_ref)), Some(mut solver), Some((z0, y0))) =
                 (&prepared.warm, solver, zy)
             else {
@@ -791,6 +766,39 @@ fn run_case(
         }
         (ProblemData::Mpc(_), None) => {}
     }
+}
+
+/// The measurement of a cold MPC case, and the point (z, y) its last solve
+/// returned (the start of the warm case).
+#[allow(clippy::too_many_arguments)]
+fn measure_cold(
+    prepared: &Prepared,
+    pb: &MpcProblem,
+    formulated: &MpcQp,
+    backend: Backend,
+    form: Formulation,
+    solved: &Solved,
+    solver: &Option<Box<dyn QpSolver>>,
+    limited: bool,
+) -> (Measurement, Option<PrimalDual>) {
+    let zy = solver.as_ref().map(|s| {
+        let v = s.solution();
+        (v.z.to_vec(), v.y.to_vec())
+    });
+    let m = measure(
+        prepared,
+        Some(pb),
+        Some(formulated),
+        formulated.qp(),
+        backend,
+        Some(form),
+        false,
+        solved,
+        zy.as_ref().map(|(z, y)| (z.as_slice(), y.as_slice())),
+        &prepared.cold_ref,
+        limited,
+    );
+    (m, zy)
 }
 
 /// Why a case of a backend that needs stages is left out.
@@ -877,7 +885,7 @@ fn run_scaling(
                     .problem
                     .scaling
                     .as_ref()
-                    .and_then(|&(_, n)| scaling_exclusion(n, backend, Some(form)));
+                    .and_then(|&(_, n)| scaling_exclusion(n, backend, form));
                 if let Some(reason) = excluded {
                     skips.push((
                         key,
@@ -927,26 +935,17 @@ fn run_scaling(
             }
             for (key, prepared, pb, formulated, runs) in cases {
                 let (solved, solver) = runs.finish();
-                let zy = solver.as_ref().map(|s| {
-                    let v = s.solution();
-                    (v.z.to_vec(), v.y.to_vec())
-                });
-                measured.push((
-                    key,
-                    measure(
-                        prepared,
-                        Some(pb),
-                        Some(&formulated),
-                        formulated.qp(),
-                        backend,
-                        Some(form),
-                        false,
-                        &solved,
-                        zy.as_ref().map(|(z, y)| (z.as_slice(), y.as_slice())),
-                        &prepared.cold_ref,
-                        limited,
-                    ),
-                ));
+                let (m, _) = measure_cold(
+                    prepared,
+                    pb,
+                    &formulated,
+                    backend,
+                    form,
+                    &solved,
+                    &solver,
+                    limited,
+                );
+                measured.push((key, m));
                 bar.inc(1);
             }
         }
